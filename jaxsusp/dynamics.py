@@ -239,12 +239,13 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams) -> Evalua
     return Evaluation(geom, cf, rf, u1, u0, info1, info0, s1, s0, gu, s_c, s_r, gdot, u, gdot * s1 + s0)
 
 
-def make_step(model: DynamicsModel):
-    """Return ``step(state, params) -> (state, StepRecord)`` (pure; jit/scan it)."""
+def _make_advance(model: DynamicsModel):
+    """``advance(state, params) -> (state, StepRecord, stale)``: one step without the
+    neighbour-list refresh; ``stale`` says whether the list must be rebuilt (Verlet)."""
     fm = model.force
     spec = model.spec
 
-    def step(state: SimState, p: DynamicsParams):
+    def advance(state: SimState, p: DynamicsParams):
         fp = p.force
         ev = evaluate(model, state, p)
         geom, cf, gdot, u, sigma = ev.geom, ev.contact, ev.shear_rate, ev.u, ev.sigma
@@ -278,20 +279,11 @@ def make_step(model: DynamicsModel):
         stretch = state.stretch
         if fm.friction:
             stretch = advance_stretch(cf.stretch, geom, u_rot, gdot * geom.dy, dt)
-        # --- neighbour list (unbatched predicate: the cond stays a real branch)
         stale = nb.needs_rebuild(spec, state.nlist, x_new, new_box)
-
-        def rebuild(args):
-            nl, st = args
-            new = nb.build(spec, x_new, state.radii, new_box)
-            return new, remap_history(nl, new, st)
-
-        nlist, stretch = jax.lax.cond(stale, rebuild, lambda a: a, (state.nlist, stretch))
         # --- diagnostics
         overlap = jnp.where(touching, (geom.a_i + geom.a_j - geom.r) / jnp.minimum(geom.a_i, geom.a_j), 0.0)
         max_ov = jnp.max(overlap)
         err = state.errors
-        err = err | jnp.where(nlist.overflow, jnp.uint32(ErrorCode.PAIR_OVERFLOW), jnp.uint32(0))
         err = err | jnp.where(info1.converged & info0.converged, jnp.uint32(0), jnp.uint32(ErrorCode.CG_NOT_CONVERGED))
         finite = jnp.all(jnp.isfinite(x_new)) & jnp.isfinite(gdot) & jnp.isfinite(dt)
         err = err | jnp.where(finite, jnp.uint32(0), jnp.uint32(ErrorCode.NONFINITE))
@@ -331,13 +323,37 @@ def make_step(model: DynamicsModel):
             time=state.time + dt,
             step=state.step + 1,
             stretch=stretch,
-            nlist=nlist,
+            nlist=state.nlist,
             u_rate=u1,
             u_0=u0,
             shear_rate=gdot,
             errors=err,
         )
-        return new_state, rec
+        return new_state, rec, stale
+
+    return advance
+
+
+def _refresh(spec: nb.NeighbourSpec, state: SimState) -> SimState:
+    """Rebuild the neighbour list at ``state`` and carry the contact history over."""
+    new = nb.build(spec, state.positions, state.radii, state.box)
+    return state._replace(nlist=new, stretch=remap_history(state.nlist, new, state.stretch))
+
+
+def _flag_overflow(state: SimState, rec: StepRecord):
+    bit = jnp.where(state.nlist.overflow, jnp.uint32(ErrorCode.PAIR_OVERFLOW), jnp.uint32(0))
+    return state._replace(errors=state.errors | bit), rec._replace(errors=rec.errors | bit)
+
+
+def make_step(model: DynamicsModel):
+    """Return ``step(state, params) -> (state, StepRecord)`` (pure; jit/scan it)."""
+    advance = _make_advance(model)
+
+    def step(state: SimState, p: DynamicsParams):
+        new, rec, stale = advance(state, p)
+        # unbatched predicate: the cond stays a real branch
+        new = jax.lax.cond(stale, partial(_refresh, model.spec), lambda s: s, new)
+        return _flag_overflow(new, rec)
 
     return step
 

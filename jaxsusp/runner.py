@@ -37,7 +37,7 @@ import numpy as np
 
 from . import neighbours as nb
 from .contact import contact_forces, remap_history
-from .dynamics import DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, init_state, run_chunk
+from .dynamics import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, init_state, run_chunk
 from .geometry import pair_geometry
 from .lees_edwards import Box
 from .packing import pack
@@ -214,6 +214,45 @@ def _grow_for_overflow(spec, state: SimState):
     return new_spec, state._replace(nlist=nl, stretch=stretch)
 
 
+def _init_member(scene: Scene, path: Path, resume: bool, dtype):
+    """Initial state of one run: its checkpoint (resume) or a fresh packing. Returns (state, spec, next_snapshot)."""
+    if resume and path.exists():
+        with h5py.File(path, "r") as f:
+            if Scene.from_json(f.attrs["scene"]) != scene:
+                raise ValueError(f"{path} holds a different scene; pass resume=False or another out")
+            state, spec = _state_from_group(f["checkpoint"])
+            return state, spec, float(f["checkpoint"].attrs["next_snapshot"])
+    if path.exists():
+        path.unlink()
+    radii = scene.particle_radii()
+    res = pack(radii, scene.phi, seed=scene.seed)  # prepared in float64, then cast
+    if not res.converged:
+        warnings.warn(f"initial packing max overlap {res.max_overlap_ratio:.3g}", RuntimeWarning, stacklevel=3)
+    box = Box(res.box.lx, res.box.ly, 0.0)
+    spec, nl = nb.allocate(res.positions, radii, box, h_cut=scene.h_cut, skin=scene.skin)
+    state = init_state(jnp.asarray(res.positions, dtype), jnp.asarray(radii, dtype), box, spec, nl)
+    return state, spec, 0.0
+
+
+def _summarise(path: Path, transient: float | None, t0: float) -> RunResult:
+    """Steady η_r = ⟨σ⟩/(η₀⟨γ̇⟩) (time-weighted, blocks in strain) from the file's rheology."""
+    with h5py.File(path, "r") as f:
+        rh = f["rheology"]
+        s = rh["strain"][()]
+        gd = rh["shear_rate"][()]
+        dt = rh["dt"][()]
+        sig = rh["sigma_xy"][()]
+        total_steps = s.shape[0]
+    tr = 0.5 * (s[-1] - s[0]) if transient is None else transient
+    g_mean, g_err = steady_mean(s, gd, weights=dt, transient=tr)
+    s_mean, _ = steady_mean(s, sig, weights=dt, transient=tr)
+    eta = float(s_mean / (float(ETA0) * g_mean)) if g_mean == g_mean else float("nan")
+    eta_err = float(eta * g_err / abs(g_mean)) if g_mean == g_mean else float("nan")
+    span = s[-1] - s[0] if total_steps > 1 else float("nan")
+    return RunResult(eta, eta_err, float(s[-1]), int(total_steps), str(path), time.perf_counter() - t0,
+                     total_steps / span if span == span and span > 0 else float("nan"))
+
+
 def _progress(done, target, eta, sps, t0, stream):
     if stream is None:
         return
@@ -258,23 +297,7 @@ def run(
     dtype = jnp.float64 if scene.precision == "float64" else jnp.float32
     t0 = time.perf_counter()
 
-    if resume and path.exists():
-        with h5py.File(path, "r") as f:
-            if Scene.from_json(f.attrs["scene"]) != scene:
-                raise ValueError(f"{path} holds a different scene; pass resume=False or another out")
-            state, spec = _state_from_group(f["checkpoint"])
-            next_snap = float(f["checkpoint"].attrs["next_snapshot"])
-    else:
-        if path.exists():
-            path.unlink()
-        radii = scene.particle_radii()
-        res = pack(radii, scene.phi, seed=scene.seed)  # prepared in float64, then cast
-        if not res.converged:
-            warnings.warn(f"initial packing max overlap {res.max_overlap_ratio:.3g}", RuntimeWarning, stacklevel=2)
-        box = Box(res.box.lx, res.box.ly, 0.0)
-        spec, nl = nb.allocate(res.positions, radii, box, h_cut=scene.h_cut, skin=scene.skin)
-        state = init_state(jnp.asarray(res.positions, dtype), jnp.asarray(radii, dtype), box, spec, nl)
-        next_snap = 0.0
+    state, spec, next_snap = _init_member(scene, path, resume, dtype)
     model, params = scene.dynamics(spec)
     params = jax.tree.map(lambda v: jnp.asarray(v, dtype), params)
 
@@ -331,21 +354,4 @@ def run(
             last_ckpt = time.perf_counter()
     if stream is not None:
         stream.write("\n")
-    with h5py.File(path, "r") as f:
-        rh = f["rheology"]
-        s = rh["strain"][()]
-        gd = rh["shear_rate"][()]
-        dt = rh["dt"][()]
-        sig = rh["sigma_xy"][()]
-        total_steps = s.shape[0]
-    tr = 0.5 * (s[-1] - s[0]) if transient is None else transient
-    from .dynamics import ETA0
-
-    # η_r = σ/(η₀⟨γ̇⟩_t): time-weighted mean shear rate, blocks in strain
-    g_mean, g_err = steady_mean(s, gd, weights=dt, transient=tr)
-    s_mean, _ = steady_mean(s, sig, weights=dt, transient=tr)
-    eta = float(s_mean / (float(ETA0) * g_mean)) if g_mean == g_mean else float("nan")
-    eta_err = float(eta * g_err / abs(g_mean)) if g_mean == g_mean else float("nan")
-    span = s[-1] - s[0] if total_steps > 1 else float("nan")
-    return RunResult(eta, eta_err, float(s[-1]), int(total_steps), str(path), time.perf_counter() - t0,
-                     total_steps / span if span == span and span > 0 else float("nan"))
+    return _summarise(path, transient, t0)

@@ -1,0 +1,378 @@
+"""Ensembles: M runs that share N and the static model, advanced as one compiled program.
+
+Members may differ in every dynamic quantity (φ through the box, radii and
+size preset, seed, σ or γ̇, μ, k_n, k_t/k_n, δ, λ, τ_n, disp_max, cg_rtol); they
+must agree on what shapes the program (N, precision, force terms switched on,
+control mode, Einstein switch, lubrication and spring conventions, h_cut and
+skin). Each member keeps its own adaptive time step, stress control,
+convergence and overlap flags, HDF5 file and checkpoints (the format of
+:func:`jaxsusp.run`, so the analysis reads member files as single runs).
+
+Strategies (:func:`run_ensemble`, ``strategy=``):
+
+* ``"vmap"``: one jitted ``lax.scan`` over ``vmap``-ed steps. The neighbour
+  list has one capacity for all members (grown for all on any overflow) and
+  is refreshed inside the step whenever any member's Verlet test fails (the
+  others keep theirs). CG iterates until the slowest member has converged;
+  converged members are frozen inside the loop, so results are per member.
+* ``"shard"``: the same program under ``shard_map`` over the member axis of
+  all local devices (GPUs, or CPU devices from
+  ``--xla_force_host_platform_device_count``): each device runs its own
+  members' loops, so a slow member only holds up its own device.
+* ``"sequential"``: one member after another with :func:`jaxsusp.run`.
+
+Members that reach their target strain are frozen at a chunk boundary (their
+trajectory is exactly that of a single run with the same ``chunk``) and are
+dropped from the batch when at most half of it is still running.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import warnings
+from dataclasses import dataclass, replace
+from functools import partial
+from pathlib import Path
+from typing import Literal, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import neighbours as nb
+from .contact import remap_history
+from .dynamics import DynamicsModel, DynamicsParams, ErrorCode, SimState, _flag_overflow, _make_advance, _refresh
+from .runner import RunResult, _init_member, _snapshot, _summarise, _write_atomic, run
+from .scene import Scene
+
+__all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "ensemble_chunk", "run_ensemble"]
+
+Strategy = Literal["vmap", "shard", "sequential"]
+
+#: Scene fields that shape the compiled program: equal across an ensemble.
+STATIC_FIELDS = (
+    "n", "precision", "lubrication", "einstein", "spring_scaling", "repulsion_convention",
+    "contact_damping", "h_cut", "skin",
+)  # fmt: skip
+
+
+def check_compatible(scenes: Sequence[Scene]) -> None:
+    """Raise ValueError unless every scene can share one compiled ensemble program."""
+    if len(scenes) == 0:
+        raise ValueError("an ensemble needs at least one scene")
+    first = scenes[0]
+    for k, sc in enumerate(scenes):
+        if not isinstance(sc, Scene):
+            raise TypeError(f"scenes[{k}] must be a jaxsusp.Scene")
+        for name in STATIC_FIELDS:
+            if getattr(sc, name) != getattr(first, name):
+                raise ValueError(
+                    f"scenes[{k}].{name} = {getattr(sc, name)!r} differs from scenes[0].{name} = "
+                    f"{getattr(first, name)!r}; ensemble members must share {', '.join(STATIC_FIELDS)}"
+                )
+        if sc.force_model() != first.force_model():
+            raise ValueError(
+                f"scenes[{k}] switches different force terms on than scenes[0] (kn > 0, mu > 0 and "
+                "kt_ratio > 0 decide contacts and friction): group such members in separate ensembles"
+            )
+        if (sc.sigma is None) != (first.sigma is None):
+            raise ValueError(f"scenes[{k}] mixes stress and rate control with scenes[0]")
+
+
+# -- the compiled program ----------------------------------------------------------------------
+
+
+def _select(mask, new, old):
+    """Per member: ``new`` where ``mask`` else ``old`` (mask has the leading member axis)."""
+    return jax.tree.map(lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b), new, old)
+
+
+def _chunk_body(model: DynamicsModel, states: SimState, params: DynamicsParams, active, n_steps: int):
+    advance = jax.vmap(_make_advance(model))
+    refresh = jax.vmap(partial(_refresh, model.spec))
+
+    def one(states, _):
+        new, rec, stale = advance(states, params)
+        stale = stale & active
+        new = jax.lax.cond(jnp.any(stale), lambda s: _select(stale, refresh(s), s), lambda s: s, new)
+        new, rec = jax.vmap(_flag_overflow)(new, rec)
+        return _select(active, new, states), rec
+
+    return jax.lax.scan(one, states, None, length=n_steps)
+
+
+@partial(jax.jit, static_argnums=(0, 4))
+def ensemble_chunk(model: DynamicsModel, states: SimState, params: DynamicsParams, active, n_steps: int):
+    """``n_steps`` steps of every member (leading axis M); members with ``active`` False are frozen.
+
+    Returns the final states and the records stacked as (n_steps, M)."""
+    return _chunk_body(model, states, params, active, n_steps)
+
+
+_sharded_cache: dict = {}
+
+
+def _sharded_chunk(model: DynamicsModel, n_steps: int, n_dev: int):
+    key = (model, n_steps, n_dev)
+    if key not in _sharded_cache:
+        from jax.sharding import Mesh, PartitionSpec
+
+        shard_map = getattr(jax, "shard_map", None)
+        kw = {"check_vma": False}
+        if shard_map is None:  # older JAX
+            from jax.experimental.shard_map import shard_map
+
+            kw = {"check_rep": False}
+        mesh = Mesh(np.array(jax.devices()[:n_dev]), ("m",))
+        m = PartitionSpec("m")
+        f = shard_map(
+            partial(_chunk_body, model, n_steps=n_steps), mesh=mesh,
+            in_specs=(m, m, m), out_specs=(m, PartitionSpec(None, "m")), **kw,
+        )  # fmt: skip
+        _sharded_cache[key] = jax.jit(f)
+    return _sharded_cache[key]
+
+
+# -- host driver -------------------------------------------------------------------------------
+
+
+@dataclass
+class _Member:
+    index: int
+    scene: Scene
+    path: Path
+    target: float
+    next_snap: float
+    rows: list
+    snaps: list
+    t0: float
+    failed: str | None = None
+    written: bool = False
+
+
+def _stack(trees):
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
+
+
+def _take(tree, k):
+    return jax.tree.map(lambda x: x[k], tree)
+
+
+def _common_spec(specs: list[nb.NeighbourSpec], states: list[SimState]) -> nb.NeighbourSpec:
+    """One spec valid for every member: the finest grid that fits all boxes, the largest capacities."""
+    if all(s == specs[0] for s in specs):
+        return specs[0]
+    n = specs[0].n
+    rmax = max(float(jnp.max(s.radii)) for s in states)
+    boxes = [s.box for s in states]
+    spec = nb.make_spec(n, rmax, boxes, specs[0].h_cut, specs[0].skin)
+    return replace(
+        spec,
+        capacity=max([spec.capacity] + [s.capacity for s in specs]),
+        cell_capacity=max([spec.cell_capacity] + [s.cell_capacity for s in specs]) if spec.method == "cell" else 0,
+    )
+
+
+def _relist(spec: nb.NeighbourSpec, state: SimState) -> SimState:
+    """Rebuild one member's list with ``spec`` (contact history carried over)."""
+    _, nl = nb.rebuild(spec, state.positions, state.radii, state.box, max_tries=1)
+    return state._replace(nlist=nl, stretch=remap_history(state.nlist, nl, state.stretch))
+
+
+def _grow_all(spec: nb.NeighbourSpec, states: SimState) -> tuple[nb.NeighbourSpec, SimState]:
+    """Larger common capacity after an overflow of any member; every list rebuilt from ``states``."""
+    new_spec, nl = nb.rebuild(spec, states.positions, states.radii, states.box, batched=True)
+    if new_spec == spec:
+        # the overflow happened later in the chunk: grow ahead of it
+        new_spec = replace(
+            spec,
+            capacity=nb._bucket(1.25 * max(spec.capacity, int(np.max(np.asarray(nl.count)))) + 1),
+            cell_capacity=spec.cell_capacity + 2 if spec.method == "cell" else 0,
+        )
+        new_spec, nl = nb.rebuild(new_spec, states.positions, states.radii, states.box, batched=True)
+    stretch = jax.vmap(remap_history)(states.nlist, nl, states.stretch)
+    return new_spec, states._replace(nlist=nl, stretch=stretch)
+
+
+def _progress(n_done, n_total, min_strain, steps, t0, stream):
+    if stream is None:
+        return
+    elapsed = time.perf_counter() - t0
+    stream.write(f"\r{n_done}/{n_total} members done  slowest at strain {min_strain:.3f}  "
+                 f"{steps / max(elapsed, 1e-9):8.1f} member-steps/s  {elapsed:7.0f} s ")
+    stream.flush()
+
+
+def run_ensemble(
+    scenes: Sequence[Scene],
+    strain: float | Sequence[float],
+    outs: Sequence,
+    *,
+    strategy: Strategy = "vmap",
+    snapshot_interval: float = 0.1,
+    checkpoint_interval: float = 60.0,
+    chunk: int = 100,
+    transient: float | None = None,
+    resume: bool = True,
+    progress: bool | None = None,
+    devices: int | None = None,
+) -> list[RunResult]:
+    """Simulate every scene of ``scenes`` to its ``strain`` together; member k writes ``outs[k]``.
+
+    Same file format, snapshot, checkpoint and resume rules as :func:`jaxsusp.run`
+    (a member whose file already reached its strain is not advanced again).
+    ``strategy``: ``"vmap"`` (default), ``"shard"`` (over ``devices`` local
+    devices, default all) or ``"sequential"``. Returns one :class:`RunResult`
+    per member, in order; a member that failed (non-finite state) has NaN η_r
+    and its error is warned about, the others go on.
+    """
+    scenes = list(scenes)
+    check_compatible(scenes)
+    m_total = len(scenes)
+    targets = [float(strain)] * m_total if np.ndim(strain) == 0 else [float(s) for s in strain]
+    if len(targets) != m_total:
+        raise ValueError(f"strain must be a number or one value per scene ({m_total}), got {len(targets)}")
+    for t in targets:
+        if not (math.isfinite(t) and t > 0):
+            raise ValueError(f"strain must be > 0, got {t}")
+    paths = [Path(o) for o in outs]
+    if len(paths) != m_total:
+        raise ValueError(f"outs must have one path per scene ({m_total}), got {len(paths)}")
+    if len(set(map(str, paths))) != m_total:
+        raise ValueError("outs must be distinct paths")
+    if strategy not in ("vmap", "shard", "sequential"):
+        raise ValueError(f"strategy must be 'vmap', 'shard' or 'sequential', got {strategy!r}")
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    kw = dict(snapshot_interval=snapshot_interval, checkpoint_interval=checkpoint_interval, chunk=chunk,
+              transient=transient, resume=resume)
+    if strategy == "sequential":
+        return [run(sc, t, p, progress=progress, **kw) for sc, t, p in zip(scenes, targets, paths)]
+    n_dev = 1
+    if strategy == "shard":
+        n_dev = len(jax.devices()) if devices is None else int(devices)
+        if not 1 <= n_dev <= len(jax.devices()):
+            raise ValueError(f"devices must be in [1, {len(jax.devices())}], got {devices}")
+
+    stream = sys.stderr if (progress if progress is not None else sys.stderr.isatty()) else None
+    dtype = jnp.float64 if scenes[0].precision == "float64" else jnp.float32
+    t_start = time.perf_counter()
+    members, states, specs = [], [], []
+    for k, (sc, p, t) in enumerate(zip(scenes, paths, targets)):
+        p.parent.mkdir(parents=True, exist_ok=True)
+        st, sp, nxt = _init_member(sc, p, resume, dtype)
+        members.append(_Member(k, sc, p, t, nxt, [], [], time.perf_counter()))
+        states.append(st)
+        specs.append(sp)
+    spec = _common_spec(specs, states)
+    states = [s if sp == spec else _relist(spec, s) for s, sp in zip(states, specs)]
+    model, _ = scenes[0].dynamics(spec)
+    params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]) for sc in scenes]
+
+    # fresh files: initial snapshot + checkpoint (as run() does)
+    for mem, st, pr in zip(members, states, params):
+        if not mem.path.exists():
+            mem.snaps.append(_snapshot(model, pr, st))
+            mem.next_snap = snapshot_interval
+            _write_atomic(mem.path, mem.scene, [], mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
+            mem.snaps = []
+
+    batch = [k for k in range(m_total) if float(states[k].box.strain) < targets[k]]
+    batch_states = _stack([states[k] for k in batch]) if batch else None
+    batch_params = _stack([params[k] for k in batch]) if batch else None
+    last_ckpt = time.perf_counter()
+    steps = 0
+    while batch:
+        strains = np.asarray(batch_states.box.strain)
+        active = np.array([strains[b] < members[k].target and members[k].failed is None for b, k in enumerate(batch)])
+        if not active.any():
+            break
+        if active.sum() <= len(batch) // 2 and len(batch) > 1:
+            keep = [b for b in range(len(batch)) if active[b]]
+            batch = [batch[b] for b in keep]
+            idx = jnp.asarray(keep)
+            batch_states = jax.tree.map(lambda x: x[idx], batch_states)
+            batch_params = jax.tree.map(lambda x: x[idx], batch_params)
+            active = active[keep]
+        start = batch_states
+        states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
+        errs = np.asarray(states1.errors)
+        tries = 0
+        while np.any(((errs & int(ErrorCode.PAIR_OVERFLOW | ErrorCode.CG_NOT_CONVERGED)) > 0) & active):
+            tries += 1
+            if tries > 4:
+                raise RuntimeError(f"ensemble: unrecoverable errors {[repr(ErrorCode(int(e))) for e in errs]}")
+            if np.any(errs & int(ErrorCode.PAIR_OVERFLOW)):
+                spec, start = _grow_all(spec, start)
+                model = replace(model, spec=spec)
+            cg_bad = (errs & int(ErrorCode.CG_NOT_CONVERGED)) > 0
+            if np.any(cg_bad):
+                scale = jnp.asarray(np.where(cg_bad, 0.5, 1.0), dtype)
+                batch_params = batch_params._replace(disp_max=batch_params.disp_max * scale)
+                model = replace(model, cg_maxiter=model.cg_maxiter * 2)
+                warnings.warn(f"ensemble: CG did not converge for members {[batch[b] for b in np.flatnonzero(cg_bad)]}:"
+                              f" retrying with halved disp_max, maxiter {model.cg_maxiter}", RuntimeWarning, stacklevel=2)
+            states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
+            errs = np.asarray(states1.errors)
+        clear = np.uint32(~np.uint32(ErrorCode.OVERLAP_TOO_LARGE))
+        if np.any(errs & int(ErrorCode.OVERLAP_TOO_LARGE)):
+            bad = [batch[b] for b in np.flatnonzero(errs & int(ErrorCode.OVERLAP_TOO_LARGE))]
+            warnings.warn(f"ensemble: overlap above overlap_max for members {bad}", RuntimeWarning, stacklevel=2)
+            states1 = states1._replace(errors=states1.errors & jnp.asarray(clear))
+        batch_states = states1
+        rec_np = jax.tree.map(np.asarray, rec)
+        now = time.perf_counter()
+        write_all = now - last_ckpt >= checkpoint_interval
+        for b, k in enumerate(batch):
+            if not active[b]:
+                continue
+            mem = members[k]
+            steps += chunk
+            if errs[b] & int(ErrorCode.NONFINITE):
+                mem.failed = f"non-finite state near strain {float(start.box.strain[b]):.4f}"
+                warnings.warn(f"ensemble member {k} ({mem.path}): {mem.failed}; it is stopped", RuntimeWarning,
+                              stacklevel=2)
+                continue
+            mem.rows.append(jax.tree.map(lambda x: x[:, b], rec_np))
+            st = _take(batch_states, b)
+            s_now = float(st.box.strain)
+            if s_now >= mem.next_snap:
+                mem.snaps.append(_snapshot(model, _take(batch_params, b), st))
+                while mem.next_snap <= s_now:
+                    mem.next_snap += snapshot_interval
+            if write_all or s_now >= mem.target:
+                _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
+                mem.rows, mem.snaps = [], []
+        if write_all:
+            last_ckpt = now
+        running = [b for b, k in enumerate(batch) if active[b] and members[k].failed is None]
+        s_all = np.asarray(batch_states.box.strain)
+        n_done = m_total - sum(1 for b in running if s_all[b] < members[batch[b]].target)
+        _progress(n_done, m_total, float(min(s_all[running])) if running else float("nan"), steps, t_start, stream)
+    if stream is not None:
+        stream.write("\n")
+    out = []
+    for mem in members:
+        r = _summarise(mem.path, transient, mem.t0)
+        if mem.failed is not None:
+            r = r._replace(eta_r=float("nan"), eta_r_err=float("nan"))
+        out.append(r)
+    return out
+
+
+def _chunk(model, states, params, active, n_steps, n_dev):
+    m = len(active)
+    if n_dev <= 1:
+        return ensemble_chunk(model, states, params, jnp.asarray(active), n_steps)
+    pad = (-m) % n_dev
+    if pad:  # pad with frozen copies of member 0
+        states = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[:1], pad, axis=0)]), states)
+        params = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[:1], pad, axis=0)]), params)
+        active = np.concatenate([active, np.zeros(pad, bool)])
+    new, rec = _sharded_chunk(model, n_steps, n_dev)(states, params, jnp.asarray(active))
+    if pad:
+        new = jax.tree.map(lambda x: x[:m], new)
+        rec = jax.tree.map(lambda x: x[:, :m], rec)
+    return new, rec
