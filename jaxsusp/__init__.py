@@ -17,7 +17,11 @@ from .lees_edwards import Box as Box  # noqa: E402
 from .runner import RunResult as RunResult  # noqa: E402
 from .runner import run as run  # noqa: E402
 from .scene import Scene as Scene  # noqa: E402
+from .ensemble import run_ensemble as run_ensemble  # noqa: E402
+from .sweep import SweepResult as SweepResult  # noqa: E402
+from .sweep import phi_sweep as phi_sweep  # noqa: E402
+from .sweep import sweep as sweep  # noqa: E402
 
 __version__ = "0.1.0"
 
-__all__ = ["sizes", "lees_edwards", "neighbours", "packing", "Box", "Scene", "run", "RunResult", "x64_enabled", "__version__"]
+__all__ = ["sizes", "lees_edwards", "neighbours", "packing", "Box", "Scene", "run", "RunResult", "run_ensemble", "sweep", "phi_sweep", "SweepResult", "x64_enabled", "__version__"]

@@ -8,6 +8,8 @@
 * ``jaxsusp analyse RUN.h5 [...]`` — per run φ, f_rig, χ, η_r (table + figures).
 * ``jaxsusp run CONFIG.toml`` — one run described by a TOML file (schema in
   docs/conventions.md, "Run configuration"); resumes if its output exists.
+* ``jaxsusp sweep SWEEP.toml`` — a grid of runs as ensembles, locally or on a
+  Dask cluster (schema in docs/conventions.md, "Sweep configuration"); resumes.
 """
 
 from __future__ import annotations
@@ -121,6 +123,20 @@ def _run(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from .sweep import load_config, sweep_from_config
+
+    cfg = load_config(args.config)
+    if args.dask_scheduler:
+        cfg["sweep"]["dask_scheduler"] = args.dask_scheduler
+    if args.dask_local_workers:
+        cfg["sweep"]["dask_local_workers"] = args.dask_local_workers
+    res = sweep_from_config(cfg, progress=not args.quiet)
+    print(res.table())
+    print(f"index: {res.index}")
+    return 0 if all(r["status"] == "done" for r in res.rows) else 1
+
+
 def _simulate_demo(args) -> int:
     import h5py
     import matplotlib
@@ -184,12 +200,19 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("run", help="run a scene described by a TOML file")
     r.add_argument("config")
     r.add_argument("--quiet", action="store_true")
+    w = sub.add_parser("sweep", help="run a grid of scenes (ensembles; local or Dask) described by a TOML file")
+    w.add_argument("config")
+    w.add_argument("--dask-scheduler", default=None, help="address of a running Dask scheduler (tcp://host:8786)")
+    w.add_argument("--dask-local-workers", type=int, default=None, help="start a LocalCluster with this many workers")
+    w.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:
         if args.command == "demo":
             return _demo(args) if args.packing_only else _simulate_demo(args)
         if args.command == "run":
             return _run(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "analyse":
             from analysis.cli import analyse
 

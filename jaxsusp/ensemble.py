@@ -161,18 +161,25 @@ def _take(tree, k):
 
 
 def _common_spec(specs: list[nb.NeighbourSpec], states: list[SimState]) -> nb.NeighbourSpec:
-    """One spec valid for every member: the finest grid that fits all boxes, the largest capacities."""
-    if all(s == specs[0] for s in specs):
-        return specs[0]
+    """One spec valid for every member: the finest grid that fits all boxes, the largest capacities.
+
+    Members whose spec already is the result keep their lists (a resumed ensemble continues bit for bit)."""
+    def grow(spec):
+        return replace(
+            spec,
+            capacity=max([spec.capacity] + [s.capacity for s in specs]),
+            cell_capacity=max([spec.cell_capacity] + [s.cell_capacity for s in specs]) if spec.method == "cell" else 0,
+        )
+
+    def shape(s):
+        return replace(s, capacity=0, cell_capacity=0)
+
+    if all(shape(s) == shape(specs[0]) for s in specs):
+        return grow(specs[0])
     n = specs[0].n
     rmax = max(float(jnp.max(s.radii)) for s in states)
     boxes = [s.box for s in states]
-    spec = nb.make_spec(n, rmax, boxes, specs[0].h_cut, specs[0].skin)
-    return replace(
-        spec,
-        capacity=max([spec.capacity] + [s.capacity for s in specs]),
-        cell_capacity=max([spec.cell_capacity] + [s.cell_capacity for s in specs]) if spec.method == "cell" else 0,
-    )
+    return grow(nb.make_spec(n, rmax, boxes, specs[0].h_cut, specs[0].skin))
 
 
 def _relist(spec: nb.NeighbourSpec, state: SimState) -> SimState:
