@@ -131,7 +131,7 @@ def _sharded_chunk(model: DynamicsModel, n_steps: int, n_dev: int):
             partial(_chunk_body, model, n_steps=n_steps), mesh=mesh,
             in_specs=(m, m, m), out_specs=(m, PartitionSpec(None, "m")), **kw,
         )  # fmt: skip
-        _sharded_cache[key] = jax.jit(f)
+        _sharded_cache[key] = (jax.jit(f), jax.sharding.NamedSharding(mesh, m))
     return _sharded_cache[key]
 
 
@@ -378,7 +378,10 @@ def _chunk(model, states, params, active, n_steps, n_dev):
         states = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[:1], pad, axis=0)]), states)
         params = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[:1], pad, axis=0)]), params)
         active = np.concatenate([active, np.zeros(pad, bool)])
-    new, rec = _sharded_chunk(model, n_steps, n_dev)(states, params, jnp.asarray(active))
+    f, sharding = _sharded_chunk(model, n_steps, n_dev)
+    # commit the inputs to the member sharding: fed-back outputs then hit the same compiled program
+    states, params, active = jax.device_put((states, params, jnp.asarray(active)), sharding)
+    new, rec = f(states, params, active)
     if pad:
         new = jax.tree.map(lambda x: x[:m], new)
         rec = jax.tree.map(lambda x: x[:, :m], rec)
