@@ -1,6 +1,7 @@
 """Wall time per step and per unit strain of stress-controlled shear (paper's mode).
 
     python benchmarks/bench_dynamics.py [--n 1000] [--phi 0.76 0.78] [--sigma 100] [--steps 200]
+                                        [--disp-max 1e-3] [--cg-rtol 1e-8]
 
 Scene: bidisperse twin of the α = 0.133 normal row, μ = 0.5, k_n = 2000, LF-DEM
 defaults (forward Euler, disp_max 1e-3). The packing is first sheared for
@@ -34,12 +35,16 @@ def main():
     ap.add_argument("--sigma", type=float, default=100.0)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--warmup", type=int, default=300)
+    ap.add_argument("--disp-max", type=float, default=1e-3)
+    ap.add_argument("--cg-rtol", type=float, default=1e-8)
     args = ap.parse_args()
-    print(f"# jax {jax.__version__} on {jax.default_backend()}, {os.cpu_count()} cores, float64")
+    print(f"# jax {jax.__version__} on {jax.default_backend()}, {os.cpu_count()} cores, float64, "
+          f"disp_max {args.disp_max:g}, cg_rtol {args.cg_rtol:g}")
     print(f"{'N':>6}{'phi':>6}{'ms/step':>9}{'CG it/step':>11}{'steps/strain':>13}{'s/strain':>10}{'contacts':>9}")
     chunk = 50
     for phi in args.phi:
-        sc = Scene(n=args.n, phi=phi, sigma=args.sigma, sizes="bidisperse-normal-0.2")
+        sc = Scene(n=args.n, phi=phi, sigma=args.sigma, sizes="bidisperse-normal-0.2", disp_max=args.disp_max,
+                   cg_rtol=args.cg_rtol)
         radii = sc.particle_radii()
         res = pack(radii, phi, seed=0)
         spec, nl = nb.allocate(res.positions, radii, res.box, h_cut=sc.h_cut, skin=sc.skin)

@@ -98,7 +98,7 @@ def main():
                 for s, p in zip(sts, prs):
                     jax.block_until_ready(run_chunk(model, s, p, args.chunk))
                 compile_s = time.perf_counter() - tc
-                walls, dstrain, lock = [], 0.0, (0.0, 0.0)
+                walls, dstrain = [], 0.0
                 cur = list(sts)
                 for _ in range(args.chunks):
                     tc = time.perf_counter()

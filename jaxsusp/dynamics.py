@@ -38,7 +38,7 @@ from .model import ForceModel, ForceParams
 from .repulsion import repulsive_forces
 from .resistance import _blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets, velocity_stresslets
 
-__all__ = ["ErrorCode", "DynamicsModel", "DynamicsParams", "SimState", "StepRecord", "Evaluation", "evaluate", "make_step", "init_state", "run_chunk", "ETA0"]
+__all__ = ["ErrorCode", "DynamicsModel", "DynamicsParams", "SimState", "StepRecord", "Evaluation", "evaluate", "make_step", "init_state", "run_chunk", "jitted_step", "stack_records", "ETA0"]
 
 ETA0 = 1.0 / (6.0 * jnp.pi)  # solvent viscosity in internal units (6πη₀ = 1)
 
@@ -358,8 +358,34 @@ def make_step(model: DynamicsModel):
     return step
 
 
-@partial(jax.jit, static_argnums=(0, 3))
+_jitted_steps: dict = {}
+
+
+def jitted_step(model: DynamicsModel):
+    """``jax.jit(make_step(model))``, cached per model."""
+    f = _jitted_steps.get(model)
+    if f is None:
+        f = _jitted_steps[model] = jax.jit(make_step(model))
+    return f
+
+
+@jax.jit
+def stack_records(recs):
+    """A list of per-step records → one record of stacked arrays (leading axis: steps)."""
+    return jax.tree.map(lambda *x: jnp.stack(x), *recs)
+
+
 def run_chunk(model: DynamicsModel, state: SimState, params: DynamicsParams, n_steps: int):
-    """``n_steps`` steps as one ``lax.scan``; returns the final state and stacked records."""
-    step = make_step(model)
-    return jax.lax.scan(lambda s, _: step(s, params), state, None, length=n_steps)
+    """``n_steps`` jitted steps; returns the final state and the stacked records.
+
+    The steps are dispatched from a host loop (asynchronously: no device sync per step), not as one
+    ``lax.scan``: XLA:CPU (jaxlib 0.10) deadlocks on a scan whose body holds the CG while loops once
+    the system is large (N = 8000, or an 8 × 1000 ensemble). The loop costs nothing measurable
+    (BENCHMARKS.md) and gives the same numbers.
+    """
+    step = jitted_step(model)
+    recs = []
+    for _ in range(int(n_steps)):
+        state, rec = step(state, params)
+        recs.append(rec)
+    return state, stack_records(recs)

@@ -10,7 +10,7 @@ convergence and overlap flags, HDF5 file and checkpoints (the format of
 
 Strategies (:func:`run_ensemble`, ``strategy=``):
 
-* ``"vmap"``: one jitted ``lax.scan`` over ``vmap``-ed steps. The neighbour
+* ``"vmap"``: one jitted ``vmap``-ed step, dispatched ``chunk`` times per chunk. The neighbour
   list has one capacity for all members (grown for all on any overflow) and
   is refreshed inside the step whenever any member's Verlet test fails (the
   others keep theirs). CG iterates until the slowest member has converged;
@@ -43,11 +43,20 @@ import numpy as np
 
 from . import neighbours as nb
 from .contact import remap_history
-from .dynamics import DynamicsModel, DynamicsParams, ErrorCode, SimState, _flag_overflow, _make_advance, _refresh
+from .dynamics import (
+    DynamicsModel,
+    DynamicsParams,
+    ErrorCode,
+    SimState,
+    _flag_overflow,
+    _make_advance,
+    _refresh,
+    stack_records,
+)
 from .runner import RunResult, _init_member, _snapshot, _summarise, _write_atomic, run
 from .scene import Scene
 
-__all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "ensemble_chunk", "run_ensemble"]
+__all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "ensemble_chunk", "ensemble_step", "run_ensemble"]
 
 Strategy = Literal["vmap", "shard", "sequential"]
 
@@ -89,33 +98,46 @@ def _select(mask, new, old):
     return jax.tree.map(lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b), new, old)
 
 
-def _chunk_body(model: DynamicsModel, states: SimState, params: DynamicsParams, active, n_steps: int):
-    advance = jax.vmap(_make_advance(model))
+def _step_body(model: DynamicsModel, states: SimState, params: DynamicsParams, active):
+    """One step of every member; members with ``active`` False keep their state."""
+    new, rec, stale = jax.vmap(_make_advance(model))(states, params)
+    stale = stale & active
     refresh = jax.vmap(partial(_refresh, model.spec))
-
-    def one(states, _):
-        new, rec, stale = advance(states, params)
-        stale = stale & active
-        new = jax.lax.cond(jnp.any(stale), lambda s: _select(stale, refresh(s), s), lambda s: s, new)
-        new, rec = jax.vmap(_flag_overflow)(new, rec)
-        return _select(active, new, states), rec
-
-    return jax.lax.scan(one, states, None, length=n_steps)
+    new = jax.lax.cond(jnp.any(stale), lambda s: _select(stale, refresh(s), s), lambda s: s, new)
+    new, rec = jax.vmap(_flag_overflow)(new, rec)
+    return _select(active, new, states), rec
 
 
-@partial(jax.jit, static_argnums=(0, 4))
+_ensemble_steps: dict = {}
+
+
+def ensemble_step(model: DynamicsModel):
+    """``step(states, params, active) -> (states, records)`` for a member axis, jitted and cached."""
+    f = _ensemble_steps.get(model)
+    if f is None:
+        f = _ensemble_steps[model] = jax.jit(partial(_step_body, model))
+    return f
+
+
 def ensemble_chunk(model: DynamicsModel, states: SimState, params: DynamicsParams, active, n_steps: int):
     """``n_steps`` steps of every member (leading axis M); members with ``active`` False are frozen.
 
-    Returns the final states and the records stacked as (n_steps, M)."""
-    return _chunk_body(model, states, params, active, n_steps)
+    Returns the final states and the records stacked as (n_steps, M). Steps are dispatched from a
+    host loop (see :func:`jaxsusp.dynamics.run_chunk` for why not ``lax.scan``)."""
+    step = ensemble_step(model)
+    active = jnp.asarray(active)
+    recs = []
+    for _ in range(int(n_steps)):
+        states, rec = step(states, params, active)
+        recs.append(rec)
+    return states, stack_records(recs)
 
 
 _sharded_cache: dict = {}
 
 
-def _sharded_chunk(model: DynamicsModel, n_steps: int, n_dev: int):
-    key = (model, n_steps, n_dev)
+def _sharded_step(model: DynamicsModel, n_dev: int):
+    key = (model, n_dev)
     if key not in _sharded_cache:
         from jax.sharding import Mesh, PartitionSpec
 
@@ -127,10 +149,7 @@ def _sharded_chunk(model: DynamicsModel, n_steps: int, n_dev: int):
             kw = {"check_rep": False}
         mesh = Mesh(np.array(jax.devices()[:n_dev]), ("m",))
         m = PartitionSpec("m")
-        f = shard_map(
-            partial(_chunk_body, model, n_steps=n_steps), mesh=mesh,
-            in_specs=(m, m, m), out_specs=(m, PartitionSpec(None, "m")), **kw,
-        )  # fmt: skip
+        f = shard_map(partial(_step_body, model), mesh=mesh, in_specs=(m, m, m), out_specs=(m, m), **kw)
         _sharded_cache[key] = (jax.jit(f), jax.sharding.NamedSharding(mesh, m))
     return _sharded_cache[key]
 
@@ -378,10 +397,15 @@ def _chunk(model, states, params, active, n_steps, n_dev):
         states = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[:1], pad, axis=0)]), states)
         params = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[:1], pad, axis=0)]), params)
         active = np.concatenate([active, np.zeros(pad, bool)])
-    f, sharding = _sharded_chunk(model, n_steps, n_dev)
+    f, sharding = _sharded_step(model, n_dev)
     # commit the inputs to the member sharding: fed-back outputs then hit the same compiled program
     states, params, active = jax.device_put((states, params, jnp.asarray(active)), sharding)
-    new, rec = f(states, params, active)
+    recs = []
+    new = states
+    for _ in range(int(n_steps)):
+        new, r = f(new, params, active)
+        recs.append(r)
+    rec = stack_records(recs)
     if pad:
         new = jax.tree.map(lambda x: x[:m], new)
         rec = jax.tree.map(lambda x: x[:, :m], rec)

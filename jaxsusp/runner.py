@@ -280,7 +280,7 @@ def run(
 
     ``snapshot_interval``: strain between snapshots (taken at the first chunk end
     past each mark); ``checkpoint_interval``: wall-clock seconds between atomic
-    checkpoints; ``chunk``: steps per jitted ``lax.scan``; ``transient``: strain
+    checkpoints; ``chunk``: steps between host checks (errors, snapshots, checkpoints); ``transient``: strain
     discarded before averaging η_r (default: the first half). With ``resume``
     an existing file of the same scene continues from its checkpoint.
     """

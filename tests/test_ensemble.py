@@ -54,12 +54,29 @@ def test_ensemble_members_match_single_runs(tmp_path):
     assert len({r.n_steps for r in ens}) > 1
 
 
-def test_ensemble_resume_continues_identically(tmp_path):
+def test_ensemble_resume_continues_identically(tmp_path, monkeypatch):
+    """Interrupt an ensemble after its 4th checkpoint write, resume: bit for bit the uninterrupted run."""
+    import jaxsusp.ensemble as ens
+
     scenes = _members()[:2]
     full = [tmp_path / f"f{k}.h5" for k in range(2)]
     part = [tmp_path / f"p{k}.h5" for k in range(2)]
     run_ensemble(scenes, 0.02, full, **KW)
-    run_ensemble(scenes, 0.01, part, **KW)
+    real, count = ens._write_atomic, [0]
+
+    class Killed(Exception):
+        pass
+
+    def write(*a, **k):
+        real(*a, **k)
+        count[0] += 1
+        if count[0] == 4:  # 2 initial files + both members after the first chunk
+            raise Killed
+
+    monkeypatch.setattr(ens, "_write_atomic", write)
+    with pytest.raises(Killed):
+        run_ensemble(scenes, 0.02, part, **KW)
+    monkeypatch.setattr(ens, "_write_atomic", real)
     again = run_ensemble(scenes, 0.02, part, **KW)
     for a, b in zip(full, part):
         with h5py.File(a) as fa, h5py.File(b) as fb:
