@@ -124,6 +124,12 @@ def _run(args) -> int:
 
 
 def _sweep(args) -> int:
+    if args.host_devices:
+        import os
+
+        # read when the CPU backend starts (first computation), which has not happened yet here
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "")
+                                   + f" --xla_force_host_platform_device_count={args.host_devices}").strip()
     from .sweep import load_config, sweep_from_config
 
     cfg = load_config(args.config)
@@ -204,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     w.add_argument("config")
     w.add_argument("--dask-scheduler", default=None, help="address of a running Dask scheduler (tcp://host:8786)")
     w.add_argument("--dask-local-workers", type=int, default=None, help="start a LocalCluster with this many workers")
+    w.add_argument("--host-devices", type=int, default=None,
+                   help="split the CPU into this many JAX devices (for strategy = 'shard' in [sweep])")
     w.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     try:

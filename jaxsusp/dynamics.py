@@ -346,7 +346,7 @@ def _flag_overflow(state: SimState, rec: StepRecord):
 
 
 def make_step(model: DynamicsModel):
-    """Return ``step(state, params) -> (state, StepRecord)`` (pure; jit/scan it)."""
+    """Return ``step(state, params) -> (state, StepRecord)`` (pure; jit it, or scan it for small N)."""
     advance = _make_advance(model)
 
     def step(state: SimState, p: DynamicsParams):

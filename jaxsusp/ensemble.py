@@ -56,9 +56,20 @@ from .dynamics import (
 from .runner import RunResult, _init_member, _snapshot, _summarise, _write_atomic, run
 from .scene import Scene
 
-__all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "ensemble_chunk", "ensemble_step", "run_ensemble"]
+__all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "default_strategy", "ensemble_chunk", "ensemble_step", "run_ensemble"]
 
-Strategy = Literal["vmap", "shard", "sequential"]
+Strategy = Literal["auto", "vmap", "shard", "sequential"]
+
+
+def default_strategy(n_members: int) -> str:
+    """The measured choice (BENCHMARKS.md, "Ensembles"): ``sequential`` on CPU (vmap reaches only
+    0.64× of it at M = 16, N = 1000; ``shard`` over forced host devices is 1.4-1.8× faster at
+    M = 4-8 but XLA:CPU deadlocked at 8 members of N = 1000 per device, so it is opt-in), ``vmap``
+    on one accelerator and ``shard`` over several."""
+    if jax.default_backend() == "cpu":
+        return "sequential"
+    return "shard" if len(jax.devices()) > 1 and n_members > 1 else "vmap"
+
 
 #: Scene fields that shape the compiled program: equal across an ensemble.
 STATIC_FIELDS = (
@@ -236,7 +247,7 @@ def run_ensemble(
     strain: float | Sequence[float],
     outs: Sequence,
     *,
-    strategy: Strategy = "vmap",
+    strategy: Strategy = "auto",
     snapshot_interval: float = 0.1,
     checkpoint_interval: float = 60.0,
     chunk: int = 100,
@@ -249,8 +260,8 @@ def run_ensemble(
 
     Same file format, snapshot, checkpoint and resume rules as :func:`jaxsusp.run`
     (a member whose file already reached its strain is not advanced again).
-    ``strategy``: ``"vmap"`` (default), ``"shard"`` (over ``devices`` local
-    devices, default all) or ``"sequential"``. Returns one :class:`RunResult`
+    ``strategy``: ``"auto"`` (:func:`default_strategy`), ``"vmap"``, ``"shard"``
+    (over ``devices`` local devices, default all) or ``"sequential"``. Returns one :class:`RunResult`
     per member, in order; a member that failed (non-finite state) has NaN η_r
     and its error is warned about, the others go on.
     """
@@ -268,8 +279,10 @@ def run_ensemble(
         raise ValueError(f"outs must have one path per scene ({m_total}), got {len(paths)}")
     if len(set(map(str, paths))) != m_total:
         raise ValueError("outs must be distinct paths")
-    if strategy not in ("vmap", "shard", "sequential"):
-        raise ValueError(f"strategy must be 'vmap', 'shard' or 'sequential', got {strategy!r}")
+    if strategy not in ("auto", "vmap", "shard", "sequential"):
+        raise ValueError(f"strategy must be 'auto', 'vmap', 'shard' or 'sequential', got {strategy!r}")
+    if strategy == "auto":
+        strategy = default_strategy(m_total)
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     kw = dict(snapshot_interval=snapshot_interval, checkpoint_interval=checkpoint_interval, chunk=chunk,

@@ -158,7 +158,7 @@ def sweep(
     out,
     transient: float | None = None,
     ensemble_size: int = 8,
-    strategy: Strategy = "vmap",
+    strategy: Strategy = "auto",
     snapshot_interval: float = 0.1,
     checkpoint_interval: float = 60.0,
     chunk: int = 100,

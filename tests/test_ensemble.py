@@ -16,7 +16,8 @@ from jaxsusp.dynamics import ErrorCode
 from jaxsusp.ensemble import check_compatible, run_ensemble
 
 BASE = dict(n=40, phi=0.74, sigma=100.0, sizes="bidisperse-normal-0.2", seed=3)
-KW = dict(chunk=40, checkpoint_interval=0.0, snapshot_interval=0.01)
+RUN_KW = dict(chunk=40, checkpoint_interval=0.0, snapshot_interval=0.01)
+KW = dict(RUN_KW, strategy="vmap")
 
 
 def _members():
@@ -46,7 +47,7 @@ def test_ensemble_members_match_single_runs(tmp_path):
     targets = [0.02, 0.01, 0.02]
     ens = run_ensemble(scenes, targets, [tmp_path / f"e{k}.h5" for k in range(3)], **KW)
     for k, (sc, t) in enumerate(zip(scenes, targets)):
-        solo = run(sc, t, tmp_path / f"s{k}.h5", **KW)
+        solo = run(sc, t, tmp_path / f"s{k}.h5", **RUN_KW)
         assert ens[k].n_steps == solo.n_steps
         assert ens[k].strain == pytest.approx(solo.strain, rel=1e-12)
         _compare(tmp_path / f"e{k}.h5", tmp_path / f"s{k}.h5", rtol=1e-10)
@@ -121,6 +122,17 @@ def test_ensemble_overflow_is_recovered_for_all_members(tmp_path, monkeypatch):
 def test_incompatible_members_are_refused(change, match):
     with pytest.raises(ValueError, match=match):
         check_compatible([Scene(**BASE), Scene(**{**BASE, **change})])
+
+
+def test_auto_strategy_is_the_measured_choice():
+    import jax
+
+    from jaxsusp.ensemble import default_strategy
+
+    if jax.default_backend() == "cpu":
+        assert default_strategy(8) == "sequential"
+    else:
+        assert default_strategy(1) == "vmap"
 
 
 def test_bad_arguments(tmp_path):

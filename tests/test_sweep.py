@@ -15,7 +15,8 @@ from jaxsusp import Scene, phi_sweep, run, sweep
 from jaxsusp.sweep import expand, group, load_config, members
 
 BASE = dict(n=40, sigma=100.0, sizes="bidisperse-normal-0.2", seed=3)
-KW = dict(chunk=40, checkpoint_interval=0.0, snapshot_interval=0.01)
+RUN_KW = dict(chunk=40, checkpoint_interval=0.0, snapshot_interval=0.01)
+KW = dict(RUN_KW, strategy="vmap")
 
 
 def _rheology(path, names=("strain", "sigma_xy", "shear_rate", "dt")):
@@ -60,7 +61,7 @@ def test_sweep_matches_single_runs_and_rerun_does_no_work(tmp_path):
     assert [m["status"] for m in index["members"]] == ["done", "done"]
     assert {m["ensemble"] for m in index["members"]} == {0}
     for row in res.rows:
-        solo = run(Scene(**{**BASE, "phi": row["scene"]["phi"]}), 0.01, tmp_path / f"solo{row['id']}.h5", **KW)
+        solo = run(Scene(**{**BASE, "phi": row["scene"]["phi"]}), 0.01, tmp_path / f"solo{row['id']}.h5", **RUN_KW)
         a, b = _rheology(tmp_path / "sw" / row["file"]), _rheology(solo.path)
         for k in a:
             np.testing.assert_allclose(a[k], b[k], rtol=1e-10, atol=1e-14)
@@ -83,6 +84,7 @@ def test_cli_sweep_resumes_after_sigkill(tmp_path):
         out = "OUT"
         strain = 0.03
         ensemble_size = 2
+        strategy = "vmap"
         chunk = 40
         checkpoint_interval = 0.0
         snapshot_interval = 0.01
