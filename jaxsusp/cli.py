@@ -101,14 +101,20 @@ def config_to_scene(cfg: dict):
         sc["radii"] = tuple(radii.tolist())
         sc.setdefault("n", radii.size)
         sc["sizes"] = None
-    run_cfg = dict(cfg.get("run", {}))
-    bad = set(run_cfg) - RUN_KEYS
-    if bad:
-        raise ValueError(f"unknown [run] keys {sorted(bad)}; allowed: {sorted(RUN_KEYS)}")
-    if "strain" not in run_cfg:
-        raise ValueError("[run] needs strain = <total strain>")
-    run_cfg.setdefault("out", "out/run.h5")
+    run_cfg = settings_table(cfg, "run", RUN_KEYS, "out/run.h5")
     return Scene.from_dict(sc), run_cfg
+
+
+def settings_table(cfg: dict, name: str, allowed: set, default_out: str) -> dict:
+    """The ``[name]`` table of a config: only ``allowed`` keys, ``strain`` required, ``out`` defaulted."""
+    table = dict(cfg.get(name, {}))
+    bad = set(table) - allowed
+    if bad:
+        raise ValueError(f"unknown [{name}] keys {sorted(bad)}; allowed: {sorted(allowed)}")
+    if "strain" not in table:
+        raise ValueError(f"[{name}] needs strain = <total strain>")
+    table.setdefault("out", default_out)
+    return table
 
 
 def _run(args) -> int:

@@ -242,19 +242,13 @@ def phi_sweep(scene: Scene, phis: Sequence[float], strain: float, out, **kw) -> 
 
 def load_config(path) -> dict:
     """Parse a sweep TOML file: tables [sweep] (run settings), [scene] (base) and [grid] (lists)."""
-    from .cli import _load_toml
+    from .cli import _load_toml, settings_table
 
     cfg = _load_toml(path)
     unknown = set(cfg) - {"sweep", "scene", "grid"}
     if unknown:
         raise ValueError(f"unknown sweep config tables {sorted(unknown)}; allowed: [sweep], [scene], [grid]")
-    sw = dict(cfg.get("sweep", {}))
-    bad = set(sw) - SWEEP_KEYS
-    if bad:
-        raise ValueError(f"unknown [sweep] keys {sorted(bad)}; allowed: {sorted(SWEEP_KEYS)}")
-    if "strain" not in sw:
-        raise ValueError("[sweep] needs strain = <total strain per member>")
-    sw.setdefault("out", "out/sweep")
+    sw = settings_table(cfg, "sweep", SWEEP_KEYS, "out/sweep")
     return dict(sweep=sw, scene=dict(cfg.get("scene", {})), grid=dict(cfg.get("grid", {})))
 
 
