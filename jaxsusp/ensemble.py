@@ -53,7 +53,7 @@ from .dynamics import (
     _refresh,
     stack_records,
 )
-from .runner import RunResult, _init_member, _snapshot, _summarise, _write_atomic, run
+from .runner import RunResult, _grow_for_overflow, _init_member, _snapshot, _summarise, _write_atomic, run
 from .scene import Scene
 
 __all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "default_strategy", "ensemble_chunk", "ensemble_step", "run_ensemble"]
@@ -212,25 +212,22 @@ def _common_spec(specs: list[nb.NeighbourSpec], states: list[SimState]) -> nb.Ne
     return grow(nb.make_spec(n, rmax, boxes, specs[0].h_cut, specs[0].skin))
 
 
-def _relist(spec: nb.NeighbourSpec, state: SimState) -> SimState:
-    """Rebuild one member's list with ``spec`` (contact history carried over)."""
-    _, nl = nb.rebuild(spec, state.positions, state.radii, state.box, max_tries=1)
-    return state._replace(nlist=nl, stretch=remap_history(state.nlist, nl, state.stretch))
-
-
-def _grow_all(spec: nb.NeighbourSpec, states: SimState) -> tuple[nb.NeighbourSpec, SimState]:
-    """Larger common capacity after an overflow of any member; every list rebuilt from ``states``."""
-    new_spec, nl = nb.rebuild(spec, states.positions, states.radii, states.box, batched=True)
-    if new_spec == spec:
-        # the overflow happened later in the chunk: grow ahead of it
-        new_spec = replace(
-            spec,
-            capacity=nb._bucket(1.25 * max(spec.capacity, int(np.max(np.asarray(nl.count)))) + 1),
-            cell_capacity=spec.cell_capacity + 2 if spec.method == "cell" else 0,
-        )
-        new_spec, nl = nb.rebuild(new_spec, states.positions, states.radii, states.box, batched=True)
-    stretch = jax.vmap(remap_history)(states.nlist, nl, states.stretch)
-    return new_spec, states._replace(nlist=nl, stretch=stretch)
+def _relist_all(spec: nb.NeighbourSpec, states: list[SimState], specs: list[nb.NeighbourSpec]):
+    """Every member on ``spec`` (lists rebuilt, contact history carried over, where its own spec
+    differs); if a rebuild needs more capacity, the grown spec is used for all. Returns (spec, states)."""
+    while True:
+        out = []
+        for st, sp in zip(states, specs):
+            if sp == spec:
+                out.append(st)
+                continue
+            grown, nl = nb.rebuild(spec, st.positions, st.radii, st.box)
+            if grown != spec:
+                spec = grown
+                break
+            out.append(st._replace(nlist=nl, stretch=remap_history(st.nlist, nl, st.stretch)))
+        else:
+            return spec, out
 
 
 def _progress(n_done, n_total, min_strain, steps, t0, stream):
@@ -306,7 +303,7 @@ def run_ensemble(
         states.append(st)
         specs.append(sp)
     spec = _common_spec(specs, states)
-    states = [s if sp == spec else _relist(spec, s) for s, sp in zip(states, specs)]
+    spec, states = _relist_all(spec, states, specs)
     model, _ = scenes[0].dynamics(spec)
     params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]) for sc in scenes]
 
@@ -344,7 +341,7 @@ def run_ensemble(
             if tries > 4:
                 raise RuntimeError(f"ensemble: unrecoverable errors {[repr(ErrorCode(int(e))) for e in errs]}")
             if np.any(errs & int(ErrorCode.PAIR_OVERFLOW)):
-                spec, start = _grow_all(spec, start)
+                spec, start = _grow_for_overflow(spec, start, batched=True)
                 model = replace(model, spec=spec)
             cg_bad = (errs & int(ErrorCode.CG_NOT_CONVERGED)) > 0
             if np.any(cg_bad):

@@ -199,19 +199,24 @@ def _snapshot(model: DynamicsModel, params: DynamicsParams, state: SimState) -> 
     }
 
 
-def _grow_for_overflow(spec, state: SimState):
-    """Re-allocate the neighbour list of ``state`` with a larger capacity (history remapped)."""
-    new_spec, nl = nb.rebuild(replace(spec, capacity=spec.capacity), state.positions, state.radii, state.box)
+def _grow_for_overflow(spec, state: SimState, batched: bool = False):
+    """Re-allocate the neighbour list of ``state`` with a larger capacity (history remapped).
+
+    ``batched``: ``state`` is a stacked ensemble; one larger capacity serves every member."""
+    def build(sp):
+        return nb.rebuild(sp, state.positions, state.radii, state.box, batched=batched)
+
+    new_spec, nl = build(spec)
     if new_spec.capacity <= spec.capacity:
         # the overflow happened later in the chunk: grow both capacities ahead of it
         new_spec = replace(
             new_spec,
-            capacity=nb._bucket(1.25 * max(spec.capacity, int(nl.count)) + 1),
+            capacity=nb._bucket(1.25 * max(spec.capacity, int(np.max(np.asarray(nl.count)))) + 1),
             cell_capacity=new_spec.cell_capacity + 2 if new_spec.method == "cell" else 0,
         )
-        new_spec, nl = nb.rebuild(new_spec, state.positions, state.radii, state.box)
-    stretch = remap_history(state.nlist, nl, state.stretch)
-    return new_spec, state._replace(nlist=nl, stretch=stretch)
+        new_spec, nl = build(new_spec)
+    remap = jax.vmap(remap_history) if batched else remap_history
+    return new_spec, state._replace(nlist=nl, stretch=remap(state.nlist, nl, state.stretch))
 
 
 def _init_member(scene: Scene, path: Path, resume: bool, dtype):
