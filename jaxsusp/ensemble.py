@@ -359,6 +359,7 @@ def run_ensemble(
             states1 = states1._replace(errors=states1.errors & jnp.asarray(clear))
         batch_states = states1
         rec_np = jax.tree.map(np.asarray, rec)
+        strain_now = np.asarray(batch_states.box.strain)
         now = time.perf_counter()
         write_all = now - last_ckpt >= checkpoint_interval
         for b, k in enumerate(batch):
@@ -372,8 +373,10 @@ def run_ensemble(
                               stacklevel=2)
                 continue
             mem.rows.append(jax.tree.map(lambda x: x[:, b], rec_np))
+            s_now = float(strain_now[b])
+            if s_now < mem.next_snap and not (write_all or s_now >= mem.target):
+                continue  # nothing to write: the state stays on the device
             st = _take(batch_states, b)
-            s_now = float(st.box.strain)
             if s_now >= mem.next_snap:
                 mem.snaps.append(_snapshot(model, _take(batch_params, b), st))
                 while mem.next_snap <= s_now:
