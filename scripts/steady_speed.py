@@ -1,0 +1,68 @@
+"""Measured steady-state cost per unit strain and steady η_r: the LF-DEM bar's scene.
+
+    python scripts/steady_speed.py [--n 1000] [--phi 0.78] [--sigma 100] [--kn 2000] [--ratio 1.4]
+                                   [--transient 1] [--strain 3] [--disp-max 1e-3] [--cg-rtol 1e-8]
+                                   [--out out/speed]
+
+Scene: the bar's system (bidisperse 1:ratio, equal numbers, smaller radius 1; μ = 0.5). The run goes
+to ``--transient`` first, then continues (from the file's checkpoint) to ``--strain``: the second leg
+is timed, so compilation and the transient are not in the per-strain cost. For a one-core figure
+comparable with LF-DEM's, run it as
+``taskset -c 0 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``.
+"""
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+import jaxsusp  # noqa: F401
+from jaxsusp import Scene, run
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--phi", type=float, default=0.78)
+    ap.add_argument("--sigma", type=float, default=100.0)
+    ap.add_argument("--kn", type=float, default=2000.0)
+    ap.add_argument("--ratio", type=float, default=1.4)
+    ap.add_argument("--transient", type=float, default=1.0)
+    ap.add_argument("--strain", type=float, default=3.0)
+    ap.add_argument("--disp-max", type=float, default=1e-3)
+    ap.add_argument("--cg-rtol", type=float, default=1e-8)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="out/speed")
+    args = ap.parse_args()
+    if not 0 < args.transient < args.strain:
+        raise SystemExit("need 0 < --transient < --strain")
+    rng = np.random.default_rng(args.seed)
+    radii = np.where(np.arange(args.n) < args.n // 2, 1.0, args.ratio)
+    rng.shuffle(radii)
+    sc = Scene(n=args.n, phi=args.phi, sigma=args.sigma, kn=args.kn, sizes=None, radii=tuple(radii), disp_max=args.disp_max,
+               cg_rtol=args.cg_rtol, seed=args.seed)
+    path = Path(args.out) / (f"n{args.n}_phi{args.phi:.3f}_s{args.sigma:g}_disp{args.disp_max:g}"
+                             f"_cg{args.cg_rtol:g}.h5")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    threads = os.environ.get("XLA_FLAGS", "")
+    print(f"# {path}  cores visible {len(os.sched_getaffinity(0))}  XLA_FLAGS={threads!r}", flush=True)
+    leg1 = run(sc, args.transient, path, transient=0.0, progress=False)
+    t = time.perf_counter()
+    leg2 = run(sc, args.strain, path, transient=args.transient, progress=False)
+    wall = time.perf_counter() - t
+    with h5py.File(path, "r") as f:
+        strain = f["rheology/strain"][:]
+    # Steps taken in the timed leg (from the transient's end to the final strain).
+    steps = leg2.n_steps - leg1.n_steps
+    dstrain = float(strain[-1]) - leg1.strain
+    print(f"disp_max {args.disp_max:g} cg_rtol {args.cg_rtol:g}: eta_r = {leg2.eta_r:.1f} ± {leg2.eta_r_err:.1f} "
+          f"(strain {args.transient:g}-{strain[-1]:.2f}); timed leg: {steps} steps over strain {dstrain:.3f}: "
+          f"{1e3 * wall / steps:.2f} ms/step, {steps / dstrain:.0f} steps/strain, {wall / dstrain:.0f} s/strain "
+          f"(first leg incl. compilation {leg1.seconds:.0f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
