@@ -163,3 +163,17 @@ def test_config_errors(tmp_path):
     p.write_text("[sweep]\nstrain=1\n[grids]\nphi=[0.7]\n")
     with pytest.raises(ValueError, match="grids"):
         load_config(p)
+
+
+@pytest.mark.parametrize("name", ["paper_rheology_n500.toml", "paper_rheology_n1000.toml"])
+def test_shipped_paper_configs_describe_the_issue_scenes(name):
+    from pathlib import Path
+
+    cfg = load_config(Path(__file__).parents[1] / "examples" / name)
+    scenes = expand(cfg["scene"], cfg["grid"])
+    assert len(scenes) == 10
+    assert {s.sizes for s in scenes} == {"normal-0.2", "bidisperse-normal-0.2"}
+    assert sorted({s.phi for s in scenes}) == [0.70, 0.73, 0.75, 0.77, 0.78]
+    assert all((s.sigma, s.kn, s.mu, s.n) == (25.0, 2000.0, 0.5, int(name.split("_n")[1].split(".")[0]))
+               for s in scenes)
+    assert cfg["sweep"]["strain"] > cfg["sweep"]["transient"] > 0
