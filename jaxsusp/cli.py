@@ -83,7 +83,7 @@ def _load_toml(path):
         return tomllib.load(f)
 
 
-RUN_KEYS = {"strain", "out", "snapshot_interval", "checkpoint_interval", "transient", "chunk"}
+RUN_KEYS = {"strain", "out", "snapshot_interval", "checkpoint_interval", "transient", "chunk", "overlap_max"}
 
 
 def config_to_scene(cfg: dict):

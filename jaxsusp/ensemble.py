@@ -53,7 +53,8 @@ from .dynamics import (
     _refresh,
     stack_records,
 )
-from .runner import RunResult, _grow_for_overflow, _init_member, _snapshot, _summarise, _write_atomic, run
+from .runner import (RunResult, _check_overlap_max, _grow_for_overflow, _init_member, _OverlapWatch, _snapshot, _summarise,
+                     _write_atomic, run)
 from .scene import Scene
 
 __all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "default_strategy", "ensemble_chunk", "ensemble_step", "run_ensemble"]
@@ -252,13 +253,15 @@ def run_ensemble(
     resume: bool = True,
     progress: bool | None = None,
     devices: int | None = None,
+    overlap_max: float = 0.1,
 ) -> list[RunResult]:
     """Simulate every scene of ``scenes`` to its ``strain`` together; member k writes ``outs[k]``.
 
     Same file format, snapshot, checkpoint and resume rules as :func:`jaxsusp.run`
     (a member whose file already reached its strain is not advanced again).
     ``strategy``: ``"auto"`` (:func:`default_strategy`), ``"vmap"``, ``"shard"``
-    (over ``devices`` local devices, default all) or ``"sequential"``. Returns one :class:`RunResult`
+    (over ``devices`` local devices, default all) or ``"sequential"``. ``overlap_max``: as in
+    :func:`jaxsusp.run` (excursions reported per member). Returns one :class:`RunResult`
     per member, in order; a member that failed (non-finite state) has NaN η_r
     and its error is warned about, the others go on.
     """
@@ -282,8 +285,9 @@ def run_ensemble(
         strategy = default_strategy(m_total)
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
+    overlap_max = _check_overlap_max(overlap_max)
     kw = dict(snapshot_interval=snapshot_interval, checkpoint_interval=checkpoint_interval, chunk=chunk,
-              transient=transient, resume=resume)
+              transient=transient, resume=resume, overlap_max=overlap_max)
     if strategy == "sequential":
         return [run(sc, t, p, progress=progress, **kw) for sc, t, p in zip(scenes, targets, paths)]
     n_dev = 1
@@ -305,7 +309,9 @@ def run_ensemble(
     spec = _common_spec(specs, states)
     spec, states = _relist_all(spec, states, specs)
     model, _ = scenes[0].dynamics(spec)
-    params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]) for sc in scenes]
+    params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]._replace(overlap_max=overlap_max))
+              for sc in scenes]
+    watches = [_OverlapWatch(overlap_max, f"ensemble member {k} ({p}): ") for k, p in enumerate(paths)]
 
     # fresh files: initial snapshot + checkpoint (as run() does)
     for mem, st, pr in zip(members, states, params):
@@ -352,10 +358,9 @@ def run_ensemble(
                               f" retrying with halved disp_max, maxiter {model.cg_maxiter}", RuntimeWarning, stacklevel=2)
             states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
             errs = np.asarray(states1.errors)
-        clear = np.uint32(~np.uint32(ErrorCode.OVERLAP_TOO_LARGE))
-        if np.any(errs & int(ErrorCode.OVERLAP_TOO_LARGE)):
-            bad = [batch[b] for b in np.flatnonzero(errs & int(ErrorCode.OVERLAP_TOO_LARGE))]
-            warnings.warn(f"ensemble: overlap above overlap_max for members {bad}", RuntimeWarning, stacklevel=2)
+        over = (errs & int(ErrorCode.OVERLAP_TOO_LARGE)) > 0
+        if np.any(over):
+            clear = np.uint32(~np.uint32(ErrorCode.OVERLAP_TOO_LARGE))
             states1 = states1._replace(errors=states1.errors & jnp.asarray(clear))
         batch_states = states1
         rec_np = jax.tree.map(np.asarray, rec)
@@ -374,6 +379,7 @@ def run_ensemble(
                 continue
             mem.rows.append(jax.tree.map(lambda x: x[:, b], rec_np))
             s_now = float(strain_now[b])
+            watches[k].update(bool(over[b]), s_now, float(np.max(rec_np.max_overlap[:, b])))
             if s_now < mem.next_snap and not (write_all or s_now >= mem.target):
                 continue  # nothing to write: the state stays on the device
             st = _take(batch_states, b)

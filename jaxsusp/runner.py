@@ -52,6 +52,36 @@ class SimulationError(RuntimeError):
     pass
 
 
+def _check_overlap_max(overlap_max: float) -> float:
+    v = float(overlap_max)
+    if not (math.isfinite(v) and 0.0 < v <= 1.0):
+        raise ValueError(f"overlap_max must be in (0, 1] (overlap / smaller radius), got {overlap_max}")
+    return v
+
+
+class _OverlapWatch:
+    """Reports each excursion of the maximum overlap above the bound once when it starts and once when
+    it ends (chunk granularity), instead of once per chunk. The per-step values are in the file."""
+
+    def __init__(self, bound: float, label: str = ""):
+        self.bound, self.label = bound, label
+        self.since: float | None = None
+        self.peak = 0.0
+
+    def update(self, over: bool, strain: float, peak: float):
+        if over and self.since is None:
+            self.since, self.peak = strain, peak
+            warnings.warn(f"{self.label}overlap above {self.bound:g} of the smaller radius near strain {strain:.4f} "
+                          f"(max {peak:.3g}); per-step values in /rheology/max_overlap, one more warning when it "
+                          f"falls back", RuntimeWarning, stacklevel=3)
+        elif over:
+            self.peak = max(self.peak, peak)
+        elif self.since is not None:
+            warnings.warn(f"{self.label}overlap back below {self.bound:g} near strain {strain:.4f} (excursion from "
+                          f"strain {self.since:.4f}, max {self.peak:.3g})", RuntimeWarning, stacklevel=3)
+            self.since = None
+
+
 class RunResult(NamedTuple):
     """Outcome of :func:`run`. ``eta_r``: steady relative viscosity σ/(η₀⟨γ̇⟩) after the transient,
     ``eta_r_err`` its block-averaging error; ``path`` the HDF5 file."""
@@ -280,6 +310,7 @@ def run(
     transient: float | None = None,
     resume: bool = True,
     progress: bool | None = None,
+    overlap_max: float = 0.1,
 ) -> RunResult:
     """Simulate ``scene`` up to accumulated ``strain`` and write the HDF5 file ``out``.
 
@@ -287,7 +318,9 @@ def run(
     past each mark); ``checkpoint_interval``: wall-clock seconds between atomic
     checkpoints; ``chunk``: steps between host checks (errors, snapshots, checkpoints); ``transient``: strain
     discarded before averaging η_r (default: the first half). With ``resume``
-    an existing file of the same scene continues from its checkpoint.
+    an existing file of the same scene continues from its checkpoint. ``overlap_max``: the
+    overlap / smaller radius above which an excursion is reported (a warning when it starts and
+    when it ends; it does not change the dynamics).
     """
     if not isinstance(scene, Scene):
         raise ValueError("scene must be a jaxsusp.Scene")
@@ -296,6 +329,7 @@ def run(
         raise ValueError(f"strain must be > 0, got {strain}")
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
+    overlap_max = _check_overlap_max(overlap_max)
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     stream = sys.stderr if (progress if progress is not None else sys.stderr.isatty()) else None
@@ -304,7 +338,8 @@ def run(
 
     state, spec, next_snap = _init_member(scene, path, resume, dtype)
     model, params = scene.dynamics(spec)
-    params = jax.tree.map(lambda v: jnp.asarray(v, dtype), params)
+    params = jax.tree.map(lambda v: jnp.asarray(v, dtype), params._replace(overlap_max=overlap_max))
+    watch = _OverlapWatch(overlap_max)
 
     rows: list = []
     snaps: list = []
@@ -337,10 +372,9 @@ def run(
             err = ErrorCode(int(state1.errors))
         if err & ErrorCode.NONFINITE:
             raise SimulationError(f"non-finite state near step {int(start.step)} (strain {float(start.box.strain):.4f})")
-        if err & ErrorCode.OVERLAP_TOO_LARGE:
-            warnings.warn(f"overlap above {float(params.overlap_max)} of the smaller radius near strain "
-                          f"{float(state1.box.strain):.4f} (max {float(np.max(rec.max_overlap)):.3g})",
-                          RuntimeWarning, stacklevel=2)
+        over = bool(err & ErrorCode.OVERLAP_TOO_LARGE)
+        watch.update(over, float(state1.box.strain), float(np.max(rec.max_overlap)))
+        if over:
             state1 = state1._replace(errors=state1.errors & ~jnp.uint32(ErrorCode.OVERLAP_TOO_LARGE))
         state = state1
         rows.append(jax.tree.map(np.asarray, rec))

@@ -29,6 +29,7 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Sequence
 
+from .runner import _check_overlap_max
 from .ensemble import STATIC_FIELDS, Strategy, run_ensemble
 from .scene import Scene
 
@@ -36,7 +37,7 @@ __all__ = ["SweepMember", "SweepResult", "expand", "group", "load_config", "phi_
 
 _SCENE_FIELDS = {f.name for f in fields(Scene)}
 SWEEP_KEYS = {"out", "strain", "transient", "ensemble_size", "strategy", "snapshot_interval",
-              "checkpoint_interval", "chunk", "dask_scheduler", "dask_local_workers"}
+              "checkpoint_interval", "chunk", "overlap_max", "dask_scheduler", "dask_local_workers"}
 
 
 class SweepMember(NamedTuple):
@@ -162,6 +163,7 @@ def sweep(
     snapshot_interval: float = 0.1,
     checkpoint_interval: float = 60.0,
     chunk: int = 100,
+    overlap_max: float = 0.1,
     client=None,
     progress: bool | None = None,
 ) -> SweepResult:
@@ -183,6 +185,7 @@ def sweep(
     strain = float(strain)
     if not (math.isfinite(strain) and strain > 0):
         raise ValueError(f"strain must be > 0, got {strain}")
+    _check_overlap_max(overlap_max)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     varying = [k for k in (grid or {}) if len(grid[k]) > 1] if grid is not None else []
@@ -214,7 +217,7 @@ def sweep(
 
     save()
     kw = dict(strategy=strategy, snapshot_interval=snapshot_interval, checkpoint_interval=checkpoint_interval,
-              chunk=chunk, transient=transient, resume=True)
+              chunk=chunk, transient=transient, resume=True, overlap_max=overlap_max)
     if client is None:
         for t in tasks:
             kw_local = dict(kw, progress=progress)

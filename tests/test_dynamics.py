@@ -6,6 +6,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 
 import h5py
 import jax
@@ -242,3 +243,56 @@ def test_float32_run_resumes_in_float32(tmp_path):
         assert f["checkpoint/.positions"].dtype == np.float32
         assert f["rheology/sigma_xy"].dtype == np.float32
     assert np.isfinite(res.eta_r) and res.strain >= 0.02
+
+
+def _expected_excursions(path, chunk, bound):
+    """(starts, ends) an excursion monitor at chunk granularity must report, from the file's per-step overlaps."""
+    with h5py.File(path) as f:
+        ov = f["rheology/max_overlap"][()]
+    over = [bool(np.max(ov[i:i + chunk]) > bound) for i in range(0, ov.size, chunk)]
+    starts = sum(1 for k, o in enumerate(over) if o and (k == 0 or not over[k - 1]))
+    ends = sum(1 for k in range(1, len(over)) if over[k - 1] and not over[k])
+    return starts, ends, over
+
+
+def _count(records, text):
+    return sum(1 for w in records if issubclass(w.category, RuntimeWarning) and text in str(w.message))
+
+
+def test_overlap_excursions_are_reported_once_each_and_do_not_change_the_dynamics(tmp_path):
+    from jaxsusp.ensemble import run_ensemble
+
+    sc = Scene(n=60, phi=0.8, sigma=100.0, seed=5)
+    kw = dict(chunk=20, checkpoint_interval=0.0)
+    with warnings.catch_warnings(record=True) as quiet:
+        warnings.simplefilter("always")
+        run(sc, 0.04, tmp_path / "a.h5", overlap_max=1.0, **kw)
+    assert _count(quiet, "overlap") == 0
+    with h5py.File(tmp_path / "a.h5") as f:
+        ov = f["rheology/max_overlap"][()]
+    chunk_max = [np.max(ov[i:i + 20]) for i in range(0, ov.size, 20)]
+    bound = float(np.median(chunk_max))  # some chunks above, some below: several excursions
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        run(sc, 0.04, tmp_path / "b.h5", overlap_max=bound, **kw)
+    starts, ends, over = _expected_excursions(tmp_path / "b.h5", 20, bound)
+    # at least one excursion spans several chunks, so per-chunk warnings would be more than `starts`
+    assert 1 <= starts < sum(over)
+    assert _count(rec, "overlap above") == starts
+    assert _count(rec, "overlap back below") == ends
+    with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
+        for name in ("strain", "sigma_xy", "max_overlap"):
+            np.testing.assert_array_equal(a["rheology"][name][()], b["rheology"][name][()])
+    # the ensemble reports per member with the same rule
+    scenes = [sc, Scene(n=60, phi=0.79, sigma=100.0, seed=6)]
+    outs = [tmp_path / "e0.h5", tmp_path / "e1.h5"]
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        run_ensemble(scenes, 0.04, outs, strategy="vmap", overlap_max=bound, **kw)
+    for k, p in enumerate(outs):
+        s, e, _ = _expected_excursions(p, 20, bound)
+        assert _count(rec, f"member {k} ({p}): overlap above") == s
+        assert _count(rec, f"member {k} ({p}): overlap back below") == e
+    for bad in (0.0, -1.0, 2.0, float("nan")):
+        with pytest.raises(ValueError, match="overlap_max"):
+            run(sc, 0.01, tmp_path / "c.h5", overlap_max=bad)
