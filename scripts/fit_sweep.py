@@ -1,12 +1,14 @@
 """Steady η_r table, Maron-Pierce fits and a figure from a ``jaxsusp sweep`` output folder.
 
-    python scripts/fit_sweep.py OUT [--transient 1] [--by sizes] [--partial]
+    python scripts/fit_sweep.py OUT [--transient 1] [--by sizes] [--partial] [--fixed-b 2.0]
 
 Reads ``OUT/index.json`` and every member's HDF5 file; η_r is recomputed from the file with
 ``--transient`` (default: the sweep's), so members still running can be shown with ``--partial``
 (marked; never fitted). Members are grouped by the grid field ``--by``; each group with ≥ 3 finished
 φ values gets a Maron-Pierce fit (``analysis.rheology.fit_maron_pierce``). For each φ that two groups
-share, the difference of η_r in units of the combined error is printed. Writes ``OUT/fit.json`` and
+share, the difference of η_r in units of the combined error is printed. ``--fixed-b B`` adds a fit
+with the exponent fixed at B and the prefactor free (η_r = A(1 − φ/φ_J)^−B, weighted least squares in
+log η_r): it separates a constant factor in η_r (a unit choice) from the position of the pole. Writes ``OUT/fit.json`` and
 ``OUT/maron_pierce.png``.
 """
 
@@ -29,6 +31,7 @@ def main():
     ap.add_argument("--transient", type=float, default=None)
     ap.add_argument("--by", default="sizes")
     ap.add_argument("--partial", action="store_true", help="also list members that have not finished")
+    ap.add_argument("--fixed-b", type=float, default=None, help="also fit A and phi_J with b fixed")
     args = ap.parse_args()
     out = Path(args.out)
     index = json.loads((out / "index.json").read_text())
@@ -66,6 +69,20 @@ def main():
                          n_points=len(ok))
         print(f"Maron-Pierce {key} ({len(ok)} points): phi_J = {f.phi_J:.4f} ± {f.phi_J_err:.4f}, "
               f"b = {f.b:.3f} ± {f.b_err:.3f}")
+        if args.fixed_b is not None:
+            from scipy.optimize import curve_fit
+
+            x = np.array([r["phi"] for r in ok])
+            y = np.log([r["eta_r"] for r in ok])
+            w = np.array([r["eta_r_err"] / r["eta_r"] for r in ok])
+            model = lambda phi, ln_a, phi_j: ln_a - args.fixed_b * np.log(1 - phi / phi_j)  # noqa: E731
+            q, cov = curve_fit(model, x, y, p0=[0.0, max(x) + 0.04], sigma=w, absolute_sigma=True,
+                               bounds=([-5.0, max(x) + 1e-4], [5.0, 1.0]))
+            err = np.sqrt(np.diag(cov))
+            fits[key].update(fixed_b=args.fixed_b, A_fixed_b=float(np.exp(q[0])), A_fixed_b_err=float(np.exp(q[0]) * err[0]),
+                             phi_J_fixed_b=float(q[1]), phi_J_fixed_b_err=float(err[1]))
+            print(f"  b fixed at {args.fixed_b:g}: A = {np.exp(q[0]):.3f} ± {np.exp(q[0]) * err[0]:.3f}, "
+                  f"phi_J = {q[1]:.4f} ± {err[1]:.4f}")
     keys = list(groups)
     for i, a in enumerate(keys):
         for b in keys[i + 1:]:
