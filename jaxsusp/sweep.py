@@ -29,8 +29,8 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Sequence
 
-from .runner import _check_overlap_max
 from .ensemble import STATIC_FIELDS, Strategy, run_ensemble
+from .runner import _check_overlap_max
 from .scene import Scene
 
 __all__ = ["SweepMember", "SweepResult", "expand", "group", "load_config", "phi_sweep", "sweep", "sweep_from_config"]

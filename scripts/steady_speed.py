@@ -16,7 +16,6 @@ import os
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 import jaxsusp  # noqa: F401
@@ -53,13 +52,11 @@ def main():
     t = time.perf_counter()
     leg2 = run(sc, args.strain, path, transient=args.transient, progress=False)
     wall = time.perf_counter() - t
-    with h5py.File(path, "r") as f:
-        strain = f["rheology/strain"][:]
     # Steps taken in the timed leg (from the transient's end to the final strain).
     steps = leg2.n_steps - leg1.n_steps
-    dstrain = float(strain[-1]) - leg1.strain
+    dstrain = leg2.strain - leg1.strain
     print(f"disp_max {args.disp_max:g} cg_rtol {args.cg_rtol:g}: eta_r = {leg2.eta_r:.1f} ± {leg2.eta_r_err:.1f} "
-          f"(strain {args.transient:g}-{strain[-1]:.2f}); timed leg: {steps} steps over strain {dstrain:.3f}: "
+          f"(strain {args.transient:g}-{leg2.strain:.2f}); timed leg: {steps} steps over strain {dstrain:.3f}: "
           f"{1e3 * wall / steps:.2f} ms/step, {steps / dstrain:.0f} steps/strain, {wall / dstrain:.0f} s/strain "
           f"(first leg incl. compilation {leg1.seconds:.0f} s)", flush=True)
 
