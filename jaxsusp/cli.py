@@ -20,6 +20,8 @@ import sys
 import time
 from pathlib import Path
 
+from .config import RUN_KEYS, config_to_scene, load_toml as _load_toml, settings_table  # noqa: F401
+
 DEFAULT_SCENE = {"preset": "bidisperse-normal-0.2", "n": 200, "phi": 0.76, "sigma": 100.0, "strain": 1.0, "seed": 0}
 
 
@@ -72,49 +74,6 @@ def _demo(args) -> int:
     print(json.dumps(summary, indent=2))
     print(f"wrote {out / 'packing.h5'}, {out / 'summary.json'}, {out / 'packing.png'}")
     return 0 if res.converged else 1
-
-
-def _load_toml(path):
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
-    with open(path, "rb") as f:
-        return tomllib.load(f)
-
-
-RUN_KEYS = {"strain", "out", "snapshot_interval", "checkpoint_interval", "transient", "chunk", "overlap_max"}
-
-
-def config_to_scene(cfg: dict):
-    """(Scene, run kwargs) from a parsed TOML config with tables [scene] and [run]."""
-    import numpy as np
-
-    from .scene import Scene
-
-    unknown = set(cfg) - {"scene", "run"}
-    if unknown:
-        raise ValueError(f"unknown config tables {sorted(unknown)}; allowed: [scene], [run]")
-    sc = dict(cfg.get("scene", {}))
-    if "radii_file" in sc:
-        radii = np.loadtxt(sc.pop("radii_file"), dtype=float).ravel()
-        sc["radii"] = tuple(radii.tolist())
-        sc.setdefault("n", radii.size)
-        sc["sizes"] = None
-    run_cfg = settings_table(cfg, "run", RUN_KEYS, "out/run.h5")
-    return Scene.from_dict(sc), run_cfg
-
-
-def settings_table(cfg: dict, name: str, allowed: set, default_out: str) -> dict:
-    """The ``[name]`` table of a config: only ``allowed`` keys, ``strain`` required, ``out`` defaulted."""
-    table = dict(cfg.get(name, {}))
-    bad = set(table) - allowed
-    if bad:
-        raise ValueError(f"unknown [{name}] keys {sorted(bad)}; allowed: {sorted(allowed)}")
-    if "strain" not in table:
-        raise ValueError(f"[{name}] needs strain = <total strain>")
-    table.setdefault("out", default_out)
-    return table
 
 
 def _run(args) -> int:

@@ -93,6 +93,8 @@ class RunResult(NamedTuple):
     path: str
     seconds: float
     steps_per_strain: float
+    outcome: str = "done"  # "done" | "jammed" (shear rate collapsed, see run's jam_ratio)
+    jammed_strain: float = float("nan")
 
 
 def steady_mean(strain, values, weights=None, transient: float = 0.0, n_blocks: int = 8):
@@ -269,6 +271,44 @@ def _init_member(scene: Scene, path: Path, resume: bool, dtype):
     return state, spec, 0.0
 
 
+class _JamWatch:
+    """Shear jamming under stress control (chunk granularity; ``ratio = 0`` disables it).
+
+    Jammed: γ̇ stays below ``ratio`` × the largest chunk-mean γ̇ of the run (``ref``, kept across resumes)
+    through at least ``min_chunks`` consecutive chunks that together last at least the time in which
+    ``ref`` would shear the system by ``strain_window``. With ratio 1e-4 that is an apparent viscosity
+    10⁴ × the lowest of the run, held, instead of a run that steps forever at dt_max."""
+
+    def __init__(self, ratio: float, strain_window: float, ref: float | None = None, min_chunks: int = 5):
+        self.ratio, self.window, self.min_chunks = float(ratio), float(strain_window), int(min_chunks)
+        self.ref = float(ref) if ref else 0.0
+        self.slow_time, self.slow_chunks = 0.0, 0
+
+    def update(self, shear_rate: np.ndarray, dt: np.ndarray) -> bool:
+        """Feed one chunk's per-step γ̇ and dt; True once the run counts as jammed."""
+        if self.ratio <= 0:
+            return False
+        g = np.abs(np.asarray(shear_rate, dtype=np.float64))
+        dt = np.asarray(dt, dtype=np.float64)
+        mean = float(np.sum(g * dt) / max(np.sum(dt), 1e-300))
+        if self.ref > 0 and np.max(g) < self.ratio * self.ref:
+            self.slow_time += float(np.sum(dt))
+            self.slow_chunks += 1
+            return self.slow_chunks >= self.min_chunks and self.slow_time >= self.window / self.ref
+        self.slow_time, self.slow_chunks = 0.0, 0
+        self.ref = max(self.ref, mean)
+        return False
+
+
+def _check_jam(jam_ratio: float, jam_strain: float) -> tuple[float, float]:
+    r, w = float(jam_ratio), float(jam_strain)
+    if not (math.isfinite(r) and 0.0 <= r < 1.0):
+        raise ValueError(f"jam_ratio must be in [0, 1) (0 disables jamming detection), got {jam_ratio}")
+    if not (math.isfinite(w) and w > 0):
+        raise ValueError(f"jam_strain must be > 0 (strain window at the running shear rate), got {jam_strain}")
+    return r, w
+
+
 def _summarise(path: Path, transient: float | None, t0: float) -> RunResult:
     """Steady η_r = ⟨σ⟩/(η₀⟨γ̇⟩) (time-weighted, blocks in strain) from the file's rheology."""
     with h5py.File(path, "r") as f:
@@ -284,8 +324,16 @@ def _summarise(path: Path, transient: float | None, t0: float) -> RunResult:
     eta = float(s_mean / (float(ETA0) * g_mean)) if g_mean == g_mean else float("nan")
     eta_err = float(eta * g_err / abs(g_mean)) if g_mean == g_mean else float("nan")
     span = s[-1] - s[0] if total_steps > 1 else float("nan")
+    outcome, jammed = _outcome(path)
     return RunResult(eta, eta_err, float(s[-1]), int(total_steps), str(path), time.perf_counter() - t0,
-                     total_steps / span if span == span and span > 0 else float("nan"))
+                     total_steps / span if span == span and span > 0 else float("nan"), outcome, jammed)
+
+
+def _outcome(path: Path) -> tuple[str, float]:
+    """("done" | "jammed", strain at which it jammed) as recorded in the file's checkpoint."""
+    with h5py.File(path, "r") as f:
+        a = f["checkpoint"].attrs if "checkpoint" in f else {}
+        return str(a.get("outcome", "done")), float(a.get("jammed_strain", float("nan")))
 
 
 def _progress(done, target, eta, sps, t0, stream):
@@ -311,6 +359,8 @@ def run(
     resume: bool = True,
     progress: bool | None = None,
     overlap_max: float = 0.1,
+    jam_ratio: float = 1e-4,
+    jam_strain: float = 0.05,
 ) -> RunResult:
     """Simulate ``scene`` up to accumulated ``strain`` and write the HDF5 file ``out``.
 
@@ -321,6 +371,11 @@ def run(
     an existing file of the same scene continues from its checkpoint. ``overlap_max``: the
     overlap / smaller radius above which an excursion is reported (a warning when it starts and
     when it ends; it does not change the dynamics).
+
+    Shear jamming (stress control): when γ̇ stays below ``jam_ratio`` × its running value for the time
+    in which the flowing system would shear by ``jam_strain``, the run stops with
+    ``outcome="jammed"`` (recorded in the file; a resumed jammed file returns at once) and a
+    ``RuntimeWarning`` naming the strain and φ. ``jam_ratio=0`` disables the check.
     """
     if not isinstance(scene, Scene):
         raise ValueError("scene must be a jaxsusp.Scene")
@@ -330,6 +385,7 @@ def run(
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     overlap_max = _check_overlap_max(overlap_max)
+    jam_ratio, jam_strain = _check_jam(jam_ratio, jam_strain)
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     stream = sys.stderr if (progress if progress is not None else sys.stderr.isatty()) else None
@@ -340,6 +396,16 @@ def run(
     model, params = scene.dynamics(spec)
     params = jax.tree.map(lambda v: jnp.asarray(v, dtype), params._replace(overlap_max=overlap_max))
     watch = _OverlapWatch(overlap_max)
+    jam_ref = None
+    if resume and path.exists():
+        outcome, jammed_at = _outcome(path)
+        if outcome == "jammed":
+            warnings.warn(f"{path}: this run jammed at strain {jammed_at:.4f} (phi = {scene.phi}); not advanced",
+                          RuntimeWarning, stacklevel=2)
+            return _summarise(path, transient, t0)
+        with h5py.File(path, "r") as f:
+            jam_ref = f["checkpoint"].attrs.get("jam_ref_rate")
+    jam = _JamWatch(jam_ratio if scene.sigma is not None else 0.0, jam_strain, jam_ref)
 
     rows: list = []
     snaps: list = []
@@ -386,11 +452,21 @@ def run(
         eta_show = float(np.mean(rec.eta_r))
         sps = steps_done / max(time.perf_counter() - t0, 1e-9)
         _progress(float(state.box.strain), strain, eta_show, sps, t0, stream)
-        done = float(state.box.strain) >= strain
+        jammed = jam.update(np.asarray(rec.shear_rate), np.asarray(rec.dt))
+        done = jammed or float(state.box.strain) >= strain
         if done or time.perf_counter() - last_ckpt >= checkpoint_interval:
-            _write_atomic(path, scene, rows, snaps, state, spec, {"next_snapshot": next_snap})
+            meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref}
+            if jammed:
+                meta.update(outcome="jammed", jammed_strain=float(state.box.strain))
+            _write_atomic(path, scene, rows, snaps, state, spec, meta)
             rows, snaps = [], []
             last_ckpt = time.perf_counter()
+        if jammed:
+            warnings.warn(f"{path}: shear jammed at strain {float(state.box.strain):.4f} (phi = {scene.phi}, "
+                          f"sigma = {scene.sigma}): shear rate {float(state.shear_rate):.3g} below {jam_ratio:g} x "
+                          f"its running value {jam.ref:.3g}; run stopped, outcome 'jammed' recorded",
+                          RuntimeWarning, stacklevel=2)
+            break
     if stream is not None:
         stream.write("\n")
     return _summarise(path, transient, t0)

@@ -245,7 +245,7 @@ def phi_sweep(scene: Scene, phis: Sequence[float], strain: float, out, **kw) -> 
 
 def load_config(path) -> dict:
     """Parse a sweep TOML file: tables [sweep] (run settings), [scene] (base) and [grid] (lists)."""
-    from .cli import _load_toml, settings_table
+    from .config import load_toml as _load_toml, settings_table
 
     cfg = _load_toml(path)
     unknown = set(cfg) - {"sweep", "scene", "grid"}

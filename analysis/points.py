@@ -1,0 +1,131 @@
+"""One campaign point from its trajectory: the per-snapshot rigidity series and the row of statistics.
+
+Used by the rigidity campaigns (``scripts/rigidity_campaign.py``; data format ``results/rigidity/``,
+docs/conventions.md "Campaign data"). Everything here reads the HDF5 file through
+:mod:`analysis.trajectory`, so it needs nothing from the simulator.
+
+Per snapshot (steady state: strain ≥ ``transient``):
+
+* ``f_rig`` (boundary rule), ``f_rig_incl`` (every particle of a rigid cluster), ``n_rigid``,
+  ``n_contacts`` (frictional contacts), ``n_sliding``, ``largest_cluster`` (particles);
+* ``f_rig_lfdem``: the same snapshot with each sliding contact relabelled non-sliding with
+  probability ``LFDEM_RELABEL`` (the rate at which LF-DEM's written states mislabel sliding
+  contacts, ``../shared/reference/lfdem_n500/README.md``: 1 − 0.063/0.180), seeded per snapshot;
+* ``f_rig_nosliding``: every sliding contact relabelled (the bound of that artefact).
+
+Per point: means with errors from Sokal's τ_int (``analysis.critical``), χ = N Var(m) with a
+moving-block bootstrap error, Eq. 13 as written, η_r from the rheology (8 strain blocks), and the
+number of independent samples S/(2τ_int).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .critical import autocorrelation_time, order_parameter
+from .snapshots import STATE_NONSLIDING, STATE_SLIDING, analyze_snapshot
+from .trajectory import iter_snapshots, read_rheology
+
+__all__ = ["LFDEM_RELABEL", "SERIES_COLUMNS", "PointSeries", "point_series", "point_row", "steady_eta"]
+
+LFDEM_RELABEL = 1.0 - 0.063 / 0.180  # ≈ 0.65: fraction of sliding contacts LF-DEM writes as non-sliding
+
+SERIES_COLUMNS = (
+    "strain", "f_rig", "f_rig_incl", "n_rigid", "n_contacts", "n_sliding", "largest_cluster",
+    "f_rig_lfdem", "f_rig_nosliding",
+)  # fmt: skip
+
+
+class PointSeries(NamedTuple):
+    n_particles: int
+    columns: dict  # name -> (S,) array, SERIES_COLUMNS
+
+
+def _relabel(states: np.ndarray, rate: float, rng) -> np.ndarray:
+    st = states.copy()
+    sl = st == STATE_SLIDING
+    flip = sl & (rng.random(st.shape[0]) < rate)
+    st[flip] = STATE_NONSLIDING
+    return st
+
+
+def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL, seed: int = 0) -> PointSeries:
+    """Per-snapshot rigidity series of a trajectory over strain ≥ ``transient``."""
+    cols = {k: [] for k in SERIES_COLUMNS}
+    n = None
+    for k, snap in enumerate(iter_snapshots(path, min_strain=transient)):
+        n = snap.radii.shape[0]
+        r = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)
+        rng = np.random.default_rng([seed, k])
+        r_lf = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, _relabel(snap.states, relabel_rate, rng))
+        r_ns = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, _relabel(snap.states, 1.0, rng))
+        fr = snap.states > 0
+        cols["strain"].append(snap.strain)
+        cols["f_rig"].append(r.f_rig)
+        cols["f_rig_incl"].append(r.f_rig_all)
+        cols["n_rigid"].append(r.rigidity.n_rigid_particles)
+        cols["n_contacts"].append(int(fr.sum()))
+        cols["n_sliding"].append(int((snap.states == STATE_SLIDING).sum()))
+        cols["largest_cluster"].append(r.largest_cluster)
+        cols["f_rig_lfdem"].append(r_lf.f_rig)
+        cols["f_rig_nosliding"].append(r_ns.f_rig)
+    if n is None:
+        raise ValueError(f"{path}: no snapshot at strain >= {transient}")
+    return PointSeries(n, {k: np.asarray(v, dtype=float) for k, v in cols.items()})
+
+
+def steady_eta(path, transient: float, n_blocks: int = 8) -> tuple[float, float, float]:
+    """(η_r, error, steps per strain) over strain ≥ transient: ⟨σ⟩/(η₀⟨γ̇⟩), dt-weighted, strain blocks."""
+    rh = read_rheology(path)
+    s, g, sig, dt = rh["strain"], rh["shear_rate"], rh["sigma_xy"], rh["dt"]
+    m = s >= transient
+    if m.sum() < n_blocks:
+        return float("nan"), float("nan"), float("nan")
+    s, g, sig, dt = s[m], g[m], sig[m], dt[m]
+    eta0 = 1.0 / (6.0 * math.pi)
+    edges = np.linspace(s[0], s[-1], n_blocks + 1)
+    blk = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, n_blocks - 1)
+    gb = np.array([np.sum((g * dt)[blk == b]) / np.sum(dt[blk == b]) for b in range(n_blocks)])
+    sb = np.array([np.sum((sig * dt)[blk == b]) / np.sum(dt[blk == b]) for b in range(n_blocks)])
+    gm = np.sum(g * dt) / np.sum(dt)
+    eta = float(np.sum(sig * dt) / np.sum(dt) / (eta0 * gm))
+    eb = sb / (eta0 * gb)
+    err = float(np.std(eb, ddof=1) / math.sqrt(n_blocks))
+    return eta, err, float(m.sum() / max(s[-1] - s[0], 1e-300))
+
+
+def _mean_err(x: np.ndarray) -> tuple[float, float]:
+    if x.shape[0] < 2:
+        return float(np.mean(x)), float("nan")
+    a = autocorrelation_time(x)
+    return float(np.mean(x)), float(a.err_mean)
+
+
+def point_row(series: PointSeries, path, transient: float) -> dict:
+    """The statistics of one point (the ``points.csv`` columns that come from the trajectory)."""
+    c, n = series.columns, series.n_particles
+    op = order_parameter(c["f_rig"], n)
+    op_lf = order_parameter(c["f_rig_lfdem"], n)
+    op_ns = order_parameter(c["f_rig_nosliding"], n)
+    incl, incl_err = _mean_err(c["f_rig_incl"])
+    z, z_err = _mean_err(2.0 * c["n_contacts"] / n)
+    nc = np.maximum(c["n_contacts"], 1)
+    sl, sl_err = _mean_err(c["n_sliding"] / nc)
+    lc, lc_err = _mean_err(c["largest_cluster"] / n)
+    eta, eta_err, sps = steady_eta(path, transient)
+    return {
+        "strain_from": float(c["strain"][0]), "strain_to": float(c["strain"][-1]),
+        "n_snapshots": int(c["strain"].shape[0]),
+        "f_rig": op.f, "f_rig_err": op.f_err, "f_rig_incl": incl, "f_rig_incl_err": incl_err,
+        "chi": op.chi, "chi_err": op.chi_err, "chi_eq13": op.chi_eq13,
+        "tau_int": op.tau_int, "n_independent": op.n_snapshots / (2.0 * op.tau_int),
+        "z": z, "z_err": z_err, "sliding_fraction": sl, "sliding_fraction_err": sl_err,
+        "largest_cluster": lc, "largest_cluster_err": lc_err,
+        "eta_r": eta, "eta_r_err": eta_err, "steps_per_strain": sps,
+        "f_rig_lfdem": op_lf.f, "f_rig_lfdem_err": op_lf.f_err, "chi_lfdem": op_lf.chi, "chi_lfdem_err": op_lf.chi_err,
+        "f_rig_nosliding": op_ns.f, "f_rig_nosliding_err": op_ns.f_err,
+        "chi_nosliding": op_ns.chi, "chi_nosliding_err": op_ns.chi_err,
+    }  # fmt: skip

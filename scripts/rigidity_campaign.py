@@ -1,0 +1,245 @@
+"""A rigidity campaign: run its points one after the other, analyse each, commit the compact results.
+
+    python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--commit] [--max-hours H]
+    python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
+    python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files and status
+
+Run files (HDF5 with checkpoints) live outside the work tree, in ``[campaign] runs`` (default
+``~/jaxsusp-runs/<name>``); a rerun resumes every point from its checkpoint, and extending
+``strain`` in the config extends the finished points. Each finished point writes
+``results/<name>/series/<member>.csv`` and its row of ``results/<name>/points.csv`` (columns:
+docs/conventions.md, "Campaign data") and, with ``--commit``, commits just those files. A point that
+shear-jams is recorded with ``outcome = jammed`` and the campaign goes on. For a one-core run:
+``taskset -c 0 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``.
+
+Config: ``[campaign]`` (name, runs, strain, transient, snapshot_interval, checkpoint_interval,
+chunk), ``[scene]`` (base Scene fields; ``radius_scale = "rms"`` takes a = √⟨a²⟩ of the preset),
+and ``[[points]]`` tables, each with lists ``sizes`` and ``phi`` (and optionally any other Scene
+field as a list): points are run table by table, φ-major, in the order given.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import jaxsusp  # noqa: F401  (float64)
+from jaxsusp import Scene, run, sizes as jsizes
+from jaxsusp.config import load_toml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from analysis.points import SERIES_COLUMNS, point_row, point_series  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+KEY_COLUMNS = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale"]
+POINT_COLUMNS = KEY_COLUMNS + [
+    "strain_from", "strain_to", "n_snapshots", "f_rig", "f_rig_err", "f_rig_incl", "f_rig_incl_err",
+    "chi", "chi_err", "chi_eq13", "tau_int", "n_independent", "z", "z_err", "sliding_fraction",
+    "sliding_fraction_err", "largest_cluster", "largest_cluster_err", "eta_r", "eta_r_err",
+    "steps_per_strain", "f_rig_lfdem", "f_rig_lfdem_err", "chi_lfdem", "chi_lfdem_err", "f_rig_nosliding",
+    "f_rig_nosliding_err", "chi_nosliding", "chi_nosliding_err", "outcome", "jammed_strain",
+    "cpu_seconds", "disp_max", "cg_rtol", "mu", "series",
+]  # fmt: skip
+
+
+def rms_scale(sizes: str, n: int, seed: int) -> float:
+    r = jsizes.preset(sizes, n, seed=seed)
+    return float(1.0 / np.sqrt(np.mean(r**2)))
+
+
+def member_name(sc: Scene) -> str:
+    return (f"{sc.sizes}_sigma{sc.sigma:g}_kn{sc.kn:g}_n{sc.n}_phi{sc.phi:.4f}_seed{sc.seed}"
+            f"_rs{sc.radius_scale:.4f}")
+
+
+def expand(cfg: dict) -> list[Scene]:
+    base = dict(cfg.get("scene", {}))
+    out = []
+    for table in cfg.get("points", []):
+        table = dict(table)
+        if "sizes" not in table or "phi" not in table:
+            raise ValueError("every [[points]] table needs lists 'sizes' and 'phi'")
+        extra = {k: (v if isinstance(v, list) else [v]) for k, v in table.items() if k not in ("sizes", "phi")}
+        keys = list(extra)
+        for phi in table["phi"]:
+            for sz in table["sizes"]:
+                for combo in itertools.product(*(extra[k] for k in keys)):
+                    d = dict(base)
+                    d.update(dict(zip(keys, combo)))
+                    d.update(sizes=sz, phi=float(phi))
+                    if d.get("radius_scale") == "rms":
+                        d["radius_scale"] = rms_scale(sz, int(d.get("n", 200)), int(d.get("seed", 0)))
+                    out.append(Scene.from_dict(d))
+    return out
+
+
+def settings(cfg: dict) -> dict:
+    c = dict(cfg.get("campaign", {}))
+    name = c.get("name", "rigidity")
+    return {
+        "name": name,
+        "runs": Path(os.path.expanduser(c.get("runs", f"~/jaxsusp-runs/{name}"))),
+        "results": ROOT / "results" / name,
+        "strain": float(c.get("strain", 4.0)),
+        "transient": float(c.get("transient", 1.0)),
+        "snapshot_interval": float(c.get("snapshot_interval", 0.02)),
+        "checkpoint_interval": float(c.get("checkpoint_interval", 120.0)),
+        "chunk": int(c.get("chunk", 100)),
+    }
+
+
+def _read_points(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _write_csv(path: Path, columns, rows):
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _fmt(r.get(k, "")) for k in columns})
+    os.replace(tmp, path)
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return "nan" if not math.isfinite(v) else f"{v:.8g}"
+    return v
+
+
+def _key(row: dict) -> tuple:
+    return (row["sizes"], f"{float(row['sigma']):g}", f"{float(row['kn']):g}", int(row["n"]),
+            f"{float(row['phi']):.4f}", int(row["seed"]), f"{float(row['radius_scale']):.4f}")
+
+
+def _cpu_file(st, name) -> Path:
+    return st["runs"] / f"{name}.cpu.json"
+
+
+def _cpu_seconds(st, name) -> float:
+    p = _cpu_file(st, name)
+    return float(json.loads(p.read_text())["cpu_seconds"]) if p.exists() else 0.0
+
+
+def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
+    """Analyse a finished run file and write its series CSV and its points.csv row."""
+    name = member_name(sc)
+    res_dir = st["results"]
+    (res_dir / "series").mkdir(parents=True, exist_ok=True)
+    row = {"sizes": sc.sizes, "sigma": sc.sigma, "kn": sc.kn, "n": sc.n, "phi": sc.phi, "seed": sc.seed,
+           "radius_scale": sc.radius_scale, "outcome": outcome, "jammed_strain": jammed_strain,
+           "cpu_seconds": _cpu_seconds(st, name), "disp_max": sc.disp_max, "cg_rtol": sc.cg_rtol, "mu": sc.mu,
+           "series": f"series/{name}.csv"}
+    try:
+        ser = point_series(h5, st["transient"])
+    except ValueError:
+        ser = None  # jammed before the transient ended: no steady snapshots
+    if ser is not None:
+        cols = ser.columns
+        _write_csv(res_dir / "series" / f"{name}.csv", SERIES_COLUMNS,
+                   [{k: (int(cols[k][i]) if k.startswith("n_") or k == "largest_cluster" else float(cols[k][i]))
+                     for k in SERIES_COLUMNS} for i in range(cols["strain"].shape[0])])
+        if ser.columns["strain"].shape[0] >= 2:
+            row.update(point_row(ser, h5, st["transient"]))
+    else:
+        row["series"] = ""
+    pts = [r for r in _read_points(res_dir / "points.csv") if _key(r) != _key(row)]
+    pts.append({k: ("" if v is None else v) for k, v in row.items()})
+    pts.sort(key=lambda r: (r["sizes"], float(r["sigma"]), float(r["kn"]), int(r["n"]), float(r["radius_scale"]),
+                            float(r["phi"]), int(r["seed"])))
+    _write_csv(res_dir / "points.csv", POINT_COLUMNS, pts)
+    return row
+
+
+def commit(st, message: str):
+    rel = os.path.relpath(st["results"], ROOT)
+    for attempt in range(10):
+        a = subprocess.run(["git", "-C", str(ROOT), "add", "--", rel], capture_output=True, text=True)
+        c = subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", message, "--", rel],
+                           capture_output=True, text=True)
+        if a.returncode == 0 and (c.returncode == 0 or "nothing" in c.stdout + c.stderr):
+            return
+        time.sleep(5 + 5 * attempt)  # the index may be locked by a concurrent git command
+    print(f"# commit failed: {c.stderr.strip()}", flush=True)
+
+
+def cmd_run(cfg, args):
+    st = settings(cfg)
+    st["runs"].mkdir(parents=True, exist_ok=True)
+    t_end = time.time() + 3600.0 * args.max_hours if args.max_hours else None
+    for sc in expand(cfg):
+        name = member_name(sc)
+        if args.only and args.only not in name:
+            continue
+        if t_end is not None and time.time() > t_end:
+            print("# --max-hours reached", flush=True)
+            break
+        h5 = st["runs"] / f"{name}.h5"
+        print(f"# {name}: to strain {st['strain']:g}", flush=True)
+        c0, w0 = time.process_time(), time.perf_counter()
+        res = run(sc, st["strain"], h5, snapshot_interval=st["snapshot_interval"],
+                  checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"], transient=st["transient"],
+                  progress=False)
+        cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
+        _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
+        row = record(st, sc, h5, res.outcome, res.jammed_strain)
+        print(f"#   {res.outcome}: strain {res.strain:.3f}, eta_r {row.get('eta_r', float('nan')):.1f}, "
+              f"f_rig {row.get('f_rig', float('nan')):.4f}, chi {row.get('chi', float('nan')):.3f} "
+              f"± {row.get('chi_err', float('nan')):.3f}, wall {time.perf_counter() - w0:.0f} s, "
+              f"cpu total {cpu:.0f} s", flush=True)
+        if args.commit:
+            commit(st, f"{st['name']}: {name} ({res.outcome}, strain {res.strain:.2f})")
+
+
+def cmd_analyse(cfg, args):
+    st = settings(cfg)
+    from analysis.trajectory import read_scene  # noqa: F401
+    import h5py
+
+    for sc in expand(cfg):
+        h5 = st["runs"] / f"{member_name(sc)}.h5"
+        if not h5.exists():
+            continue
+        with h5py.File(h5, "r") as f:
+            a = f["checkpoint"].attrs
+            outcome, js = str(a.get("outcome", "done")), float(a.get("jammed_strain", float("nan")))
+        record(st, sc, h5, outcome, js)
+        print(f"# analysed {h5.name}", flush=True)
+
+
+def cmd_list(cfg, args):
+    st = settings(cfg)
+    for sc in expand(cfg):
+        h5 = st["runs"] / f"{member_name(sc)}.h5"
+        print(f"{member_name(sc)}  {'exists' if h5.exists() else '-'}")
+
+
+def main(argv=None):
+    from jaxsusp.config import command_parser
+
+    ap = command_parser(__doc__, {
+        "run": [("config", {}), ("--only", {"default": ""}), ("--commit", {"action": "store_true"}),
+                ("--max-hours", {"type": float, "default": 0.0})],
+        "analyse": [("config", {})],
+        "list": [("config", {})],
+    })  # fmt: skip
+    args = ap.parse_args(argv)
+    cfg = load_toml(args.config)
+    {"run": cmd_run, "analyse": cmd_analyse, "list": cmd_list}[args.command](cfg, args)
+
+
+if __name__ == "__main__":
+    main()
