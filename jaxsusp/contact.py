@@ -7,7 +7,9 @@ Paper Eqs. 4-5. For a pair with scaled gap h < 0 (overlap δ_ij = a_i + a_j − 
     tangential: F_t = K_t s t on i (−F_t on j), K_t = (k_t/k_n) K_n, with the
                 stretch s carried per contact along t = e_z × n;
     Coulomb:    |K_t s| ≤ μ F_n; beyond it the contact slides and s is
-                rescaled onto the cone (state SLIDING), else NON_SLIDING;
+                rescaled onto the cone (state SLIDING), else NON_SLIDING; a stretch
+                on the cone within 64 eps (relative) is SLIDING, so the label is a
+                property of the state: re-evaluating a rescaled stretch keeps it;
     torques:    a_i (n × F_t)_z on i and a_j (n × F_t)_z on j.
 
 The normal dashpot is implicit (in :mod:`jaxsusp.resistance`). In 2D the
@@ -40,6 +42,8 @@ __all__ = [
 ]
 
 NO_CONTACT, SLIDING, NON_SLIDING = 0, 1, 2
+# relative tolerance at the Coulomb cone, in units of the working precision's eps (64 eps: 1.4e-14 in float64)
+CONE_RTOL_ULPS = 64.0
 
 
 class ContactForces(NamedTuple):
@@ -79,7 +83,10 @@ def contact_forces(
         s = jnp.where(touching, stretch, 0.0)
         f_trial = k_t * s
         limit = params.mu * f_n
-        slides = touching & (jnp.abs(f_trial) > limit)
+        # on the cone within a few ulps counts as sliding: a stretch rescaled onto the cone by the
+        # previous evaluation stays SLIDING when re-evaluated (snapshot, restart, dt = 0 step)
+        at_cone = (jnp.abs(f_trial) >= limit * (1.0 - CONE_RTOL_ULPS * jnp.finfo(f_n.dtype).eps)) & (limit > 0)
+        slides = touching & ((jnp.abs(f_trial) > limit) | at_cone)
         f_t = jnp.where(slides, jnp.sign(f_trial) * limit, f_trial)
         s = jnp.where(slides, f_t / jnp.where(k_t > 0, k_t, 1.0), s)
         state = jnp.where(touching, jnp.where(slides, SLIDING, NON_SLIDING), NO_CONTACT)

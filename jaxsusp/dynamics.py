@@ -212,12 +212,16 @@ class Evaluation(NamedTuple):
     sigma: jax.Array  # (4,) total stress
 
 
-def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams) -> Evaluation:
-    """Forces, the two mobility solves, stresses and the shear rate at ``state`` (Eqs. 1, 7-9)."""
+def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None) -> Evaluation:
+    """Forces, the two mobility solves, stresses and the shear rate at ``state`` (Eqs. 1, 7-9).
+
+    ``geom``: a :class:`~jaxsusp.geometry.PairGeometry` to use instead of the one computed from
+    ``state`` (e.g. another code's gaps, written with more digits than its positions)."""
     fm = model.force
     n = state.positions.shape[0]
     fp = p.force
-    geom = pair_geometry(state.positions, state.radii, state.box, state.nlist)
+    if geom is None:
+        geom = pair_geometry(state.positions, state.radii, state.box, state.nlist)
     b0 = jnp.zeros((n, 3), state.positions.dtype)
     cf = rf = None
     if fm.contacts:

@@ -251,8 +251,24 @@ def _grow_for_overflow(spec, state: SimState, batched: bool = False):
     return new_spec, state._replace(nlist=nl, stretch=remap(state.nlist, nl, state.stretch))
 
 
-def _init_member(scene: Scene, path: Path, resume: bool, dtype):
-    """Initial state of one run: its checkpoint (resume) or a fresh packing. Returns (state, spec, next_snapshot)."""
+def _check_initial(scene: Scene, initial):
+    """``initial = (positions (N, 2), lx, ly)`` → float64 arrays, checked against the scene (N, φ)."""
+    pos, lx, ly = initial
+    pos = np.asarray(pos, dtype=np.float64)
+    if pos.shape != (scene.n, 2) or not np.all(np.isfinite(pos)):
+        raise ValueError(f"initial positions must be a finite ({scene.n}, 2) array, got shape {pos.shape}")
+    lx, ly = float(lx), float(ly)
+    if not (lx > 0 and ly > 0):
+        raise ValueError(f"initial box must have lx, ly > 0, got {lx}, {ly}")
+    phi = float(np.pi * np.sum(scene.particle_radii() ** 2) / (lx * ly))
+    if abs(phi - scene.phi) > 1e-6:
+        raise ValueError(f"initial box gives phi = {phi:.8f}, the scene says {scene.phi}: they must agree to 1e-6")
+    return np.mod(pos, [lx, ly]), lx, ly
+
+
+def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
+    """Initial state of one run: its checkpoint (resume), the given ``initial`` configuration or a fresh
+    packing. Returns (state, spec, next_snapshot)."""
     if resume and path.exists():
         with h5py.File(path, "r") as f:
             if Scene.from_json(f.attrs["scene"]) != scene:
@@ -262,12 +278,16 @@ def _init_member(scene: Scene, path: Path, resume: bool, dtype):
     if path.exists():
         path.unlink()
     radii = scene.particle_radii()
-    res = pack(radii, scene.phi, seed=scene.seed)  # prepared in float64, then cast
-    if not res.converged:
-        warnings.warn(f"initial packing max overlap {res.max_overlap_ratio:.3g}", RuntimeWarning, stacklevel=3)
-    box = Box(res.box.lx, res.box.ly, 0.0)
-    spec, nl = nb.allocate(res.positions, radii, box, h_cut=scene.h_cut, skin=scene.skin)
-    state = init_state(jnp.asarray(res.positions, dtype), jnp.asarray(radii, dtype), box, spec, nl)
+    if initial is not None:
+        positions, lx, ly = _check_initial(scene, initial)
+        box = Box(lx, ly, 0.0)
+    else:
+        res = pack(radii, scene.phi, seed=scene.seed)  # prepared in float64, then cast
+        if not res.converged:
+            warnings.warn(f"initial packing max overlap {res.max_overlap_ratio:.3g}", RuntimeWarning, stacklevel=3)
+        positions, box = res.positions, Box(res.box.lx, res.box.ly, 0.0)
+    spec, nl = nb.allocate(positions, radii, box, h_cut=scene.h_cut, skin=scene.skin)
+    state = init_state(jnp.asarray(positions, dtype), jnp.asarray(radii, dtype), box, spec, nl)
     return state, spec, 0.0
 
 
@@ -361,6 +381,7 @@ def run(
     overlap_max: float = 0.1,
     jam_ratio: float = 1e-4,
     jam_strain: float = 0.05,
+    initial=None,
 ) -> RunResult:
     """Simulate ``scene`` up to accumulated ``strain`` and write the HDF5 file ``out``.
 
@@ -376,6 +397,9 @@ def run(
     in which the flowing system would shear by ``jam_strain``, the run stops with
     ``outcome="jammed"`` (recorded in the file; a resumed jammed file returns at once) and a
     ``RuntimeWarning`` naming the strain and φ. ``jam_ratio=0`` disables the check.
+
+    ``initial = (positions (N, 2), lx, ly)``: start a new file from this configuration instead of a random
+    packing (e.g. another code's initial state; its φ must equal ``scene.phi`` to 1e-6). Ignored on resume.
     """
     if not isinstance(scene, Scene):
         raise ValueError("scene must be a jaxsusp.Scene")
@@ -392,7 +416,7 @@ def run(
     dtype = jnp.float64 if scene.precision == "float64" else jnp.float32
     t0 = time.perf_counter()
 
-    state, spec, next_snap = _init_member(scene, path, resume, dtype)
+    state, spec, next_snap = _init_member(scene, path, resume, dtype, initial)
     model, params = scene.dynamics(spec)
     params = jax.tree.map(lambda v: jnp.asarray(v, dtype), params._replace(overlap_max=overlap_max))
     watch = _OverlapWatch(overlap_max)

@@ -1,0 +1,326 @@
+"""LF-DEM's text outputs (``par_``, ``int_``, ``data_``) read into the analysis, and a reliable
+classification of its sliding contacts.
+
+Frames and units: LF-DEM's 2D runs live in its x–z plane (flow x, gradient z, ``Ly = 0``); jaxsusp's
+y is LF-DEM's z. Positions and vectors are returned in the jaxsusp frame, (x, z) → (x, y), and
+angular velocities as ω_z(jaxsusp) = −ω_y(LF-DEM) (the x–z plane seen from +y turns the other way:
+a free particle in simple shear has ω_y = +γ̇/2 in LF-DEM, ω_z = −γ̇/2 in jaxsusp). LF-DEM's
+"repulsion units" are jaxsusp's internal units (force F₀, length a, 6πη₀ = 1), so no rescaling.
+
+Layout: the one of the shared reference runs (LF-DEM 00fa7cc0), where ``int_`` has the contact
+state in column 3 (``#3: contact state``). The layout is read from the column descriptions in the
+header, never from the file name; another layout is a ``ValueError`` naming the file and line.
+
+**Contact states.** LF-DEM ends every output interval with a step of dt = 0 and writes the states
+of that step; its strict Coulomb test re-run on stretches already rescaled onto the cone turns
+about two thirds of the sliding contacts into "non-sliding" ones (``../shared/reference/lfdem_n500``).
+:func:`classify_contacts` therefore labels a frictional contact from its forces: sliding when the
+spring-only tangential force is on the Coulomb cone, ``|1 − |F_t^spring| / (μ F_n^spring)| < tol``
+(default ``tol = 1e-3``), with F_n^spring = k_n ā² (−gap) and the tangential dashpot force (which
+LF-DEM's ``int_`` columns include; it acts on the total relative velocity, multiplier ln 1/δ) removed
+with the ``par_`` velocities. ``states="raw"`` returns LF-DEM's column as written.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+__all__ = [
+    "LFDEMFormatError",
+    "read_header",
+    "ParSnapshot",
+    "IntSnapshot",
+    "read_par",
+    "read_int",
+    "read_data",
+    "dashpot_tangential_force",
+    "classify_contacts",
+    "snapshot_contacts",
+]
+
+# jaxsusp / analysis state codes
+NONE, SLIDING, NON_SLIDING = 0, 1, 2
+
+
+class LFDEMFormatError(ValueError):
+    """An LF-DEM file that cannot be read: names the file and the line."""
+
+
+def _err(path, line_no, msg):
+    return LFDEMFormatError(f"{path}:{line_no}: {msg}")
+
+
+def read_header(path) -> dict:
+    """``# key value`` lines (np, VF, Lx, Ly, Lz, ...) and the ``#k: description`` column lines of an
+    LF-DEM output file, up to its first data block. Returns ``{"meta": {...}, "columns": {k: text}}``."""
+    meta, cols = {}, {}
+    with open(path) as f:
+        for line in f:
+            if not line.startswith("#"):
+                break
+            body = line[1:].strip()
+            if body.startswith("cumulated strain"):
+                break
+            m = re.match(r"^(\d+)(?:-(\d+))?:\s*(.*)$", body)
+            if m:
+                cols[int(m.group(1))] = m.group(3)
+                continue
+            parts = body.split()
+            if len(parts) == 2:
+                try:
+                    meta[parts[0]] = float(parts[1])
+                except ValueError:
+                    meta[parts[0]] = parts[1]
+            elif parts:
+                meta.setdefault("comment", []).append(body)
+    return {"meta": meta, "columns": cols}
+
+
+def _blocks(path, ncols: int) -> Iterator[tuple[dict, np.ndarray, int]]:
+    """Snapshot blocks of a par_/int_ file: (``# key : value`` metadata, rows (M, ncols), first line)."""
+    meta, rows, start = None, [], 0
+    with open(path) as f:
+        for k, line in enumerate(f, start=1):
+            if line.startswith("#"):
+                m = re.match(r"^#\s*([a-z ]+?)\s*:\s*(\S+)\s*$", line)
+                if not m:
+                    continue
+                key = m.group(1).replace(" ", "_")
+                if key == "cumulated_strain":
+                    if meta is not None:
+                        yield meta, _as_array(rows, ncols, path, start), start
+                    meta, rows, start = {}, [], k
+                if meta is None:
+                    continue
+                try:
+                    meta[key] = float(m.group(2))
+                except ValueError:
+                    raise _err(path, k, f"cannot read the value of '{key}'") from None
+                continue
+            if not line.strip():
+                continue
+            if meta is None:
+                raise _err(path, k, "data before the first '# cumulated strain' line")
+            vals = line.split()
+            if len(vals) < ncols:
+                raise _err(path, k, f"expected {ncols} columns, found {len(vals)} (truncated file or another layout?)")
+            try:
+                rows.append([float(v) for v in vals[:ncols]])
+            except ValueError:
+                raise _err(path, k, "non-numeric value") from None
+    if meta is not None:
+        yield meta, _as_array(rows, ncols, path, start), start
+
+
+def _as_array(rows, ncols, path, start):
+    if not rows:
+        raise _err(path, start, "snapshot block without data rows")
+    return np.asarray(rows, dtype=np.float64).reshape(-1, ncols)
+
+
+def _check_layout(path, cols: dict, expect: dict):
+    for k, word in expect.items():
+        if k not in cols or word not in cols[k].lower():
+            raise LFDEMFormatError(
+                f"{path}: unknown LF-DEM layout: column {k} should describe '{word}', header says "
+                f"{cols.get(k)!r} (supported: the layout with the contact state in column 3)"
+            )
+
+
+@dataclass(frozen=True)
+class ParSnapshot:
+    """One ``par_`` block in the jaxsusp frame: radii (N,), positions (N, 2), velocities (N, 2) and
+    ω_z (N,) (total, as LF-DEM writes them), the box and the block's strain, shear displacement and
+    shear rate."""
+
+    strain: float
+    shear_disp: float
+    shear_rate: float
+    target_stress: float
+    lx: float
+    ly: float
+    radii: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray
+    omega: np.ndarray
+
+
+@dataclass(frozen=True)
+class IntSnapshot:
+    """One ``int_`` block: pairs (M, 2), LF-DEM state codes (0-3), normals (M, 2) from i to j (jaxsusp
+    frame), reduced gap, normal and tangential (M, 2) contact forces as written (dashpot included)."""
+
+    strain: float
+    shear_disp: float
+    shear_rate: float
+    pairs: np.ndarray
+    state: np.ndarray
+    normal: np.ndarray
+    gap: np.ndarray
+    f_contact_n: np.ndarray
+    f_contact_t: np.ndarray
+
+
+def _box(path, meta) -> tuple[float, float]:
+    try:
+        return float(meta["Lx"]), float(meta["Lz"])
+    except KeyError:
+        raise LFDEMFormatError(f"{path}: header lacks Lx or Lz") from None
+
+
+def read_par(path) -> list[ParSnapshot]:
+    """Every snapshot of a ``par_`` file (layout: 1 index, 2 radius, 3-5 position, 6-8 velocity,
+    9-11 angular velocity, ...)."""
+    h = read_header(path)
+    _check_layout(path, h["columns"], {2: "radius", 3: "position", 6: "velocity", 9: "angular"})
+    lx, ly = _box(path, h["meta"])
+    out = []
+    for meta, a, _ in _blocks(path, 11):
+        out.append(ParSnapshot(
+            meta["cumulated_strain"], meta.get("shear_disp", math.nan), meta.get("shear_rate", math.nan),
+            meta.get("target_stress", math.nan), lx, ly, a[:, 1].copy(), a[:, [2, 4]].copy(),
+            a[:, [5, 7]].copy(), -a[:, 9].copy(),
+        ))  # fmt: skip
+    return out
+
+
+def read_int(path) -> list[IntSnapshot]:
+    """Every snapshot of an ``int_`` file (layout with the contact state in column 3)."""
+    h = read_header(path)
+    _check_layout(path, h["columns"], {3: "contact state", 4: "normal", 7: "gap", 12: "normal part of the contact",
+                                       13: "tangential part of the contact"})
+    out = []
+    for meta, a, _ in _blocks(path, 15):
+        out.append(IntSnapshot(
+            meta["cumulated_strain"], meta.get("shear_disp", math.nan), meta.get("shear_rate", math.nan),
+            a[:, :2].astype(np.int64), a[:, 2].astype(np.int64), a[:, [3, 5]].copy(), a[:, 6].copy(),
+            a[:, 11].copy(), a[:, [12, 14]].copy(),
+        ))  # fmt: skip
+    return out
+
+
+def read_data(path) -> dict[str, np.ndarray]:
+    """A ``data_`` file: ``{column description: values}`` (plus ``"strain"``, ``"shear_rate"``,
+    ``"viscosity"`` when the header names them)."""
+    h = read_header(path)
+    cols = h["columns"]
+    if not cols:
+        raise LFDEMFormatError(f"{path}: no column descriptions in the header")
+    rows = []
+    with open(path) as f:
+        for k, line in enumerate(f, start=1):
+            if line.startswith("#") or not line.strip():
+                continue
+            try:
+                rows.append([float(v) for v in line.split()])
+            except ValueError:
+                raise _err(path, k, "non-numeric value") from None
+            if len(rows[-1]) < max(cols):
+                raise _err(path, k, f"expected at least {max(cols)} columns, found {len(rows[-1])}")
+    a = np.asarray(rows)
+    out = {desc: a[:, k - 1] for k, desc in cols.items() if k - 1 < a.shape[1]}
+    for name, word in (("strain", "cumulated shear strain"), ("shear_rate", "shear rate"), ("viscosity", "viscosity")):
+        for k in sorted(cols):
+            if cols[k].lower().startswith(word):
+                out[name] = a[:, k - 1]
+                break
+    return out
+
+
+def _g_ya(b):
+    return (4.0 / 15.0) * b * (2.0 + b + 2.0 * b * b) / (1.0 + b) ** 3
+
+
+def _g_yb(b):
+    return -0.2 * b * (4.0 + b) / (1.0 + b) ** 2
+
+
+def dashpot_tangential_force(a_i, a_j, normal, u_i, u_j, w_i, w_j, *, delta: float = 1e-3) -> np.ndarray:
+    """Tangential force on i (along t = e_z × n, scalar per pair) of LF-DEM's contact dashpot for total
+    velocities u (M, 2) and ω_z (M,) of both particles (j's image velocity, Lees-Edwards jump included).
+
+    The dashpot has the lubrication blocks' shapes with the multiplier ln(1/δ):
+    F_i·t = −ln(1/δ) [YA₁₁ (U_i − U_j)·t − YB₁₁ ω_i − YB₂₁ ω_j], YA₁₁ = a_i g_A(β), YB₁₁ = (2/3) a_i² g_B(β),
+    YB₂₁ = (2/3) a_j² g_B(1/β), β = a_j/a_i (two-sphere leading coefficients, ``../shared/reference``).
+    """
+    a_i, a_j = np.asarray(a_i, float), np.asarray(a_j, float)
+    n = np.asarray(normal, float)
+    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    b = a_j / a_i
+    ya11 = a_i * _g_ya(b)
+    yb11 = (2.0 / 3.0) * a_i**2 * _g_yb(b)
+    yb21 = (2.0 / 3.0) * a_j**2 * _g_yb(1.0 / b)
+    du = np.sum((np.asarray(u_i) - np.asarray(u_j)) * t, axis=1)
+    return -math.log(1.0 / delta) * (ya11 * du - yb11 * np.asarray(w_i) - yb21 * np.asarray(w_j))
+
+
+def _pair_velocities(par: ParSnapshot, pairs: np.ndarray, normal: np.ndarray):
+    """Total velocities of i and of the image of j nearest along the normal (Lees-Edwards jump)."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    x = par.positions
+    d = x[j] - x[i]
+    k = np.round(d[:, 1] / par.ly)  # image index across the gradient boundary
+    u_j = par.velocities[j].copy()
+    u_j[:, 0] -= k * par.shear_rate * par.ly
+    return par.velocities[i], u_j, par.omega[i], par.omega[j]
+
+
+def classify_contacts(ints: IntSnapshot, par: ParSnapshot, *, kn: float, kt_ratio: float = 0.9, mu: float = 0.5,
+                      delta: float = 1e-3, tol: float = 1e-3, states: str = "forces") -> np.ndarray:
+    """jaxsusp state codes (0 none, 1 sliding, 2 non-sliding) of every pair of an ``int_`` block.
+
+    ``states="forces"`` (default): frictional contacts (LF-DEM state 2 or 3) are sliding iff the
+    spring-only tangential force lies on the Coulomb cone within ``tol`` (relative); ``"raw"``: LF-DEM's
+    column as written (3 → sliding, 2 → non-sliding). LF-DEM states 0 and 1 (no contact, frictionless)
+    are 0 (no frictional bond) either way.
+    """
+    if states not in ("forces", "raw"):
+        raise ValueError(f"states must be 'forces' or 'raw', got {states!r}")
+    st = ints.state
+    out = np.zeros(st.shape[0], dtype=np.int8)
+    fric = (st == 2) | (st == 3)
+    if states == "raw":
+        out[st == 3] = SLIDING
+        out[st == 2] = NON_SLIDING
+        return out
+    if not np.any(fric):
+        return out
+    p = ints.pairs[fric]
+    a_i, a_j = par.radii[p[:, 0]], par.radii[p[:, 1]]
+    abar = 0.5 * (a_i + a_j)
+    f_n = kn * abar**2 * (-ints.gap[fric])
+    n = ints.normal[fric]
+    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    u_i, u_j, w_i, w_j = _pair_velocities(par, p, n)
+    f_dash = dashpot_tangential_force(a_i, a_j, n, u_i, u_j, w_i, w_j, delta=delta)
+    f_t = np.sum(ints.f_contact_t[fric] * t, axis=1) - f_dash
+    ratio = np.abs(f_t) / np.where(f_n > 0, mu * f_n, np.inf)
+    on_cone = np.abs(1.0 - ratio) < tol
+    out[fric] = np.where(on_cone, SLIDING, NON_SLIDING)
+    return out
+
+
+def spring_tangential_force(ints: IntSnapshot, par: ParSnapshot, *, delta: float = 1e-3) -> np.ndarray:
+    """Signed spring-only tangential force on i along t of every pair (NaN where no frictional contact)."""
+    fric = (ints.state == 2) | (ints.state == 3)
+    out = np.full(ints.state.shape[0], np.nan)
+    p = ints.pairs[fric]
+    n = ints.normal[fric]
+    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    u_i, u_j, w_i, w_j = _pair_velocities(par, p, n)
+    f_dash = dashpot_tangential_force(par.radii[p[:, 0]], par.radii[p[:, 1]], n, u_i, u_j, w_i, w_j, delta=delta)
+    out[fric] = np.sum(ints.f_contact_t[fric] * t, axis=1) - f_dash
+    return out
+
+
+def snapshot_contacts(ints: IntSnapshot, par: ParSnapshot, **kw) -> tuple[np.ndarray, np.ndarray]:
+    """(pairs (M, 2), jaxsusp states (M,)) of the frictional contacts, for :mod:`analysis.snapshots`."""
+    st = classify_contacts(ints, par, **kw)
+    keep = st > 0
+    return ints.pairs[keep], st[keep]
