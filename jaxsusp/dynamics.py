@@ -33,7 +33,7 @@ from .contact import advance_stretch, contact_forces, pair_virial, remap_history
 from .geometry import pair_geometry
 from .lees_edwards import Box, wrap
 from .lubrication import pair_coefficients
-from .mobility import solve_velocities
+from .mobility import solve_many, solve_velocities
 from .model import ForceModel, ForceParams
 from .repulsion import repulsive_forces
 from .resistance import _blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets, velocity_stresslets
@@ -56,7 +56,9 @@ class DynamicsModel:
     """Static description of the dynamics.
 
     control: "stress" (paper) or "rate". einstein: add the paper's η₀·2.5φ to
-    the solvent term of Eq. 7 (False = LF-DEM: η₀ only).
+    the solvent term of Eq. 7 (False = LF-DEM: η₀ only). solver: the two
+    velocity solves as two CG runs ("sequential") or as one fused two-RHS CG
+    ("fused": one pass over the pair blocks per iteration for both vectors).
     """
 
     force: ForceModel
@@ -64,6 +66,7 @@ class DynamicsModel:
     control: Literal["stress", "rate"] = "stress"
     einstein: bool = False
     cg_maxiter: int = 2000
+    solver: Literal["sequential", "fused"] = "sequential"
 
 
 class DynamicsParams(NamedTuple):
@@ -232,8 +235,14 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None
         b0 = b0 + rf.force
     op = resistance_operator(fm, fp, geom, state.radii)
     b1 = strain_forcing(fm, fp, geom, n)
-    u1, info1 = solve_velocities(op, b1, state.u_rate, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
-    u0, info0 = solve_velocities(op, b0, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
+    if model.solver == "fused":
+        uu, ii = solve_many(op, jnp.stack([b1, b0]), jnp.stack([state.u_rate, state.u_0]), rtol=p.cg_rtol,
+                            maxiter=model.cg_maxiter, strategy="fused")
+        u1, u0 = uu[0], uu[1]
+        info1, info0 = jax.tree.map(lambda v: v[0], ii), jax.tree.map(lambda v: v[1], ii)
+    else:
+        u1, info1 = solve_velocities(op, b1, state.u_rate, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
+        u0, info0 = solve_velocities(op, b0, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
     s1, s0, gu, s_c, s_r = _stresses(model, p, geom, state, u1, u0, cf, rf, n)
     if model.control == "stress":
         gdot = (p.sigma - s0[1]) / s1[1]

@@ -62,6 +62,7 @@ __all__ = [
     "SolverError",
     "cg",
     "cg_multi",
+    "cg_fused",
     "jacobi",
     "block_jacobi",
     "check",
@@ -284,6 +285,131 @@ def cg_multi(
     return jax.tree.map(lambda *leaves: jnp.stack(leaves), *outs)
 
 
+class _MState(NamedTuple):
+    x: jax.Array  # (K, ...)
+    r: jax.Array
+    p: jax.Array
+    gamma: jax.Array  # (K,)
+    rnorm: jax.Array  # (K,)
+    k: jax.Array  # (K,) iterations per right-hand side
+
+
+def _bdot(u, v):
+    """Per-right-hand-side inner products over all but the leading axis: (K, ...) x (K, ...) -> (K,)."""
+    axes = tuple(range(1, u.ndim))
+    return jnp.sum(u * v, axis=axes)
+
+
+def _bcast(s, like):
+    return s.reshape(s.shape + (1,) * (like.ndim - 1))
+
+
+def _pcg_fused(matvec, B, X0, precond, rtol, atol, maxiter, stabilise_every):
+    """K independent PCG recurrences (per-RHS α, β, convergence) sharing one loop and one batched
+    matvec per iteration. A right-hand side that has converged is frozen (its α is 0) while the
+    others go on. Same safeguards as :func:`_pcg`: exact line search p·r, true residual every
+    ``stabilise_every`` iterations and before stopping, restart on drift."""
+    real = B.real.dtype
+    bnorm = jnp.sqrt(_bdot(B, B))
+    tol = jnp.maximum(jnp.asarray(rtol, real) * bnorm, jnp.asarray(atol, real))
+    maxiter = jnp.asarray(maxiter, jnp.int32)
+    if X0 is None:
+        X = jnp.zeros_like(B)
+        R = B
+    else:
+        ax0 = matvec(X0)
+        x0ax0 = _bdot(X0, ax0)
+        scale = jnp.where(x0ax0 > 0, _bdot(X0, B) / jnp.where(x0ax0 > 0, x0ax0, 1), 0)
+        X = _bcast(scale, B) * X0
+        R = B - _bcast(scale, B) * ax0
+
+    def live(s):
+        return (s.rnorm > tol) & (s.k < maxiter) & jnp.isfinite(s.rnorm)
+
+    def iterate(s):
+        on = live(s)
+        z = precond(s.r)
+        gamma = _bdot(s.r, z)
+        beta = jnp.where(on, gamma / s.gamma, 0.0)
+        p = jnp.where(_bcast(on, s.p), z + _bcast(beta, z) * s.p, s.p)
+        ap = matvec(p)
+        pap = _bdot(p, ap)
+        alpha = jnp.where(pap > 0, _bdot(p, s.r) / jnp.where(pap > 0, pap, 1), jnp.nan)
+        alpha = jnp.where(on, alpha, 0.0)
+        x = s.x + _bcast(alpha, p) * p
+        r = s.r - _bcast(alpha, ap) * ap
+        rnorm = jnp.where(on, jnp.sqrt(_bdot(r, r)), s.rnorm)
+        return _MState(x, r, p, jnp.where(on, gamma, s.gamma), rnorm, s.k + on.astype(jnp.int32))
+
+    def cycle(s):
+        k_start = jnp.max(s.k)
+
+        def inner_active(t):
+            return jnp.any(live(t)) & (jnp.max(t.k) - k_start < stabilise_every)
+
+        s = lax.while_loop(inner_active, iterate, s)
+        r = B - matvec(s.x)
+        rnorm = jnp.sqrt(_bdot(r, r))
+        restart = jnp.sqrt(_bdot(r - s.r, r - s.r)) > _RESTART_DRIFT * rnorm
+        return s._replace(
+            r=r, rnorm=rnorm, p=jnp.where(_bcast(restart, s.p), 0, s.p), gamma=jnp.where(restart, 1, s.gamma)
+        )
+
+    kk = B.shape[0]
+    init = _MState(X, R, jnp.zeros_like(B), jnp.ones((kk,), B.dtype), jnp.sqrt(_bdot(R, R)), jnp.zeros((kk,), jnp.int32))
+    s = lax.while_loop(lambda s: jnp.any(live(s)), cycle, init)
+    info = CGInfo(iterations=s.k, residual=s.rnorm / jnp.where(bnorm > 0, bnorm, 1), converged=s.rnorm <= tol)
+    return s.x, info
+
+
+def cg_fused(
+    matvec_batched: Callable[[jax.Array], jax.Array],
+    B: jax.Array,
+    X0: jax.Array | None = None,
+    *,
+    preconditioner: Callable[[jax.Array], jax.Array] | None = None,
+    rtol: float = 1e-10,
+    atol: float = 0.0,
+    maxiter: int = 1000,
+    stabilise_every: int = 10,
+) -> tuple[jax.Array, CGInfo]:
+    """Solve ``A x_k = B[k]`` for K right-hand sides with one loop and one *batched* matvec per iteration.
+
+    ``matvec_batched``: (K, ...) -> (K, ...), applying the same SPD operator to each slice (e.g.
+    :meth:`jaxsusp.resistance.ResistanceOperator.matvec_batched`: one pass over the pair blocks for all
+    K vectors); ``preconditioner`` likewise batched. Each right-hand side keeps its own CG recurrence,
+    tolerance test and iteration count (a converged one is frozen while the others continue), so the
+    answers are those of K separate :func:`cg` calls (to the tolerance); the loop runs to the slowest.
+    Returns ``X`` (K, ...) and a :class:`CGInfo` with (K,) fields. Gradients: implicit, as :func:`cg`
+    (the stacked system is block-diagonal and symmetric).
+    """
+    B = jnp.asarray(B)
+    if B.ndim < 2:
+        raise ValueError("B needs a leading right-hand-side axis and at least one more")
+    if not jnp.issubdtype(B.dtype, jnp.floating):
+        raise TypeError("cg_fused supports real floating arrays only")
+    stabilise_every = int(stabilise_every)
+    if stabilise_every < 1:
+        raise ValueError(f"stabilise_every must be >= 1, got {stabilise_every}")
+    dtype = B.dtype
+    if X0 is not None:
+        X0 = jnp.asarray(X0).astype(dtype)
+        if X0.shape != B.shape:
+            raise ValueError(f"X0 has shape {X0.shape}, B has shape {B.shape}")
+    mv = _cast_output(matvec_batched, dtype)
+    precond = _identity if preconditioner is None else _cast_output(preconditioner, dtype)
+    options = (rtol, atol, maxiter, stabilise_every)
+
+    def solve(a, rhs):
+        return _pcg_fused(a, rhs, X0, precond, *options)
+
+    def adjoint_solve(a, rhs):
+        x, info = _pcg_fused(a, rhs, None, precond, *options)
+        return jnp.where(_bcast(info.converged, x), x, jnp.nan), info
+
+    return lax.custom_linear_solve(mv, B, solve, adjoint_solve, symmetric=True, has_aux=True)
+
+
 def jacobi(diagonal: jax.Array) -> Callable[[jax.Array], jax.Array]:
     """Diagonal preconditioner: ``r -> r / diagonal`` (``diagonal`` > 0, shaped like r)."""
     inv = 1.0 / jnp.asarray(diagonal)
@@ -311,7 +437,10 @@ def block_jacobi(diag_blocks: jax.Array) -> Callable[[jax.Array], jax.Array]:
     inv = 0.5 * (inv + jnp.swapaxes(inv, 1, 2))
 
     def apply(r):
-        z = jnp.einsum("nij,nj->ni", inv, r, precision=lax.Precision.HIGHEST)
+        if r.ndim == 3:  # (K, N, d): K right-hand sides (cg_fused)
+            z = jnp.einsum("nij,knj->kni", inv, r, precision=lax.Precision.HIGHEST)
+        else:
+            z = jnp.einsum("nij,nj->ni", inv, r, precision=lax.Precision.HIGHEST)
         return z.astype(r.dtype)
 
     return apply

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 
 from .geometry import PairGeometry
-from .linalg import CGInfo, block_jacobi, cg, cg_multi, jacobi
+from .linalg import CGInfo, block_jacobi, cg, cg_fused, cg_multi, jacobi
 from .model import ForceModel, ForceParams
 from .resistance import ResistanceOperator, resistance_operator
 
@@ -56,7 +56,13 @@ def solve_many(
     preconditioner: Preconditioner = "block_jacobi",
     strategy: str = "sequential",
 ) -> tuple[jax.Array, CGInfo]:
-    """Several right-hand sides (K, N, 3) with one operator (stress control needs two)."""
+    """Several right-hand sides (K, N, 3) with one operator (stress control needs two).
+
+    ``strategy``: ``"fused"`` (one loop, one pass over the pair blocks per iteration for all K vectors,
+    :func:`jaxsusp.linalg.cg_fused`) or a :func:`jaxsusp.linalg.cg_multi` strategy."""
+    if strategy == "fused":
+        return cg_fused(op.matvec_batched, rhs, x0, preconditioner=_preconditioner(op, preconditioner), rtol=rtol,
+                        maxiter=maxiter)
     return cg_multi(
         op.matvec,
         rhs,

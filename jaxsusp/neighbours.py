@@ -345,8 +345,9 @@ def allocate(
     spec = make_spec(n, float(np.max(rad)), boxes, h_cut, skin, capacity, method=method)
     spec, nlist = rebuild(spec, jnp.asarray(pos), rad_arg, box, headroom, batched=batched)
     count = int(np.max(np.asarray(nlist.count)))
-    if capacity is None and spec.capacity > _bucket(2.0 * headroom * count + 256):
-        # initial estimate was far too generous: shrink to save memory/work
+    if capacity is None and spec.capacity > _bucket(headroom * count):
+        # the density estimate (from the largest radius) is generous for polydisperse systems: every pair
+        # kernel and matvec runs over the capacity, so keep only the headroom (overflow re-allocates)
         spec = replace(spec, capacity=_bucket(headroom * count))
         spec, nlist = rebuild(spec, jnp.asarray(pos), rad_arg, box, headroom, batched=batched)
     return spec, nlist

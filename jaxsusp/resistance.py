@@ -103,45 +103,39 @@ def _blocks(coef: PairCoefficients, m_x, m_y, n, t, tangential: bool = True):
     """(P, 6, 6) pair blocks K_p in the order (u_x, u_y, ω)_i, (u_x, u_y, ω)_j.
 
     ``tangential=False`` (static) builds the squeeze (XA nn) part only: the Y-type terms are not traced.
+    The 36 entries are computed as (P,) arrays and stacked once (one fused kernel, no chain of
+    scatter-updates into a zero array).
     """
     xa = coef.XA * m_x[:, None]
+    zero = jnp.zeros_like(m_x)
+    nx, ny = n[:, 0], n[:, 1]
+    tx, ty = t[:, 0], t[:, 1]
+    if tangential:
+        ya = coef.YA * m_y[:, None]
+        yb = coef.YB * m_y[:, None]
+        yc = coef.YC * m_y[:, None]
+    else:
+        ya = yb = yc = jnp.zeros_like(xa)
+
+    def a(k):  # 2x2 block XA_k nn + YA_k tt, as rows
+        x, y = xa[:, k], ya[:, k]
+        return ((x * nx * nx + y * tx * tx, x * nx * ny + y * tx * ty),
+                (x * ny * nx + y * ty * tx, x * ny * ny + y * ty * ty))
+
+    a11, a12, a21, a22 = a(_11), a(_12), a(_21), a(_22)
+    b11, b12, b21, b22 = yb[:, _11], yb[:, _12], yb[:, _21], yb[:, _22]
+    # R[F_α, ω_β] = −YB_βα t ; R[T_α, U_β] = −YB_αβ tᵀ ; R[T_α, ω_β] = YC_αβ
+    rows = [
+        [a11[0][0], a11[0][1], -b11 * tx, a12[0][0], a12[0][1], -b21 * tx],
+        [a11[1][0], a11[1][1], -b11 * ty, a12[1][0], a12[1][1], -b21 * ty],
+        [-b11 * tx, -b11 * ty, yc[:, _11], -b12 * tx, -b12 * ty, yc[:, _12]],
+        [a21[0][0], a21[0][1], -b12 * tx, a22[0][0], a22[0][1], -b22 * tx],
+        [a21[1][0], a21[1][1], -b12 * ty, a22[1][0], a22[1][1], -b22 * ty],
+        [-b21 * tx, -b21 * ty, yc[:, _21], -b22 * tx, -b22 * ty, yc[:, _22]],
+    ]
     if not tangential:
-        nn = n[:, :, None] * n[:, None, :]
-        k = jnp.zeros((n.shape[0], 6, 6), dtype=n.dtype)
-        k = k.at[:, 0:2, 0:2].set(xa[:, _11, None, None] * nn)
-        k = k.at[:, 0:2, 3:5].set(xa[:, _12, None, None] * nn)
-        k = k.at[:, 3:5, 0:2].set(xa[:, _21, None, None] * nn)
-        return k.at[:, 3:5, 3:5].set(xa[:, _22, None, None] * nn)
-    ya = coef.YA * m_y[:, None]
-    yb = coef.YB * m_y[:, None]
-    yc = coef.YC * m_y[:, None]
-    nn = n[:, :, None] * n[:, None, :]
-    tt = t[:, :, None] * t[:, None, :]
-
-    def a(k):
-        return xa[:, k, None, None] * nn + ya[:, k, None, None] * tt
-
-    p = n.shape[0]
-    k = jnp.zeros((p, 6, 6), dtype=n.dtype)
-    k = k.at[:, 0:2, 0:2].set(a(_11))
-    k = k.at[:, 0:2, 3:5].set(a(_12))
-    k = k.at[:, 3:5, 0:2].set(a(_21))
-    k = k.at[:, 3:5, 3:5].set(a(_22))
-    # R[F_α, ω_β] = −YB_βα t
-    k = k.at[:, 0:2, 2].set(-yb[:, _11, None] * t)
-    k = k.at[:, 0:2, 5].set(-yb[:, _21, None] * t)
-    k = k.at[:, 3:5, 2].set(-yb[:, _12, None] * t)
-    k = k.at[:, 3:5, 5].set(-yb[:, _22, None] * t)
-    # R[T_α, U_β] = −YB_αβ tᵀ
-    k = k.at[:, 2, 0:2].set(-yb[:, _11, None] * t)
-    k = k.at[:, 2, 3:5].set(-yb[:, _12, None] * t)
-    k = k.at[:, 5, 0:2].set(-yb[:, _21, None] * t)
-    k = k.at[:, 5, 3:5].set(-yb[:, _22, None] * t)
-    k = k.at[:, 2, 2].set(yc[:, _11])
-    k = k.at[:, 2, 5].set(yc[:, _12])
-    k = k.at[:, 5, 2].set(yc[:, _21])
-    k = k.at[:, 5, 5].set(yc[:, _22])
-    return k
+        rows = [[e if e is not None else zero for e in r] for r in rows]
+    return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
 
 
 def drag_diagonal(radii):
@@ -162,11 +156,15 @@ class ResistanceOperator(NamedTuple):
         n = self.drag.shape[0]
         up = jnp.concatenate([u[self.i], u[self.j]], axis=-1)
         fp = jnp.einsum("pab,pb->pa", self.blocks, up)
-        return (
-            self.drag * u
-            + jax.ops.segment_sum(fp[:, :3], self.i, n)
-            + jax.ops.segment_sum(fp[:, 3:], self.j, n)
-        )
+        # one scatter-add of both halves (measured faster on XLA:CPU than two)
+        idx = jnp.concatenate([self.i, self.j])
+        return self.drag * u + jax.ops.segment_sum(jnp.concatenate([fp[:, :3], fp[:, 3:]]), idx, n)
+
+    def matvec_batched(self, u):
+        """R_FU applied to K velocity arrays (K, N, 3): the K products unrolled in one program
+        (on XLA:CPU one batched gather/einsum/scatter over (P, K, ·) is 3-4× slower than K single ones,
+        BENCHMARKS.md), so a fused solve shares the loop and the reductions, not the pass."""
+        return jnp.stack([self.matvec(u[k]) for k in range(u.shape[0])])
 
     def block_diagonal(self):
         """3×3 diagonal blocks (N, 3, 3), for block-Jacobi preconditioning."""
