@@ -17,7 +17,8 @@ from .model import ForceModel, ForceParams, check_params
 
 __all__ = ["Scene", "SIGMA0_FACTOR"]
 
-SIGMA0_FACTOR = 6.0 * math.pi  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
+SIGMA0_FACTOR = 6.0 * math.pi
+_OMIT_IF_DEFAULT = {"solver": "sequential"}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
 
 
 @dataclass(frozen=True)
@@ -33,8 +34,9 @@ class Scene:
     units of a; 1/1.29 reads them in ℓ_c with a = 1.29 ℓ_c.
 
     Give exactly one of ``sigma`` (stress control, the paper's mode) and
-    ``shear_rate`` (rate control), and exactly one of ``sizes`` (a preset name
-    of :data:`jaxsusp.sizes.PRESETS`) and ``radii`` (an explicit tuple).
+    ``shear_rate`` (rate control), and one of ``sizes`` (a preset name
+    of :data:`jaxsusp.sizes.PRESETS`) and ``radii`` (explicit radii, any array-like: stored as a
+    tuple; when given they win and ``sizes`` becomes None).
     """
 
     n: int = 200
@@ -61,6 +63,7 @@ class Scene:
     skin: float = 0.3
     cg_rtol: float = 1e-8
     precision: Literal["float64", "float32"] = "float64"
+    solver: Literal["sequential", "fused"] = "sequential"
 
     def __post_init__(self):
         check_n(self.n)
@@ -75,8 +78,16 @@ class Scene:
             v = check_finite("shear_rate", self.shear_rate)
             if v <= 0:
                 raise ValueError(f"shear_rate must be > 0, got {v}")
-        if (self.sizes is None) == (self.radii is None):
-            raise ValueError("give exactly one of sizes (a preset name) and radii (explicit radii)")
+        if self.radii is not None:
+            # explicit radii win over the (defaulted) preset; any array-like is normalised to a tuple of floats
+            try:
+                r = np.asarray(self.radii, dtype=float).ravel()
+            except (TypeError, ValueError):
+                raise ValueError("radii must be an array-like of numbers") from None
+            object.__setattr__(self, "radii", tuple(float(x) for x in r))
+            object.__setattr__(self, "sizes", None)
+        if self.sizes is None and self.radii is None:
+            raise ValueError("give one of sizes (a preset name) and radii (explicit radii)")
         if self.sizes is not None and self.sizes not in _sizes.PRESETS:
             raise ValueError(f"sizes must be one of {', '.join(_sizes.PRESETS)}, got {self.sizes!r}")
         if self.radii is not None:
@@ -89,10 +100,26 @@ class Scene:
             v = check_finite(name, getattr(self, name))
             if not lo < v <= hi:
                 raise ValueError(f"{name} must be in ({lo}, {hi}], got {v}")
+        if self.solver not in ("sequential", "fused"):
+            raise ValueError(f"solver must be 'sequential' or 'fused', got {self.solver!r}")
         if self.precision not in ("float64", "float32"):
             raise ValueError(f"precision must be 'float64' or 'float32', got {self.precision!r}")
         check_params(self.force_params())
         self.force_model()  # validates the literals
+
+    def __repr__(self) -> str:
+        parts = []
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "radii" and v is not None:
+                a = np.asarray(v)
+                v = f"<{a.size} radii: mean {a.mean():.4g}, sd {a.std():.4g}, min {a.min():.4g}, max {a.max():.4g}>"
+                parts.append(f"radii={v}")
+                continue
+            if f.name in _OMIT_IF_DEFAULT and v == _OMIT_IF_DEFAULT[f.name]:
+                continue
+            parts.append(f"{f.name}={v!r}")
+        return f"Scene({', '.join(parts)})"
 
     # -- derived objects -------------------------------------------------
     def particle_radii(self) -> np.ndarray:
@@ -124,6 +151,7 @@ class Scene:
             spec=spec,
             control="stress" if self.sigma is not None else "rate",
             einstein=self.einstein,
+            solver=self.solver,
         )
         params = DynamicsParams(
             force=self.force_params(),
@@ -137,7 +165,11 @@ class Scene:
 
     # -- serialisation ---------------------------------------------------
     def to_json(self) -> str:
-        return json.dumps(asdict(self), sort_keys=True)
+        d = asdict(self)
+        for name, default in _OMIT_IF_DEFAULT.items():  # fields added later: old files and hashes stay valid
+            if d.get(name) == default:
+                d.pop(name)
+        return json.dumps(d, sort_keys=True)
 
     @classmethod
     def from_dict(cls, d: dict) -> "Scene":

@@ -189,12 +189,20 @@ def cmd_run(cfg, args):
             break
         h5 = st["runs"] / f"{name}.h5"
         print(f"# {name}: to strain {st['strain']:g}", flush=True)
-        c0, w0 = time.process_time(), time.perf_counter()
-        res = run(sc, st["strain"], h5, snapshot_interval=st["snapshot_interval"],
-                  checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"], transient=st["transient"],
-                  progress=False)
-        cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
-        _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
+        w0 = time.perf_counter()
+        # legs of 0.5 strain: the CPU seconds are booked after each leg, so a killed campaign loses at
+        # most one leg of accounting (and one checkpoint interval of simulation)
+        target = 0.0
+        while True:
+            target = min(target + 0.5, st["strain"])
+            c0 = time.process_time()
+            res = run(sc, target, h5, snapshot_interval=st["snapshot_interval"],
+                      checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"], transient=st["transient"],
+                      progress=False)
+            cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
+            _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
+            if res.outcome != "done" or target >= st["strain"]:
+                break
         row = record(st, sc, h5, res.outcome, res.jammed_strain)
         print(f"#   {res.outcome}: strain {res.strain:.3f}, eta_r {row.get('eta_r', float('nan')):.1f}, "
               f"f_rig {row.get('f_rig', float('nan')):.4f}, chi {row.get('chi', float('nan')):.3f} "

@@ -34,6 +34,9 @@ def main():
     ap.add_argument("--disp-max", type=float, default=1e-3)
     ap.add_argument("--cg-rtol", type=float, default=1e-8)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--solver", default="sequential", choices=["sequential", "fused"])
+    ap.add_argument("--analyse", action="store_true",
+                    help="also report Z, sliding fraction and f_rig of the timed leg (snapshots every 0.02)")
     ap.add_argument("--out", default="out/speed")
     args = ap.parse_args()
     if not 0 < args.transient < args.strain:
@@ -42,15 +45,16 @@ def main():
     radii = np.where(np.arange(args.n) < args.n // 2, 1.0, args.ratio)
     rng.shuffle(radii)
     sc = Scene(n=args.n, phi=args.phi, sigma=args.sigma, kn=args.kn, sizes=None, radii=tuple(radii), disp_max=args.disp_max,
-               cg_rtol=args.cg_rtol, seed=args.seed)
+               cg_rtol=args.cg_rtol, seed=args.seed, solver=args.solver)
     path = Path(args.out) / (f"n{args.n}_phi{args.phi:.3f}_s{args.sigma:g}_disp{args.disp_max:g}"
-                             f"_cg{args.cg_rtol:g}.h5")
+                             f"_cg{args.cg_rtol:g}{'_fused' if args.solver == 'fused' else ''}.h5")
     path.parent.mkdir(parents=True, exist_ok=True)
     threads = os.environ.get("XLA_FLAGS", "")
     print(f"# {path}  cores visible {len(os.sched_getaffinity(0))}  XLA_FLAGS={threads!r}", flush=True)
-    leg1 = run(sc, args.transient, path, transient=0.0, progress=False)
+    snap = 0.02 if args.analyse else 0.1
+    leg1 = run(sc, args.transient, path, transient=0.0, progress=False, snapshot_interval=snap)
     t = time.perf_counter()
-    leg2 = run(sc, args.strain, path, transient=args.transient, progress=False)
+    leg2 = run(sc, args.strain, path, transient=args.transient, progress=False, snapshot_interval=snap)
     wall = time.perf_counter() - t
     # Steps taken in the timed leg (from the transient's end to the final strain).
     steps = leg2.n_steps - leg1.n_steps
@@ -59,6 +63,19 @@ def main():
           f"(strain {args.transient:g}-{leg2.strain:.2f}); timed leg: {steps} steps over strain {dstrain:.3f}: "
           f"{1e3 * wall / steps:.2f} ms/step, {steps / dstrain:.0f} steps/strain, {wall / dstrain:.0f} s/strain "
           f"(first leg incl. compilation {leg1.seconds:.0f} s)", flush=True)
+    if args.analyse:
+        import sys
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+        from analysis.points import point_row, point_series
+
+        row = point_row(point_series(path, args.transient), path, args.transient)
+        print("network (strain {:.2f}-{:.2f}, {} snapshots, {:.0f} independent): Z = {:.3f} ± {:.3f}, sliding "
+              "fraction = {:.4f} ± {:.4f}, f_rig = {:.4f} ± {:.4f}, f_rig (all) = {:.4f} ± {:.4f}, chi = {:.3f} ± {:.3f}"
+              .format(row["strain_from"], row["strain_to"], row["n_snapshots"], row["n_independent"], row["z"],
+                      row["z_err"], row["sliding_fraction"], row["sliding_fraction_err"], row["f_rig"],
+                      row["f_rig_err"], row["f_rig_incl"], row["f_rig_incl_err"], row["chi"], row["chi_err"]),
+              flush=True)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,128 @@
+"""One prepared GPU benchmark: single systems N = 1000-8000 and vmapped ensembles of 8-64 members of N = 1000.
+
+    python benchmarks/gpu_suite.py                 # on a CUDA machine: the full table, < 8 minutes
+    python benchmarks/gpu_suite.py --tiny          # CPU smoke test (CI): N = 64, ensembles of 2
+
+Scene: bidisperse twin of the α = 0.133 row, φ = 0.78 (ensembles: φ spread over 0.74-0.80), σ = 100,
+k_n = 2000, μ = 0.5, float64, the fast step setting (disp_max 2e-3, CG rtol 1e-4). Each system is packed,
+sheared ``--warmup`` steps (contacts form), then ``--steps`` steps are timed (median of 3 blocks).
+Reported: ms per step, CG iterations per step, member-steps per second and, from the measured strain
+per step, strain units per hour (early-strain figure: the steady state takes ~1.5-2× more steps per
+strain). Both solver variants (two sequential CGs, one fused two-RHS CG) are timed for single systems.
+A time budget (``--budget``, default 420 s) skips the rest of the table, saying so, rather than overrun.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from dataclasses import replace
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxsusp  # noqa: F401
+from jaxsusp import Scene
+from jaxsusp import neighbours as nb
+from jaxsusp.dynamics import init_state, run_chunk
+from jaxsusp.ensemble import _chunk, _stack
+from jaxsusp.lees_edwards import Box
+from jaxsusp.packing import pack
+
+
+def _prepare(sc: Scene, spec=None):
+    r = sc.particle_radii()
+    res = pack(r, sc.phi, seed=sc.seed)
+    box = Box(res.box.lx, res.box.ly, 0.0)
+    if spec is None:
+        spec, nl = nb.allocate(res.positions, r, box, h_cut=sc.h_cut, skin=sc.skin)
+    else:
+        spec, nl = nb.rebuild(spec, jnp.asarray(res.positions), jnp.asarray(r), box)
+    return init_state(jnp.asarray(res.positions), jnp.asarray(r), box, spec, nl), spec
+
+
+def _timed(fn, blocks=3):
+    walls, out = [], None
+    for _ in range(blocks):
+        t = time.perf_counter()
+        out = fn()
+        jax.block_until_ready(out)
+        walls.append(time.perf_counter() - t)
+    return statistics.median(walls), out
+
+
+def single(n, solver, args):
+    sc = Scene(n=n, phi=0.78, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=1, disp_max=2e-3, cg_rtol=1e-4,
+               solver=solver)
+    st, spec = _prepare(sc)
+    spec = replace(spec, capacity=nb._bucket(1.3 * spec.capacity))  # room for the sheared network
+    _, nl = nb.rebuild(spec, st.positions, st.radii, st.box)
+    st = st._replace(nlist=nl, stretch=jnp.zeros(spec.capacity))
+    model, params = sc.dynamics(spec)
+    st, _ = run_chunk(model, st, params, args.warmup)
+    jax.block_until_ready(st)
+    box0 = float(st.box.strain)
+    wall, (st2, rec) = _timed(lambda: run_chunk(model, st, params, args.steps))
+    dstrain = float(st2.box.strain) - box0
+    return 1e3 * wall / args.steps, float(np.mean(np.asarray(rec.cg_iterations))), dstrain / args.steps
+
+
+def ensemble(m, args, n=1000):
+    phis = np.linspace(0.74, 0.80, m)
+    scenes = [Scene(n=n, phi=float(p), sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=k, disp_max=2e-3,
+                    cg_rtol=1e-4) for k, p in enumerate(phis)]
+    st0, spec = _prepare(scenes[-1])
+    spec = replace(spec, capacity=nb._bucket(1.4 * spec.capacity), cell_capacity=spec.cell_capacity + 4)
+    states = [_prepare(sc, spec)[0] for sc in scenes]
+    model, _ = scenes[0].dynamics(spec)
+    params = [jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), sc.dynamics(spec)[1]) for sc in scenes]
+    bs, bp = _stack(states), _stack(params)
+    active = np.ones(m, bool)
+    bs, _ = _chunk(model, bs, bp, active, args.warmup, 1)
+    jax.block_until_ready(bs)
+    s0 = np.asarray(bs.box.strain)
+    wall, (new, rec) = _timed(lambda: _chunk(model, bs, bp, active, args.steps, 1))
+    dstrain = float(np.sum(np.asarray(new.box.strain) - s0))
+    it = np.asarray(rec.cg_iterations, float)
+    return 1e3 * wall / args.steps, m * args.steps / wall, dstrain / args.steps, it.max(axis=1).sum() / it.mean(axis=1).sum()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tiny", action="store_true", help="CPU smoke test sizes")
+    ap.add_argument("--budget", type=float, default=420.0, help="seconds; the rest of the table is skipped")
+    ap.add_argument("--warmup", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=100)
+    args = ap.parse_args(argv)
+    sizes, members, n_ens = [1000, 2000, 4000, 8000], [8, 16, 32, 64], 1000
+    if args.tiny:
+        sizes, members, n_ens, args.warmup, args.steps = [64], [2], 64, 10, 10
+    t0 = time.perf_counter()
+    dev = jax.devices()[0]
+    print(f"# jax {jax.__version__}, backend {jax.default_backend()}, device {getattr(dev, 'device_kind', dev)}, "
+          f"float64, bidisperse-normal-0.2, sigma 100, disp_max 2e-3, cg_rtol 1e-4", flush=True)
+    print("| system | solver | ms / step | CG it / step | member-steps / s | strain / h (early) | lockstep |")
+    print("|---|---|---|---|---|---|---|", flush=True)
+    for n in sizes:
+        for solver in ("sequential", "fused"):
+            if time.perf_counter() - t0 > args.budget:
+                print(f"| N = {n} | {solver} | skipped (budget {args.budget:.0f} s) | | | | |", flush=True)
+                continue
+            ms, it, dg = single(n, solver, args)
+            print(f"| N = {n} | {solver} | {ms:.2f} | {it:.0f} | {1e3 / ms:.1f} | {3.6e6 * dg / ms:.1f} | — |", flush=True)
+    for m in members:
+        if time.perf_counter() - t0 > args.budget:
+            print(f"| {m} × {n_ens} (vmap) | sequential | skipped (budget {args.budget:.0f} s) | | | | |", flush=True)
+            continue
+        ms, msps, dg, lock = ensemble(m, args, n_ens)
+        print(f"| {m} × {n_ens} (vmap) | sequential | {ms:.2f} | | {msps:.1f} | {3.6e6 * dg / ms:.1f} (aggregate) | "
+              f"{lock:.2f} |", flush=True)
+    print(f"# total {time.perf_counter() - t0:.0f} s", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

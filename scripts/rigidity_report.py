@@ -1,0 +1,236 @@
+"""Every table, fit and figure of a rigidity campaign from its committed files alone (no simulation).
+
+    python scripts/rigidity_report.py [results/rigidity]
+
+Reads ``points.csv`` and ``series/*.csv``; writes ``fits.json``, ``table.md`` and the figures
+``f_rig.png`` (Fig. 4 style: poly and twin overlaid, LF-DEM-style labels dashed), ``chi.png`` (Fig. 5
+style, fitted log-χ parabola and φ_c) and ``master.png`` (Fig. 6 style, against φ − φ_c). Per curve
+(``"<sizes>|sigma=<σ>|kn=<k_n>|n=<N>"``): φ_c from the parabola in log χ around the χ maximum
+(``analysis.critical.fit_phi_c``; error: moving-block bootstrap of the snapshots and of the fit window,
+``resample="both"``) with the correct labels and with LF-DEM-style labels; β from f_rig above φ_c with
+its window; and, per pair of a polydisperse curve and its bidisperse twin, Δφ_c in combined standard
+errors and the point-by-point z-scores of f_rig and χ. A curve whose χ maximum is at the edge of its φ
+range is reported as "peak not bracketed" (no φ_c) rather than extrapolated.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from analysis.critical import fit_beta, fit_phi_c, log_chi_parabola  # noqa: E402
+
+
+def _f(x):
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def curve_key(row) -> str:
+    return f"{row['sizes']}|sigma={_f(row['sigma']):g}|kn={_f(row['kn']):g}|n={int(row['n'])}|rs={_f(row['radius_scale']):.4f}"
+
+
+def load(results: Path):
+    rows = list(csv.DictReader(open(results / "points.csv")))
+    curves = defaultdict(list)
+    for r in rows:
+        if r.get("outcome", "done") != "done" or not r.get("series"):
+            curves[curve_key(r)].append((r, None))
+            continue
+        ser = list(csv.DictReader(open(results / r["series"])))
+        curves[curve_key(r)].append((r, {k: np.array([_f(s[k]) for s in ser]) for k in ser[0]}))
+    for k in curves:
+        curves[k].sort(key=lambda t: _f(t[0]["phi"]))
+    return curves
+
+
+def _phi_c(pts, column, n):
+    ok = [(r, s) for r, s in pts if s is not None]
+    phi = np.array([_f(r["phi"]) for r, _ in ok])
+    samples = [s[column] for _, s in ok]
+    chi = np.array([n * np.var(m) for m in samples])
+    if len(phi) < 3:
+        return {"status": f"{len(phi)} points: too few"}
+    k = int(np.argmax(chi))
+    if k == 0 or k == len(phi) - 1:
+        return {"status": f"peak not bracketed (chi maximum at phi = {phi[k]:.4f}, the edge of the range)"}
+    n_points = min(5, len(phi))
+    try:
+        cp = fit_phi_c(phi, m_samples=samples, n_particles=n, n_points=n_points, resample="both")
+    except ValueError as e:
+        return {"status": f"fit failed: {e}"}
+    return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
+            "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
+            "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample}
+
+
+def _beta(pts, fit, column="f_rig", err_column="f_rig_err"):
+    if fit.get("status") != "ok":
+        return {"status": "no phi_c"}
+    phi = np.array([_f(r["phi"]) for r, s in pts if s is not None])
+    f = np.array([_f(r[column]) for r, s in pts if s is not None])
+    fe = np.array([_f(r[err_column]) for r, s in pts if s is not None])
+    above = phi > fit["phi_c"]
+    if above.sum() < 3:
+        return {"status": f"{int(above.sum())} points above phi_c: too few for beta"}
+    try:
+        b = fit_beta(phi, f, fit["phi_c"], f_err=np.where(fe > 0, fe, np.nan) if np.all(fe > 0) else None,
+                     phi_c_err=fit["phi_c_err"])
+    except ValueError as e:
+        return {"status": f"fit failed: {e}"}
+    return {"status": "ok", "beta": b.exponent, "beta_err": b.exponent_err_total, "beta_err_fit": b.exponent_err,
+            "window": list(b.window), "n_points": b.n_points}
+
+
+def _twin_of(key):
+    sizes = key.split("|", 1)[0]
+    return None if sizes.startswith("bidisperse-") else key.replace(sizes, "bidisperse-" + sizes, 1)
+
+
+def report(results: Path):
+    curves = load(results)
+    fits = {}
+    for key, pts in curves.items():
+        n = int(pts[0][0]["n"])
+        fit = _phi_c(pts, "f_rig", n)
+        fit_lf = _phi_c(pts, "f_rig_lfdem", n)
+        entry = {
+            "phi": [_f(r["phi"]) for r, _ in pts],
+            "outcomes": [r.get("outcome", "done") for r, _ in pts],
+            "phi_c": fit, "phi_c_lfdem_labels": fit_lf, "beta": _beta(pts, fit),
+            "cpu_hours": sum(_f(r["cpu_seconds"]) for r, _ in pts) / 3600.0,
+            "chi_max_rel_err": max((_f(r["chi_err"]) / _f(r["chi"]) for r, s in pts if s is not None and _f(r["chi"]) > 0),
+                                   default=float("nan")),
+        }
+        if fit.get("status") == "ok" and fit_lf.get("status") == "ok":
+            entry["phi_c_shift_lfdem_labels"] = fit_lf["phi_c"] - fit["phi_c"]
+        fits[key] = entry
+    for key in list(fits):
+        twin = _twin_of(key)
+        if twin not in fits:
+            continue
+        a, b = dict((_f(r["phi"]), r) for r, _ in curves[key]), dict((_f(r["phi"]), r) for r, _ in curves[twin])
+        z = {}
+        for phi in sorted(set(a) & set(b)):
+            ra, rb = a[phi], b[phi]
+            row = {}
+            for col in ("f_rig", "chi"):
+                d = _f(ra[col]) - _f(rb[col])
+                s = math.hypot(_f(ra[col + "_err"]), _f(rb[col + "_err"]))
+                row[col] = d / s if s > 0 else float("nan")
+            z[f"{phi:.4f}"] = row
+        comp = {"twin": twin, "z_scores": z}
+        pa, pb = fits[key]["phi_c"], fits[twin]["phi_c"]
+        if pa.get("status") == "ok" and pb.get("status") == "ok":
+            s = math.hypot(pa["phi_c_err"], pb["phi_c_err"])
+            comp["delta_phi_c"] = pa["phi_c"] - pb["phi_c"]
+            comp["delta_phi_c_sigma"] = comp["delta_phi_c"] / s if s > 0 else float("nan")
+        fits[key]["poly_vs_twin"] = comp
+    (results / "fits.json").write_text(json.dumps(fits, indent=1, default=float))
+    write_table(results, curves, fits)
+    figures(results, curves, fits)
+    return fits
+
+
+def _pm(v, e, d=3):
+    return f"{_f(v):.{d}f} ± {_f(e):.{d}f}"
+
+
+def write_table(results, curves, fits):
+    out = ["| curve | φ | outcome | strain | snapshots (indep.) | f_rig | f_rig (all) | χ | χ (Eq. 13) | Z | sliding | "
+           "largest cluster | η_r | f_rig, LF-DEM labels | CPU h |", "|" + "---|" * 15]
+    for key, pts in curves.items():
+        for r, s in pts:
+            if s is None:
+                out.append(f"| {key} | {_f(r['phi']):.3f} | {r.get('outcome')} (strain {r.get('jammed_strain')}) |" + " |" * 12)
+                continue
+            out.append(
+                f"| {key} | {_f(r['phi']):.3f} | {r['outcome']} | {_f(r['strain_from']):.1f}-{_f(r['strain_to']):.1f} | "
+                f"{int(r['n_snapshots'])} ({_f(r['n_independent']):.0f}) | {_pm(r['f_rig'], r['f_rig_err'], 4)} | "
+                f"{_pm(r['f_rig_incl'], r['f_rig_incl_err'], 4)} | {_pm(r['chi'], r['chi_err'], 2)} | {_f(r['chi_eq13']):.1f} | "
+                f"{_pm(r['z'], r['z_err'], 3)} | {_pm(r['sliding_fraction'], r['sliding_fraction_err'], 3)} | "
+                f"{_pm(r['largest_cluster'], r['largest_cluster_err'], 3)} | {_f(r['eta_r']):.0f} ± {_f(r['eta_r_err']):.0f} | "
+                f"{_pm(r['f_rig_lfdem'], r['f_rig_lfdem_err'], 3)} | {_f(r['cpu_seconds']) / 3600:.2f} |")
+    out += ["", "| curve | φ_c | φ_c, LF-DEM-style labels | β (window in φ − φ_c) | CPU h |", "|---|---|---|---|---|"]
+    for key, f in fits.items():
+        def show(p):
+            return (f"{p['phi_c']:.4f} ± {p['phi_c_err']:.4f} (window {p['window'][0]:.3f}-{p['window'][1]:.3f})"
+                    if p.get("status") == "ok" else p.get("status"))
+        b = f["beta"]
+        bt = f"{b['beta']:.3f} ± {b['beta_err']:.3f} ({b['window'][0]:.3f}-{b['window'][1]:.3f})" if b.get("status") == "ok" else b.get("status")
+        out.append(f"| {key} | {show(f['phi_c'])} | {show(f['phi_c_lfdem_labels'])} | {bt} | {f['cpu_hours']:.2f} |")
+    comps = [(k, f["poly_vs_twin"]) for k, f in fits.items() if "poly_vs_twin" in f]
+    if comps:
+        out += ["", "| poly vs twin | φ | z(f_rig) | z(χ) |", "|---|---|---|---|"]
+        for k, c in comps:
+            for phi, z in c["z_scores"].items():
+                out.append(f"| {k.split('|')[0]} | {phi} | {z['f_rig']:+.2f} | {z['chi']:+.2f} |")
+            if "delta_phi_c" in c:
+                out.append(f"| {k.split('|')[0]} | Δφ_c = {c['delta_phi_c']:+.4f} | {c['delta_phi_c_sigma']:+.2f} σ | |")
+    (results / "table.md").write_text("\n".join(out) + "\n")
+    print("\n".join(out))
+
+
+def figures(results, curves, fits):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig3, a3 = plt.subplots(1, 2, figsize=(11, 4.2))
+    for k, (key, pts) in enumerate(curves.items()):
+        ok = [(r, s) for r, s in pts if s is not None]
+        if not ok:
+            continue
+        c = f"C{k}"
+        lab = key.split("|")[0]
+        phi = np.array([_f(r["phi"]) for r, _ in ok])
+        for col, ls, suffix in (("f_rig", "-", ""), ("f_rig_lfdem", "--", " (LF-DEM-style labels)")):
+            f = np.array([_f(r[col]) for r, _ in ok])
+            fe = np.array([_f(r[col + "_err"]) for r, _ in ok])
+            a1.errorbar(phi, f, fe, fmt="o" + ls, color=c, mfc="white" if ls == "--" else c, label=lab + suffix, ms=4)
+        chi = np.array([_f(r["chi"]) for r, _ in ok])
+        ce = np.array([_f(r["chi_err"]) for r, _ in ok])
+        a2.errorbar(phi, chi, ce, fmt="o", color=c, label=lab, ms=4)
+        p = fits[key]["phi_c"]
+        if p.get("status") == "ok":
+            class _CP:  # the parabola from the stored coefficients
+                coeffs, center = np.array(p["coeffs"]), p["center"]
+            x = np.linspace(p["window"][0], p["window"][1], 50)
+            a2.plot(x, np.exp(log_chi_parabola(_CP, x)), "-", color=c)
+            a2.axvline(p["phi_c"], color=c, ls=":")
+            a3[0].errorbar(phi - p["phi_c"], [_f(r["f_rig"]) for r, _ in ok], [_f(r["f_rig_err"]) for r, _ in ok],
+                           fmt="o", color=c, label=lab, ms=4)
+            a3[1].errorbar(phi - p["phi_c"], chi, ce, fmt="o", color=c, label=lab, ms=4)
+    a1.set_xlabel("φ"), a1.set_ylabel("f_rig (boundary rule)"), a1.legend(fontsize=7)
+    a2.set_xlabel("φ"), a2.set_ylabel("χ = N Var(m)"), a2.set_yscale("log"), a2.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(results / "f_rig_chi.png", dpi=120)
+    for ax, name in zip(a3, ("f_rig", "χ")):
+        ax.set_xlabel("φ − φ_c"), ax.set_ylabel(name), ax.legend(fontsize=7)
+    a3[1].set_yscale("log")
+    fig3.tight_layout()
+    fig3.savefig(results / "master.png", dpi=120)
+    plt.close("all")
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    results = Path(argv[0]) if argv else ROOT / "results" / "rigidity"
+    report(results)
+    print(f"wrote {results}/fits.json, table.md, f_rig_chi.png, master.png")
+
+
+if __name__ == "__main__":
+    main()

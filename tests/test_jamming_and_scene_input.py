@@ -1,0 +1,77 @@
+"""Shear jamming ends a run with a recorded outcome (not a hang), and Scene input normalisation."""
+
+import json
+import warnings
+
+import h5py
+import numpy as np
+import pytest
+
+import jaxsusp  # noqa: F401
+from jaxsusp import Scene, run
+from jaxsusp.runner import _JamWatch
+
+
+def test_jam_watch_rule():
+    w = _JamWatch(1e-4, 0.05, min_chunks=3)
+    dt = np.full(10, 0.01)
+    assert not w.update(np.full(10, 0.1), dt)  # flowing: reference 0.1
+    assert w.ref == pytest.approx(0.1)
+    for _ in range(2):
+        assert not w.update(np.full(10, 1e-9), np.full(10, 1.0))  # slow, but not yet 3 chunks
+    assert w.update(np.full(10, 1e-9), np.full(10, 1.0))  # 3 slow chunks lasting > 0.05/0.1
+    w2 = _JamWatch(1e-4, 0.05, min_chunks=3)
+    w2.update(np.full(10, 0.1), dt)
+    w2.update(np.full(10, 1e-9), np.full(10, 1.0))
+    assert not w2.update(np.full(10, 0.05), dt)  # recovered: the slow streak resets
+    assert not _JamWatch(0.0, 0.05).update(np.full(3, 0.0), np.ones(3))  # disabled
+
+
+def test_a_jamming_point_stops_with_outcome_jammed(tmp_path):
+    """The issue's new-user scene: N = 150, φ = 0.86 jams within 0.01 strain under stress control."""
+    sc = Scene(n=150, phi=0.86, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=2)
+    out = tmp_path / "jam.h5"
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = run(sc, 0.15, out)
+    assert res.outcome == "jammed" and res.strain < 0.05 and res.jammed_strain == pytest.approx(res.strain, abs=1e-6)
+    assert any("shear jammed" in str(w.message) for w in rec)
+    with h5py.File(out, "r") as f:
+        assert f["checkpoint"].attrs["outcome"] == "jammed"
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        again = run(sc, 0.15, out)  # a resumed jammed file returns at once
+    assert again.outcome == "jammed" and again.n_steps == res.n_steps
+    assert any("jammed at strain" in str(w.message) for w in rec)
+
+
+def test_bad_jam_settings_are_refused(tmp_path):
+    sc = Scene(n=20, phi=0.5)
+    with pytest.raises(ValueError, match="jam_ratio"):
+        run(sc, 0.01, tmp_path / "x.h5", jam_ratio=2.0)
+    with pytest.raises(ValueError, match="jam_strain"):
+        run(sc, 0.01, tmp_path / "x.h5", jam_strain=0.0)
+
+
+def test_explicit_radii_win_and_any_array_like_is_accepted():
+    r = np.linspace(1.0, 1.4, 40)
+    a = Scene(n=40, phi=0.7, radii=r)  # sizes keeps its default preset: radii win
+    assert a.sizes is None and isinstance(a.radii, tuple) and a.radii == tuple(r.tolist())
+    assert Scene.from_json(a.to_json()) == a
+    json.loads(a.to_json())  # serialisable (it used to fail only when the run wrote its file)
+    assert Scene(n=40, phi=0.7, radii=list(r)) == a
+    assert "40 radii" in repr(a) and "1.2" in repr(a) and len(repr(a)) < 600
+    with pytest.raises(ValueError, match="radii must have n = 40"):
+        Scene(n=40, phi=0.7, radii=r[:10])
+    with pytest.raises(ValueError, match="radii"):
+        Scene(n=40, phi=0.7, radii="abc")
+
+
+def test_simulator_imports_without_analysis():
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['analysis'] = None; import jaxsusp, jaxsusp.cli, jaxsusp.sweep, jaxsusp.config; "
+            "print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and "ok" in out.stdout, out.stderr
