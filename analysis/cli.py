@@ -1,4 +1,5 @@
-"""``jaxsusp analyse RUN.h5 [RUN2.h5 ...]``: the table (φ, f_rig, χ, η_r) and the figures of a set of runs."""
+"""``jaxsusp analyse RUN.h5|LFDEM_FOLDER|LFDEM_FILE ...``: the table (φ, f_rig, χ, η_r) and the figures of a set
+of runs, jaxsusp HDF5 trajectories and LF-DEM output folders alike (one row interface, two readers)."""
 
 from __future__ import annotations
 
@@ -35,11 +36,53 @@ def analyse_run(path, transient: float | None = None) -> dict:
     return row
 
 
-def analyse(paths, out="out/analysis", transient: float | None = None) -> list[dict]:
-    """Analyse several runs; print the table; write ``table.json`` and figures into ``out``."""
+def analyse_lfdem_run(run: dict, transient: float | None = None, states: str = "forces") -> dict:
+    """The same row as :func:`analyse_run` for an LF-DEM run (``analysis.lfdem.find_runs``); ``labels`` says
+    how the sliding contacts were classified (default: from the forces, LF-DEM's column being unreliable)."""
+    from . import lfdem
+
+    src = run.get("par") or run.get("int") or run.get("data")
+    meta = lfdem.read_header(src)["meta"]
+    n = int(meta.get("np", 0))
+    strains = [p.strain for p in lfdem.read_par(run["par"])] if run.get("par") else []
+    tr = (0.5 * (strains[-1] - strains[0]) + strains[0]) if (transient is None and strains) else (transient or 0.0)
+    row = dict(path=str(src), phi=float(meta.get("VF", float("nan"))), n=n, sizes="LF-DEM", sigma=None,
+               eta_r=float("nan"), strain=float(strains[-1]) if strains else float("nan"), n_snapshots=0,
+               format="lfdem", f_rig=float("nan"), f_rig_err=float("nan"), chi=float("nan"), chi_eq13=float("nan"))
+    if run.get("data"):
+        row["eta_r"], row["eta_r_err"] = lfdem.steady_viscosity(run["data"], tr)
+    if run.get("par") and run.get("int"):
+        _, rig, info = lfdem.rigidity_series(run, tr, states=states)
+        row.update(labels=info)
+        m = np.array([r.f_rig for r in rig])
+        row["n_snapshots"] = int(m.size)
+        if m.size >= 2:
+            op = order_parameter(m, n)
+            row.update(f_rig=op.f, f_rig_err=op.f_err, chi=op.chi, chi_eq13=op.chi_eq13)
+    return row
+
+
+def _rows(paths, transient, lfdem_states):
+    from . import lfdem
+
+    for p in paths:
+        if Path(p).suffix in (".h5", ".hdf5"):
+            yield analyse_run(p, transient)
+        else:
+            for run in lfdem.find_runs(p):
+                yield analyse_lfdem_run(run, transient, lfdem_states)
+
+
+def analyse(paths, out="out/analysis", transient: float | None = None, lfdem_states: str = "forces") -> list[dict]:
+    """Analyse several runs (jaxsusp HDF5 files, LF-DEM folders or files); print the table; write
+    ``table.json`` and figures into ``out``. ``lfdem_states``: "forces" (classifier) or "raw" (LF-DEM's column)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = sorted((analyse_run(p, transient) for p in paths), key=lambda r: r["phi"])
+    rows = sorted(_rows(paths, transient, lfdem_states), key=lambda r: r["phi"])
+    for r in rows:
+        if "labels" in r:
+            print(f"# {r['path']}: sliding labels: " + "; ".join(f"{k} {v}" for k, v in r["labels"].items() if k != "labels")
+                  + f" [{r['labels']['labels']}]")
     print(f"{'phi':>7}{'f_rig':>9}{'± err':>8}{'chi':>9}{'chi_eq13':>10}{'eta_r':>10}{'snaps':>7}  file")
     for r in rows:
         print(f"{r['phi']:>7.4f}{r['f_rig']:>9.4f}{r['f_rig_err']:>8.4f}{r['chi']:>9.3f}{r['chi_eq13']:>10.2f}"
@@ -66,6 +109,8 @@ def analyse(paths, out="out/analysis", transient: float | None = None) -> list[d
     from .trajectory import iter_snapshots
 
     for r in rows:
+        if r.get("format") == "lfdem":
+            continue  # (snapshot figures: jaxsusp files only)
         snaps = list(iter_snapshots(r["path"]))
         last = snaps[-1]
         _, rig = rigidity_series(r["path"], min_strain=last.strain)

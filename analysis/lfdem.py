@@ -42,6 +42,12 @@ __all__ = [
     "dashpot_tangential_force",
     "classify_contacts",
     "snapshot_contacts",
+    "spring_tangential_force",
+    "find_runs",
+    "infer_kn",
+    "infer_mu",
+    "rigidity_series",
+    "steady_viscosity",
 ]
 
 # jaxsusp / analysis state codes
@@ -324,3 +330,112 @@ def snapshot_contacts(ints: IntSnapshot, par: ParSnapshot, **kw) -> tuple[np.nda
     st = classify_contacts(ints, par, **kw)
     keep = st > 0
     return ints.pairs[keep], st[keep]
+
+
+# -- runs: folders of par_/int_/data_ files -------------------------------------------------------
+
+_PREFIXES = ("par_", "int_", "data_")
+
+
+def find_runs(path) -> list[dict]:
+    """LF-DEM runs under ``path`` (a folder, or one of a run's ``par_``/``int_``/``data_`` files):
+    ``[{"name", "par", "int", "data"}]``, files matched by the name after the prefix (missing ones None)."""
+    p = Path(path)
+    if p.is_file():
+        stem = next((p.name[len(k):] for k in _PREFIXES if p.name.startswith(k)), None)
+        if stem is None:
+            raise LFDEMFormatError(f"{p}: not an LF-DEM output file (par_*, int_*, data_*)")
+        folder, stems = p.parent, [stem]
+    elif p.is_dir():
+        folder = p
+        stems = sorted({f.name[len(k):] for f in p.iterdir() for k in _PREFIXES if f.name.startswith(k)})
+        if not stems:
+            raise LFDEMFormatError(f"{p}: no LF-DEM output files (par_*, int_*, data_*) in this folder")
+    else:
+        raise LFDEMFormatError(f"{p}: no such file or folder")
+    runs = []
+    for s in stems:
+        files = {k.rstrip("_"): (folder / (k + s) if (folder / (k + s)).exists() else None) for k in _PREFIXES}
+        runs.append({"name": s, **files})
+    return runs
+
+
+def infer_kn(ints: list[IntSnapshot], pars: list[ParSnapshot]) -> float:
+    """k_n from the written normal contact forces: median of F_n / (ā² (−gap)) over the frictional contacts
+    (the written force includes the normal dashpot, whose part has either sign and a median near zero)."""
+    r = []
+    for c, p in zip(ints, pars):
+        fr = ((c.state == 2) | (c.state == 3)) & (c.gap < 0)
+        a = 0.5 * (p.radii[c.pairs[fr, 0]] + p.radii[c.pairs[fr, 1]])
+        r.append(c.f_contact_n[fr] / (a**2 * (-c.gap[fr])))
+    if not r or not np.concatenate(r).size:
+        raise LFDEMFormatError("no frictional contact: cannot infer kn; give kn")
+    return float(np.median(np.concatenate(r)))
+
+
+def infer_mu(ints: list[IntSnapshot], pars: list[ParSnapshot], *, kn: float, delta: float = 1e-3) -> float:
+    """μ from the contacts LF-DEM wrote as sliding (state 3): they are on the cone, |F_t^spring| = μ k_n ā²(−gap).
+
+    Raises when there are none or when they disagree by more than 1e-3 (give ``mu`` then)."""
+    ratios = []
+    for c, p in zip(ints, pars):
+        sl = c.state == 3
+        if not np.any(sl):
+            continue
+        ft = spring_tangential_force(c, p, delta=delta)[sl]
+        a = 0.5 * (p.radii[c.pairs[sl, 0]] + p.radii[c.pairs[sl, 1]])
+        ratios.append(np.abs(ft) / (kn * a**2 * (-c.gap[sl])))
+    if not ratios:
+        raise LFDEMFormatError("no contact written as sliding (state 3): cannot infer mu; give mu")
+    r = np.concatenate(ratios)
+    mu = float(np.median(r))
+    if np.percentile(np.abs(r / mu - 1.0), 90) > 1e-3:
+        raise LFDEMFormatError(f"the sliding contacts disagree on mu (median {mu:.4g}); give mu explicitly")
+    return mu
+
+
+def rigidity_series(run: dict, transient: float = 0.0, *, states: str = "forces", kn: float | None = None,
+                    mu: float | None = None, delta: float = 1e-3):
+    """(strains, per-snapshot :class:`analysis.snapshots.SnapshotRigidity`, info) of an LF-DEM run.
+
+    ``states="forces"`` classifies sliding from the forces (F_n^spring = k_n ā²(−gap); ``kn`` and ``mu``
+    are inferred from the files unless given: k_n from the written normal forces, μ from the contacts
+    written as sliding, which lie on the cone);
+    ``"raw"`` uses LF-DEM's column. ``info`` says which was used."""
+    from .snapshots import analyze_contacts, contacts_from_states
+
+    if run.get("par") is None or run.get("int") is None:
+        raise LFDEMFormatError(f"{run.get('name')}: a par_ and an int_ file are needed for the rigidity analysis")
+    pars, ints = read_par(run["par"]), read_int(run["int"])
+    if len(pars) != len(ints):
+        raise LFDEMFormatError(f"{run['int']}: {len(ints)} snapshots against {len(pars)} in {run['par']}")
+    info = {"labels": "LF-DEM state column as written" if states == "raw" else "force-based classifier (tol 1e-3)"}
+    if states == "forces" and kn is None:
+        kn = infer_kn(ints, pars)
+        info["kn"] = f"{kn:.5g} (inferred from the written normal contact forces)"
+    if states == "forces" and mu is None:
+        mu = infer_mu(ints, pars, kn=kn, delta=delta)
+        info["mu"] = f"{mu:.4g} (inferred from the contacts written as sliding)"
+    strains, out = [], []
+    for p, c in zip(pars, ints):
+        if abs(p.strain - c.strain) > 1e-9:
+            raise LFDEMFormatError(f"{run['int']}: snapshot at strain {c.strain} has no par_ block at the same strain")
+        if p.strain < transient - 1e-12:
+            continue
+        st = classify_contacts(c, p, kn=kn or 1.0, mu=mu or 0.5, delta=delta, states=states)
+        keep = st > 0
+        out.append(analyze_contacts(p.radii.size, contacts_from_states(c.pairs[keep], st[keep])))
+        strains.append(p.strain)
+    return np.asarray(strains), out, info
+
+
+def steady_viscosity(data_path, transient: float = 0.0) -> tuple[float, float]:
+    """Mean of LF-DEM's ``viscosity`` column over strain ≥ transient, with an 8-block error."""
+    d = read_data(data_path)
+    if "viscosity" not in d or "strain" not in d:
+        raise LFDEMFormatError(f"{data_path}: no 'viscosity' or 'cumulated shear strain' column")
+    v = d["viscosity"][d["strain"] >= transient]
+    if v.size < 8:
+        return float("nan"), float("nan")
+    blocks = np.array([b.mean() for b in np.array_split(v, 8)])
+    return float(v.mean()), float(blocks.std(ddof=1) / np.sqrt(8))

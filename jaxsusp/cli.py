@@ -164,8 +164,11 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--strain", type=float, default=DEFAULT_SCENE["strain"], help="total strain")
     d.add_argument("--seed", type=int, default=DEFAULT_SCENE["seed"])
     d.add_argument("--packing-only", action="store_true", help="only build and draw the initial packing")
-    a = sub.add_parser("analyse", help="table (phi, f_rig, chi, eta_r) and figures of HDF5 runs")
+    a = sub.add_parser("analyse", help="table (phi, f_rig, chi, eta_r) and figures of runs (jaxsusp HDF5 files, "
+                                        "LF-DEM output folders or files)")
     a.add_argument("runs", nargs="+")
+    a.add_argument("--lfdem-states", choices=["forces", "raw"], default="forces",
+                   help="LF-DEM sliding labels: classified from the forces (default) or the state column as written")
     a.add_argument("--out", default="out/analysis")
     a.add_argument("--transient", type=float, default=None, help="strain discarded (default: first half)")
     r = sub.add_parser("run", help="run a scene described by a TOML file")
@@ -189,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "analyse":
             from analysis.cli import analyse
 
-            analyse(args.runs, args.out, args.transient)
+            analyse(args.runs, args.out, args.transient, args.lfdem_states)
             return 0
     except ValueError as e:
         print(f"jaxsusp: error: {e}", file=sys.stderr)

@@ -61,11 +61,15 @@ def member_name(sc: Scene) -> str:
             f"_rs{sc.radius_scale:.4f}")
 
 
-def expand(cfg: dict) -> list[Scene]:
+def expand(cfg: dict, with_strain: bool = False) -> list:
+    """Scenes of the config in run order (with ``with_strain``: (scene, strain) pairs; a ``[[points]]``
+    table may set its own ``strain``, e.g. longer runs near the χ maximum)."""
     base = dict(cfg.get("scene", {}))
+    default_strain = float(cfg.get("campaign", {}).get("strain", 4.0))
     out = []
     for table in cfg.get("points", []):
         table = dict(table)
+        strain = float(table.pop("strain", default_strain))
         if "sizes" not in table or "phi" not in table:
             raise ValueError("every [[points]] table needs lists 'sizes' and 'phi'")
         extra = {k: (v if isinstance(v, list) else [v]) for k, v in table.items() if k not in ("sizes", "phi")}
@@ -78,8 +82,19 @@ def expand(cfg: dict) -> list[Scene]:
                     d.update(sizes=sz, phi=float(phi))
                     if d.get("radius_scale") == "rms":
                         d["radius_scale"] = rms_scale(sz, int(d.get("n", 200)), int(d.get("seed", 0)))
-                    out.append(Scene.from_dict(d))
-    return out
+                    sc = Scene.from_dict(d)
+                    out.append((sc, strain) if with_strain else sc)
+    if with_strain:  # a point listed twice runs to the larger strain, at its first place in the order
+        best = {}
+        for sc, s in out:
+            best[sc] = max(best.get(sc, 0.0), s)
+        seen, uniq = set(), []
+        for sc, _ in out:
+            if sc not in seen:
+                seen.add(sc)
+                uniq.append((sc, best[sc]))
+        return uniq
+    return list(dict.fromkeys(out))
 
 
 def settings(cfg: dict) -> dict:
@@ -180,7 +195,7 @@ def cmd_run(cfg, args):
     st = settings(cfg)
     st["runs"].mkdir(parents=True, exist_ok=True)
     t_end = time.time() + 3600.0 * args.max_hours if args.max_hours else None
-    for sc in expand(cfg):
+    for sc, strain in expand(cfg, with_strain=True):
         name = member_name(sc)
         if args.only and args.only not in name:
             continue
@@ -188,20 +203,20 @@ def cmd_run(cfg, args):
             print("# --max-hours reached", flush=True)
             break
         h5 = st["runs"] / f"{name}.h5"
-        print(f"# {name}: to strain {st['strain']:g}", flush=True)
+        print(f"# {name}: to strain {strain:g}", flush=True)
         w0 = time.perf_counter()
         # legs of 0.5 strain: the CPU seconds are booked after each leg, so a killed campaign loses at
         # most one leg of accounting (and one checkpoint interval of simulation)
         target = 0.0
         while True:
-            target = min(target + 0.5, st["strain"])
+            target = min(target + 0.5, strain)
             c0 = time.process_time()
             res = run(sc, target, h5, snapshot_interval=st["snapshot_interval"],
                       checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"], transient=st["transient"],
                       progress=False)
             cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
             _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
-            if res.outcome != "done" or target >= st["strain"]:
+            if res.outcome != "done" or target >= strain:
                 break
         row = record(st, sc, h5, res.outcome, res.jammed_strain)
         print(f"#   {res.outcome}: strain {res.strain:.3f}, eta_r {row.get('eta_r', float('nan')):.1f}, "
