@@ -95,7 +95,8 @@ def _network_stats(n, pairs_states, ratios):
     names = ("sliding_fraction", "z", "f_rig", "f_rig_incl", "f_rig_lfdem_labels")
     out = {k: _err(a[:, c]) for c, k in enumerate(names)}
     out["n_snapshots"] = len(rows)
-    h, edges = np.histogram(np.concatenate(ratios), bins=50, range=(0.0, 1.0 + 1e-9))
+    # ratios above 1 are the files' rounding of on-cone contacts (≤ 2e-4): they belong to the last bin
+    h, edges = np.histogram(np.minimum(np.concatenate(ratios), 1.0 - 1e-12), bins=50, range=(0.0, 1.0))
     out["cone_histogram"] = (h / max(h.sum(), 1)).tolist()
     out["cone_edges"] = edges.tolist()
     return out

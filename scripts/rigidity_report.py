@@ -203,6 +203,8 @@ def figures(results, curves, fits):
         chi = np.array([_f(r["chi"]) for r, _ in ok])
         ce = np.array([_f(r["chi_err"]) for r, _ in ok])
         a2.errorbar(phi, chi, ce, fmt="o", color=c, label=lab, ms=4)
+        a2.errorbar(phi, [_f(r["chi_lfdem"]) for r, _ in ok], [_f(r["chi_lfdem_err"]) for r, _ in ok], fmt="o--",
+                    color=c, mfc="white", ms=4, label=lab + " (LF-DEM-style labels)")
         p = fits[key]["phi_c"]
         if p.get("status") == "ok":
             class _CP:  # the parabola from the stored coefficients

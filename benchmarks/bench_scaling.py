@@ -1,0 +1,74 @@
+"""Cost versus N: ms per step, CG iterations, strain per step and peak memory for N = 1000 … 8000.
+
+    python benchmarks/bench_scaling.py [--n 1000 2000 4000 8000] [--warmup 300] [--steps 150]
+
+Scene as ``gpu_suite.py`` (bidisperse twin of α = 0.133, φ = 0.78, σ = 100, fast setting). Each N runs
+in its own process (so its peak resident memory is its own), is sheared ``--warmup`` steps and timed
+over ``--steps`` (median of 3 blocks). Fitted exponent: least squares of log(ms/step) on log N. The
+strain per step is early-strain (the steady state takes more steps per strain, at every N alike).
+For one core: ``taskset -c 1 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def one(n, warmup, steps):
+    import resource
+
+    sys.path.insert(0, str(HERE))
+    import gpu_suite
+
+    ns = argparse.Namespace(warmup=warmup, steps=steps)
+    ms, it, dg = gpu_suite.single(n, "sequential", ns)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
+    print(json.dumps({"n": n, "ms": ms, "it": it, "dstrain": dg, "rss_mib": rss}))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, nargs="+", default=[1000, 2000, 4000, 8000])
+    ap.add_argument("--warmup", type=int, default=300)
+    ap.add_argument("--steps", type=int, default=150)
+    ap.add_argument("--one", type=int, default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.one:
+        one(args.one, args.warmup, args.steps)
+        return 0
+    import numpy as np
+
+    rows = []
+    for n in args.n:
+        out = subprocess.run([sys.executable, __file__, "--one", str(n), "--warmup", str(args.warmup),
+                              "--steps", str(args.steps)], capture_output=True, text=True)
+        line = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+        if not line:
+            print(out.stderr[-2000:])
+            raise SystemExit(f"N = {n} failed")
+        rows.append(json.loads(line[-1]))
+    print("| N | ms / step | CG it / step | strain / step (early) | s / strain (early) | peak RSS MiB | KiB / particle |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['n']} | {r['ms']:.2f} | {r['it']:.0f} | {r['dstrain']:.2e} | {1e-3 * r['ms'] / r['dstrain']:.0f} | "
+              f"{r['rss_mib']:.0f} | {1024 * r['rss_mib'] / r['n']:.0f} |")
+    n = np.array([r["n"] for r in rows], float)
+    t = np.array([r["ms"] for r in rows])
+    if len(rows) >= 2:
+        p = np.polyfit(np.log(n), np.log(t), 1)
+        print(f"fitted exponent (ms/step ~ N^x): x = {p[0]:.3f}")
+        big = [r for r in rows if r["n"] == max(r["n"] for r in rows)][0]
+        small = [r for r in rows if r["n"] == min(r["n"] for r in rows)][0]
+        print(f"memory growth between N = {small['n']} and {big['n']}: "
+              f"{1024 * (big['rss_mib'] - small['rss_mib']) / (big['n'] - small['n']):.1f} KiB per particle")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
