@@ -296,115 +296,118 @@ def run_ensemble(
         if not 1 <= n_dev <= len(jax.devices()):
             raise ValueError(f"devices must be in [1, {len(jax.devices())}], got {devices}")
 
-    stream = sys.stderr if (progress if progress is not None else sys.stderr.isatty()) else None
-    dtype = jnp.float64 if scenes[0].precision == "float64" else jnp.float32
-    t_start = time.perf_counter()
-    members, states, specs = [], [], []
-    for k, (sc, p, t) in enumerate(zip(scenes, paths, targets)):
-        p.parent.mkdir(parents=True, exist_ok=True)
-        st, sp, nxt = _init_member(sc, p, resume, dtype)
-        members.append(_Member(k, sc, p, t, nxt, [], [], time.perf_counter()))
-        states.append(st)
-        specs.append(sp)
-    spec = _common_spec(specs, states)
-    spec, states = _relist_all(spec, states, specs)
-    model, _ = scenes[0].dynamics(spec)
-    params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]._replace(overlap_max=overlap_max))
-              for sc in scenes]
-    watches = [_OverlapWatch(overlap_max, f"ensemble member {k} ({p}): ") for k, p in enumerate(paths)]
+    from .lock import output_locks
 
-    # fresh files: initial snapshot + checkpoint (as run() does)
-    for mem, st, pr in zip(members, states, params):
-        if not mem.path.exists():
-            mem.snaps.append(_snapshot(model, pr, st))
-            mem.next_snap = snapshot_interval
-            _write_atomic(mem.path, mem.scene, [], mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
-            mem.snaps = []
+    with output_locks(paths):  # one writer per member file (a second process is refused)
+        stream = sys.stderr if (progress if progress is not None else sys.stderr.isatty()) else None
+        dtype = jnp.float64 if scenes[0].precision == "float64" else jnp.float32
+        t_start = time.perf_counter()
+        members, states, specs = [], [], []
+        for k, (sc, p, t) in enumerate(zip(scenes, paths, targets)):
+            p.parent.mkdir(parents=True, exist_ok=True)
+            st, sp, nxt = _init_member(sc, p, resume, dtype)
+            members.append(_Member(k, sc, p, t, nxt, [], [], time.perf_counter()))
+            states.append(st)
+            specs.append(sp)
+        spec = _common_spec(specs, states)
+        spec, states = _relist_all(spec, states, specs)
+        model, _ = scenes[0].dynamics(spec)
+        params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]._replace(overlap_max=overlap_max))
+                  for sc in scenes]
+        watches = [_OverlapWatch(overlap_max, f"ensemble member {k} ({p}): ") for k, p in enumerate(paths)]
 
-    batch = [k for k in range(m_total) if float(states[k].box.strain) < targets[k]]
-    batch_states = _stack([states[k] for k in batch]) if batch else None
-    batch_params = _stack([params[k] for k in batch]) if batch else None
-    last_ckpt = time.perf_counter()
-    steps = 0
-    while batch:
-        strains = np.asarray(batch_states.box.strain)
-        active = np.array([strains[b] < members[k].target and members[k].failed is None for b, k in enumerate(batch)])
-        if not active.any():
-            break
-        if active.sum() <= len(batch) // 2 and len(batch) > 1:
-            keep = [b for b in range(len(batch)) if active[b]]
-            batch = [batch[b] for b in keep]
-            idx = jnp.asarray(keep)
-            batch_states = jax.tree.map(lambda x: x[idx], batch_states)
-            batch_params = jax.tree.map(lambda x: x[idx], batch_params)
-            active = active[keep]
-        start = batch_states
-        states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
-        errs = np.asarray(states1.errors)
-        tries = 0
-        while np.any(((errs & int(ErrorCode.PAIR_OVERFLOW | ErrorCode.CG_NOT_CONVERGED)) > 0) & active):
-            tries += 1
-            if tries > 4:
-                raise RuntimeError(f"ensemble: unrecoverable errors {[repr(ErrorCode(int(e))) for e in errs]}")
-            if np.any(errs & int(ErrorCode.PAIR_OVERFLOW)):
-                spec, start = _grow_for_overflow(spec, start, batched=True)
-                model = replace(model, spec=spec)
-            cg_bad = (errs & int(ErrorCode.CG_NOT_CONVERGED)) > 0
-            if np.any(cg_bad):
-                scale = jnp.asarray(np.where(cg_bad, 0.5, 1.0), dtype)
-                batch_params = batch_params._replace(disp_max=batch_params.disp_max * scale)
-                model = replace(model, cg_maxiter=model.cg_maxiter * 2)
-                warnings.warn(f"ensemble: CG did not converge for members {[batch[b] for b in np.flatnonzero(cg_bad)]}:"
-                              f" retrying with halved disp_max, maxiter {model.cg_maxiter}", RuntimeWarning, stacklevel=2)
+        # fresh files: initial snapshot + checkpoint (as run() does)
+        for mem, st, pr in zip(members, states, params):
+            if not mem.path.exists():
+                mem.snaps.append(_snapshot(model, pr, st))
+                mem.next_snap = snapshot_interval
+                _write_atomic(mem.path, mem.scene, [], mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
+                mem.snaps = []
+
+        batch = [k for k in range(m_total) if float(states[k].box.strain) < targets[k]]
+        batch_states = _stack([states[k] for k in batch]) if batch else None
+        batch_params = _stack([params[k] for k in batch]) if batch else None
+        last_ckpt = time.perf_counter()
+        steps = 0
+        while batch:
+            strains = np.asarray(batch_states.box.strain)
+            active = np.array([strains[b] < members[k].target and members[k].failed is None for b, k in enumerate(batch)])
+            if not active.any():
+                break
+            if active.sum() <= len(batch) // 2 and len(batch) > 1:
+                keep = [b for b in range(len(batch)) if active[b]]
+                batch = [batch[b] for b in keep]
+                idx = jnp.asarray(keep)
+                batch_states = jax.tree.map(lambda x: x[idx], batch_states)
+                batch_params = jax.tree.map(lambda x: x[idx], batch_params)
+                active = active[keep]
+            start = batch_states
             states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
             errs = np.asarray(states1.errors)
-        over = (errs & int(ErrorCode.OVERLAP_TOO_LARGE)) > 0
-        if np.any(over):
-            clear = np.uint32(~np.uint32(ErrorCode.OVERLAP_TOO_LARGE))
-            states1 = states1._replace(errors=states1.errors & jnp.asarray(clear))
-        batch_states = states1
-        rec_np = jax.tree.map(np.asarray, rec)
-        strain_now = np.asarray(batch_states.box.strain)
-        now = time.perf_counter()
-        write_all = now - last_ckpt >= checkpoint_interval
-        for b, k in enumerate(batch):
-            if not active[b]:
-                continue
-            mem = members[k]
-            steps += chunk
-            if errs[b] & int(ErrorCode.NONFINITE):
-                mem.failed = f"non-finite state near strain {float(start.box.strain[b]):.4f}"
-                warnings.warn(f"ensemble member {k} ({mem.path}): {mem.failed}; it is stopped", RuntimeWarning,
-                              stacklevel=2)
-                continue
-            mem.rows.append(jax.tree.map(lambda x: x[:, b], rec_np))
-            s_now = float(strain_now[b])
-            watches[k].update(bool(over[b]), s_now, float(np.max(rec_np.max_overlap[:, b])))
-            if s_now < mem.next_snap and not (write_all or s_now >= mem.target):
-                continue  # nothing to write: the state stays on the device
-            st = _take(batch_states, b)
-            if s_now >= mem.next_snap:
-                mem.snaps.append(_snapshot(model, _take(batch_params, b), st))
-                while mem.next_snap <= s_now:
-                    mem.next_snap += snapshot_interval
-            if write_all or s_now >= mem.target:
-                _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
-                mem.rows, mem.snaps = [], []
-        if write_all:
-            last_ckpt = now
-        running = [b for b, k in enumerate(batch) if active[b] and members[k].failed is None]
-        s_all = np.asarray(batch_states.box.strain)
-        n_done = m_total - sum(1 for b in running if s_all[b] < members[batch[b]].target)
-        _progress(n_done, m_total, float(min(s_all[running])) if running else float("nan"), steps, t_start, stream)
-    if stream is not None:
-        stream.write("\n")
-    out = []
-    for mem in members:
-        r = _summarise(mem.path, transient, mem.t0)
-        if mem.failed is not None:
-            r = r._replace(eta_r=float("nan"), eta_r_err=float("nan"))
-        out.append(r)
-    return out
+            tries = 0
+            while np.any(((errs & int(ErrorCode.PAIR_OVERFLOW | ErrorCode.CG_NOT_CONVERGED)) > 0) & active):
+                tries += 1
+                if tries > 4:
+                    raise RuntimeError(f"ensemble: unrecoverable errors {[repr(ErrorCode(int(e))) for e in errs]}")
+                if np.any(errs & int(ErrorCode.PAIR_OVERFLOW)):
+                    spec, start = _grow_for_overflow(spec, start, batched=True)
+                    model = replace(model, spec=spec)
+                cg_bad = (errs & int(ErrorCode.CG_NOT_CONVERGED)) > 0
+                if np.any(cg_bad):
+                    scale = jnp.asarray(np.where(cg_bad, 0.5, 1.0), dtype)
+                    batch_params = batch_params._replace(disp_max=batch_params.disp_max * scale)
+                    model = replace(model, cg_maxiter=model.cg_maxiter * 2)
+                    warnings.warn(f"ensemble: CG did not converge for members {[batch[b] for b in np.flatnonzero(cg_bad)]}:"
+                                  f" retrying with halved disp_max, maxiter {model.cg_maxiter}", RuntimeWarning, stacklevel=2)
+                states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
+                errs = np.asarray(states1.errors)
+            over = (errs & int(ErrorCode.OVERLAP_TOO_LARGE)) > 0
+            if np.any(over):
+                clear = np.uint32(~np.uint32(ErrorCode.OVERLAP_TOO_LARGE))
+                states1 = states1._replace(errors=states1.errors & jnp.asarray(clear))
+            batch_states = states1
+            rec_np = jax.tree.map(np.asarray, rec)
+            strain_now = np.asarray(batch_states.box.strain)
+            now = time.perf_counter()
+            write_all = now - last_ckpt >= checkpoint_interval
+            for b, k in enumerate(batch):
+                if not active[b]:
+                    continue
+                mem = members[k]
+                steps += chunk
+                if errs[b] & int(ErrorCode.NONFINITE):
+                    mem.failed = f"non-finite state near strain {float(start.box.strain[b]):.4f}"
+                    warnings.warn(f"ensemble member {k} ({mem.path}): {mem.failed}; it is stopped", RuntimeWarning,
+                                  stacklevel=2)
+                    continue
+                mem.rows.append(jax.tree.map(lambda x: x[:, b], rec_np))
+                s_now = float(strain_now[b])
+                watches[k].update(bool(over[b]), s_now, float(np.max(rec_np.max_overlap[:, b])))
+                if s_now < mem.next_snap and not (write_all or s_now >= mem.target):
+                    continue  # nothing to write: the state stays on the device
+                st = _take(batch_states, b)
+                if s_now >= mem.next_snap:
+                    mem.snaps.append(_snapshot(model, _take(batch_params, b), st))
+                    while mem.next_snap <= s_now:
+                        mem.next_snap += snapshot_interval
+                if write_all or s_now >= mem.target:
+                    _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
+                    mem.rows, mem.snaps = [], []
+            if write_all:
+                last_ckpt = now
+            running = [b for b, k in enumerate(batch) if active[b] and members[k].failed is None]
+            s_all = np.asarray(batch_states.box.strain)
+            n_done = m_total - sum(1 for b in running if s_all[b] < members[batch[b]].target)
+            _progress(n_done, m_total, float(min(s_all[running])) if running else float("nan"), steps, t_start, stream)
+        if stream is not None:
+            stream.write("\n")
+        out = []
+        for mem in members:
+            r = _summarise(mem.path, transient, mem.t0)
+            if mem.failed is not None:
+                r = r._replace(eta_r=float("nan"), eta_r_err=float("nan"))
+            out.append(r)
+        return out
 
 
 def _chunk(model, states, params, active, n_steps, n_dev):

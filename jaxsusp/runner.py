@@ -400,9 +400,25 @@ def run(
 
     ``initial = (positions (N, 2), lx, ly)``: start a new file from this configuration instead of a random
     packing (e.g. another code's initial state; its φ must equal ``scene.phi`` to 1e-6). Ignored on resume.
+
+    One writer per file: a second process started on the same ``out`` is refused
+    (:class:`jaxsusp.lock.OutputLockedError`); a lock left by a dead process is taken over.
     """
     if not isinstance(scene, Scene):
         raise ValueError("scene must be a jaxsusp.Scene")
+    from .lock import output_lock
+
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with output_lock(path):
+        return _run_locked(scene, strain, path, snapshot_interval=snapshot_interval,
+                           checkpoint_interval=checkpoint_interval, chunk=chunk, transient=transient, resume=resume,
+                           progress=progress, overlap_max=overlap_max, jam_ratio=jam_ratio, jam_strain=jam_strain,
+                           initial=initial)
+
+
+def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, chunk, transient, resume, progress,
+                overlap_max, jam_ratio, jam_strain, initial) -> RunResult:
     strain = float(strain)
     if not (math.isfinite(strain) and strain > 0):
         raise ValueError(f"strain must be > 0, got {strain}")

@@ -75,3 +75,21 @@ def test_simulator_imports_without_analysis():
             "print('ok')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0 and "ok" in out.stdout, out.stderr
+
+
+def test_a_second_writer_on_the_same_output_is_refused(tmp_path):
+    import os
+
+    from jaxsusp.lock import OutputLockedError, output_lock
+
+    out = tmp_path / "run.h5"
+    lock = tmp_path / "run.h5.lock"
+    lock.write_text(json.dumps({"host": __import__("socket").gethostname(), "pid": os.getppid()}))  # a live process
+    with pytest.raises(OutputLockedError, match="is being written by process"):
+        run(Scene(n=20, phi=0.5), 0.01, out)
+    assert not out.exists()
+    lock.write_text(json.dumps({"host": __import__("socket").gethostname(), "pid": 2**22 + 12345}))  # dead pid
+    with pytest.warns(RuntimeWarning, match="taking over the lock"):
+        with output_lock(out):
+            assert lock.exists()
+    assert not lock.exists()  # released
