@@ -8,7 +8,8 @@ k_n = 2000, μ = 0.5, float64, the fast step setting (disp_max 2e-3, CG rtol 1e-
 sheared ``--warmup`` steps (contacts form), then ``--steps`` steps are timed (median of 3 blocks).
 Reported: ms per step, CG iterations per step, member-steps per second and, from the measured strain
 per step, strain units per hour (early-strain figure: the steady state takes ~1.5-2× more steps per
-strain). Both solver variants (two sequential CGs, one fused two-RHS CG) are timed for single systems.
+strain). Single systems are timed with two sequential CGs, one fused two-RHS CG, and the cluster
+preconditioner (``Scene(preconditioner="clusters")``).
 A time budget (``--budget``, default 420 s) skips the rest of the table, saying so, rather than overrun.
 """
 
@@ -54,9 +55,9 @@ def _timed(fn, blocks=3):
     return statistics.median(walls), out
 
 
-def single(n, solver, args):
+def single(n, solver, args, preconditioner="block_jacobi"):
     sc = Scene(n=n, phi=0.78, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=1, disp_max=2e-3, cg_rtol=1e-4,
-               solver=solver)
+               solver=solver, preconditioner=preconditioner)
     st, spec = _prepare(sc)
     spec = replace(spec, capacity=nb._bucket(1.3 * spec.capacity))  # room for the sheared network
     _, nl = nb.rebuild(spec, st.positions, st.radii, st.box)
@@ -107,12 +108,13 @@ def main(argv=None):
     print("| system | solver | ms / step | CG it / step | member-steps / s | strain / h (early) | lockstep |")
     print("|---|---|---|---|---|---|---|", flush=True)
     for n in sizes:
-        for solver in ("sequential", "fused"):
+        for solver, prec in (("sequential", "block_jacobi"), ("fused", "block_jacobi"), ("sequential", "clusters")):
+            label = solver if prec == "block_jacobi" else f"{solver}, {prec}"
             if time.perf_counter() - t0 > args.budget:
-                print(f"| N = {n} | {solver} | skipped (budget {args.budget:.0f} s) | | | | |", flush=True)
+                print(f"| N = {n} | {label} | skipped (budget {args.budget:.0f} s) | | | | |", flush=True)
                 continue
-            ms, it, dg = single(n, solver, args)
-            print(f"| N = {n} | {solver} | {ms:.2f} | {it:.0f} | {1e3 / ms:.1f} | {3.6e6 * dg / ms:.1f} | — |", flush=True)
+            ms, it, dg = single(n, solver, args, prec)
+            print(f"| N = {n} | {label} | {ms:.2f} | {it:.0f} | {1e3 / ms:.1f} | {3.6e6 * dg / ms:.1f} | — |", flush=True)
     for m in members:
         if time.perf_counter() - t0 > args.budget:
             print(f"| {m} × {n_ens} (vmap) | sequential | skipped (budget {args.budget:.0f} s) | | | | |", flush=True)

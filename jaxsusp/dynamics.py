@@ -58,7 +58,9 @@ class DynamicsModel:
     control: "stress" (paper) or "rate". einstein: add the paper's η₀·2.5φ to
     the solvent term of Eq. 7 (False = LF-DEM: η₀ only). solver: the two
     velocity solves as two CG runs ("sequential") or as one fused two-RHS CG
-    ("fused": one pass over the pair blocks per iteration for both vectors).
+    ("fused": one loop for both vectors). preconditioner: block-Jacobi on
+    particles, or on clusters of ≤ 2 ("pairs") / ≤ 4 ("clusters") particles
+    joined by their stiffest pair blocks (:mod:`jaxsusp.preconditioners`).
     """
 
     force: ForceModel
@@ -67,6 +69,7 @@ class DynamicsModel:
     einstein: bool = False
     cg_maxiter: int = 2000
     solver: Literal["sequential", "fused"] = "sequential"
+    preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
 
 
 class DynamicsParams(NamedTuple):
@@ -237,12 +240,20 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None
     b1 = strain_forcing(fm, fp, geom, n)
     if model.solver == "fused":
         uu, ii = solve_many(op, jnp.stack([b1, b0]), jnp.stack([state.u_rate, state.u_0]), rtol=p.cg_rtol,
-                            maxiter=model.cg_maxiter, strategy="fused")
+                            maxiter=model.cg_maxiter, strategy="fused", preconditioner=model.preconditioner)
         u1, u0 = uu[0], uu[1]
         info1, info0 = jax.tree.map(lambda v: v[0], ii), jax.tree.map(lambda v: v[1], ii)
     else:
-        u1, info1 = solve_velocities(op, b1, state.u_rate, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
-        u0, info0 = solve_velocities(op, b0, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
+        if model.preconditioner == "block_jacobi":
+            u1, info1 = solve_velocities(op, b1, state.u_rate, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
+            u0, info0 = solve_velocities(op, b0, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
+        else:  # one preconditioner set-up (the grouping) shared by both solves
+            from .linalg import cg
+            from .mobility import _preconditioner
+
+            prec = _preconditioner(op, model.preconditioner)
+            u1, info1 = cg(op.matvec, b1, state.u_rate, preconditioner=prec, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
+            u0, info0 = cg(op.matvec, b0, state.u_0, preconditioner=prec, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
     s1, s0, gu, s_c, s_r = _stresses(model, p, geom, state, u1, u0, cf, rf, n)
     if model.control == "stress":
         gdot = (p.sigma - s0[1]) / s1[1]

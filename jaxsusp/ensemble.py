@@ -75,7 +75,7 @@ def default_strategy(n_members: int) -> str:
 #: Scene fields that shape the compiled program: equal across an ensemble.
 STATIC_FIELDS = (
     "n", "precision", "lubrication", "einstein", "spring_scaling", "repulsion_convention",
-    "contact_damping", "h_cut", "skin", "solver",
+    "contact_damping", "h_cut", "skin", "solver", "preconditioner",
 )  # fmt: skip
 
 

@@ -14,17 +14,21 @@ from .resistance import ResistanceOperator, resistance_operator
 
 __all__ = ["solve_velocities", "solve_many", "pair_force"]
 
-Preconditioner = Literal["block_jacobi", "jacobi", "none"]
+Preconditioner = Literal["block_jacobi", "pairs", "clusters", "jacobi", "none"]
 
 
 def _preconditioner(op: ResistanceOperator, kind: Preconditioner):
     if kind == "block_jacobi":
         return block_jacobi(op.block_diagonal())
+    if kind in ("pairs", "clusters"):
+        from .preconditioners import cluster_block_jacobi
+
+        return cluster_block_jacobi(op, levels=1 if kind == "pairs" else 2)
     if kind == "jacobi":
         return jacobi(jnp.diagonal(op.block_diagonal(), axis1=1, axis2=2))
     if kind == "none":
         return None
-    raise ValueError(f"preconditioner must be 'block_jacobi', 'jacobi' or 'none', got {kind!r}")
+    raise ValueError(f"preconditioner must be 'block_jacobi', 'pairs', 'clusters', 'jacobi' or 'none', got {kind!r}")
 
 
 def solve_velocities(

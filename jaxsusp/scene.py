@@ -18,7 +18,7 @@ from .model import ForceModel, ForceParams, check_params
 __all__ = ["Scene", "SIGMA0_FACTOR"]
 
 SIGMA0_FACTOR = 6.0 * math.pi
-_OMIT_IF_DEFAULT = {"solver": "sequential"}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
+_OMIT_IF_DEFAULT = {"solver": "sequential", "preconditioner": "block_jacobi"}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,7 @@ class Scene:
     cg_rtol: float = 1e-8
     precision: Literal["float64", "float32"] = "float64"
     solver: Literal["sequential", "fused"] = "sequential"
+    preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
 
     def __post_init__(self):
         check_n(self.n)
@@ -100,6 +101,8 @@ class Scene:
             v = check_finite(name, getattr(self, name))
             if not lo < v <= hi:
                 raise ValueError(f"{name} must be in ({lo}, {hi}], got {v}")
+        if self.preconditioner not in ("block_jacobi", "pairs", "clusters"):
+            raise ValueError(f"preconditioner must be 'block_jacobi', 'pairs' or 'clusters', got {self.preconditioner!r}")
         if self.solver not in ("sequential", "fused"):
             raise ValueError(f"solver must be 'sequential' or 'fused', got {self.solver!r}")
         if self.precision not in ("float64", "float32"):
@@ -152,6 +155,7 @@ class Scene:
             control="stress" if self.sigma is not None else "rate",
             einstein=self.einstein,
             solver=self.solver,
+            preconditioner=self.preconditioner,
         )
         params = DynamicsParams(
             force=self.force_params(),
