@@ -1,0 +1,84 @@
+"""The rigidity campaign pipeline: a point's series and statistics row, the driver's config expansion, and the
+report that regenerates fits and figures from committed files alone."""
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxsusp  # noqa: F401
+from analysis.points import SERIES_COLUMNS, point_row, point_series
+from jaxsusp import Scene, run
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+
+def test_point_series_and_row(tmp_path):
+    sc = Scene(n=80, phi=0.80, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=3, disp_max=2e-3, cg_rtol=1e-4)
+    out = tmp_path / "p.h5"
+    run(sc, 0.25, out, snapshot_interval=0.01, chunk=20)
+    ser = point_series(out, 0.1)
+    c = ser.columns
+    assert set(c) == set(SERIES_COLUMNS) and c["strain"].min() >= 0.1 and c["strain"].size >= 5
+    assert np.all(c["n_sliding"] <= c["n_contacts"]) and np.all(c["f_rig"] <= c["f_rig_incl"] + 1e-12)
+    row = point_row(ser, out, 0.1)
+    n = 80
+    assert row["chi"] == pytest.approx(n * np.var(c["f_rig"]))
+    assert row["chi_eq13"] == pytest.approx(n * row["f_rig"] * (1 - row["f_rig"]))
+    assert row["z"] == pytest.approx(np.mean(2 * c["n_contacts"] / n))
+    assert row["n_snapshots"] == c["strain"].size and row["eta_r"] > 0 and row["eta_r_err"] > 0
+
+
+def test_config_expansion_orders_points_and_takes_the_longest_strain():
+    import rigidity_campaign as rc
+
+    cfg = {"campaign": {"strain": 2.0}, "scene": {"n": 100, "sigma": 100, "radius_scale": "rms"},
+           "points": [{"sizes": ["normal-0.2", "bidisperse-normal-0.2"], "phi": [0.79, 0.80]},
+                      {"sizes": ["normal-0.2"], "phi": [0.80], "strain": 6.0}]}
+    pts = rc.expand(cfg, with_strain=True)
+    assert [(s.sizes, s.phi, t) for s, t in pts] == [
+        ("normal-0.2", 0.79, 2.0), ("bidisperse-normal-0.2", 0.79, 2.0), ("normal-0.2", 0.80, 6.0),
+        ("bidisperse-normal-0.2", 0.80, 2.0)]
+    a = pts[0][0]
+    assert a.radius_scale == pytest.approx(1 / np.sqrt(1.5**2 + 0.2**2), rel=1e-6)  # mean 1.5, s.d. 0.2 exactly
+    assert rc.member_name(a) == "normal-0.2_sigma100_kn2000_n100_phi0.7900_seed0_rs0.6608"
+
+
+def test_report_from_committed_style_files(tmp_path):
+    """Synthetic curve with a known χ maximum at φ = 0.80: the report finds it inside its window."""
+    import rigidity_report
+
+    rng = np.random.default_rng(0)
+    n = 1000
+    (tmp_path / "series").mkdir()
+    rows = []
+    for phi in (0.78, 0.79, 0.80, 0.81, 0.82):
+        sd = 0.2 * np.exp(-((phi - 0.80) / 0.012) ** 2)
+        m = np.clip(0.5 + sd * rng.standard_normal(400), 0, 1)
+        name = f"normal-0.2_sigma100_kn2000_n1000_phi{phi:.4f}_seed0_rs0.6608"
+        with open(tmp_path / "series" / f"{name}.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["strain", "f_rig", "f_rig_lfdem"])
+            for k, v in enumerate(m):
+                w.writerow([1 + 0.02 * k, v, min(1.0, v + 0.1)])
+        chi = n * np.var(m)
+        rows.append(dict(sizes="normal-0.2", sigma=100, kn=2000, n=n, phi=phi, seed=0, radius_scale=0.6608,
+                         outcome="done", series=f"series/{name}.csv", f_rig=m.mean(), f_rig_err=0.01, chi=chi,
+                         chi_err=0.1 * chi, chi_lfdem=chi, chi_lfdem_err=0.1 * chi, f_rig_lfdem=m.mean() + 0.1,
+                         f_rig_lfdem_err=0.01, cpu_seconds=3600, strain_from=1, strain_to=9, n_snapshots=400,
+                         n_independent=400, f_rig_incl=m.mean(), f_rig_incl_err=0.01, chi_eq13=1, z=3, z_err=0.01,
+                         sliding_fraction=0.2, sliding_fraction_err=0.01, largest_cluster=0.3,
+                         largest_cluster_err=0.01, eta_r=500, eta_r_err=10))
+    with open(tmp_path / "points.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    fits = rigidity_report.report(tmp_path)
+    f = fits["normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"]
+    assert f["phi_c"]["status"] == "ok" and abs(f["phi_c"]["phi_c"] - 0.80) < 0.004
+    assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
+    assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
