@@ -251,6 +251,21 @@ def _grow_for_overflow(spec, state: SimState, batched: bool = False):
     return new_spec, state._replace(nlist=nl, stretch=remap(state.nlist, nl, state.stretch))
 
 
+def _check_readable(path: Path):
+    """A run file that cannot be resumed is a clear error naming it (truncated, corrupted, not a run file)."""
+    try:
+        with h5py.File(path, "r") as f:
+            missing = [k for k in ("checkpoint", "rheology", "snapshots") if k not in f] + (
+                [] if "scene" in f.attrs else ["scene attribute"])
+    except OSError as e:
+        raise SimulationError(f"{path}: cannot read this run file ({e}); it is truncated or corrupted. Files are "
+                              f"only ever replaced whole, so this is damage from outside the run: move it away "
+                              f"or pass resume=False to start again") from None
+    if missing:
+        raise SimulationError(f"{path}: not a resumable jaxsusp run file (missing {', '.join(missing)}); "
+                              f"move it away or pass resume=False")
+
+
 def _check_initial(scene: Scene, initial):
     """``initial = (positions (N, 2), lx, ly)`` → float64 arrays, checked against the scene (N, φ)."""
     pos, lx, ly = initial
@@ -270,6 +285,7 @@ def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
     """Initial state of one run: its checkpoint (resume), the given ``initial`` configuration or a fresh
     packing. Returns (state, spec, next_snapshot)."""
     if resume and path.exists():
+        _check_readable(path)
         with h5py.File(path, "r") as f:
             if Scene.from_json(f.attrs["scene"]) != scene:
                 raise ValueError(f"{path} holds a different scene; pass resume=False or another out")

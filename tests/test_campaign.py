@@ -82,3 +82,23 @@ def test_report_from_committed_style_files(tmp_path):
     assert f["phi_c"]["status"] == "ok" and abs(f["phi_c"]["phi_c"] - 0.80) < 0.004
     assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
     assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
+
+
+def test_shipped_rigidity_config_is_the_issue_scene():
+    import rigidity_campaign as rc
+
+    from jaxsusp.config import load_toml
+
+    cfg = load_toml(ROOT / "examples" / "rigidity_n1000_sigma100.toml")
+    st = rc.settings(cfg)
+    assert st["snapshot_interval"] <= 0.02 and st["transient"] >= 1.0 and st["chunk"] <= 50
+    pts = rc.expand(cfg, with_strain=True)
+    assert all((s.sigma, s.kn, s.mu, s.kt_ratio, s.n) == (100.0, 2000.0, 0.5, 0.9, 1000) for s, _ in pts)
+    assert {s.sizes for s, _ in pts} == {"normal-0.2", "bidisperse-normal-0.2"}
+    assert all(s.radius_scale == pytest.approx(1 / np.sqrt(np.mean(s.particle_radii() ** 2 / s.radius_scale**2)))
+               for s, _ in pts[:2])  # a = rms radius (A5)
+    phis = sorted({s.phi for s, _ in pts if s.sizes == "normal-0.2"})
+    coarse = [p for p in phis if abs(p * 100 - round(p * 100)) < 1e-9]
+    assert np.all(np.diff(coarse) <= 0.0100001)
+    near = [p for p in phis if abs(p - 0.805) <= 0.015]
+    assert len(near) >= 7 and np.max(np.diff(near)) <= 0.005 + 1e-9

@@ -93,3 +93,18 @@ def test_a_second_writer_on_the_same_output_is_refused(tmp_path):
         with output_lock(out):
             assert lock.exists()
     assert not lock.exists()  # released
+
+
+def test_truncated_run_file_is_a_clear_error(tmp_path):
+    from jaxsusp.runner import SimulationError
+
+    sc = Scene(n=20, phi=0.5)
+    out = tmp_path / "run.h5"
+    run(sc, 0.002, out, chunk=5)
+    data = out.read_bytes()
+    out.write_bytes(data[: len(data) // 3])
+    with pytest.raises(SimulationError, match=r"run\.h5: cannot read this run file.*truncated or corrupted"):
+        run(sc, 0.004, out)
+    out.write_bytes(b"not hdf5 at all")
+    with pytest.raises(SimulationError, match="run.h5"):
+        run(sc, 0.004, out)
