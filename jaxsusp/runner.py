@@ -158,7 +158,7 @@ def _append(g: h5py.Group, name: str, values: np.ndarray):
     d[old:] = values
 
 
-def _write_atomic(path: Path, scene: Scene, rows: list, snaps: list, state, spec, meta: dict):
+def _write_atomic_unguarded(path: Path, scene: Scene, rows: list, snaps: list, state, spec, meta: dict):
     tmp = path.with_name(path.name + ".tmp")
     if path.exists():
         shutil.copyfile(path, tmp)
@@ -194,6 +194,23 @@ def _write_atomic(path: Path, scene: Scene, rows: list, snaps: list, state, spec
         _state_to_group(f.create_group("checkpoint"), state, spec, meta)
         f.flush()
     os.replace(tmp, path)
+
+
+def _write_atomic(path: Path, scene: Scene, rows: list, snaps: list, state, spec, meta: dict):
+    """Append rows/snapshots and replace the checkpoint: written to ``<out>.tmp``, then ``os.replace``.
+
+    A failed write (disk full, quota, I/O error) leaves the previous file untouched, removes the
+    temporary copy and raises :class:`SimulationError` naming the file."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        _write_atomic_unguarded(path, scene, rows, snaps, state, spec, meta)
+    except OSError as e:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise SimulationError(f"{path}: could not write the checkpoint ({e}); the file still holds the previous "
+                              f"checkpoint, from which a rerun resumes") from e
 
 
 _snapshot_eval = {}

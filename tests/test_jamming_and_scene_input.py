@@ -108,3 +108,28 @@ def test_truncated_run_file_is_a_clear_error(tmp_path):
     out.write_bytes(b"not hdf5 at all")
     with pytest.raises(SimulationError, match="run.h5"):
         run(sc, 0.004, out)
+
+
+def test_disk_full_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
+    import errno
+    import shutil
+
+    from jaxsusp import runner
+    from jaxsusp.runner import SimulationError
+
+    sc = Scene(n=20, phi=0.5)
+    out = tmp_path / "run.h5"
+    first = run(sc, 0.002, out, chunk=5)
+    before = out.read_bytes()
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(shutil, "copyfile", full)
+    with pytest.raises(SimulationError, match=r"run\.h5: could not write the checkpoint .*No space left"):
+        run(sc, 0.004, out, chunk=5)
+    monkeypatch.undo()
+    assert out.read_bytes() == before and not (tmp_path / "run.h5.tmp").exists()
+    res = run(sc, 0.004, out, chunk=5)  # and the run resumes from the intact file
+    assert res.n_steps > first.n_steps and res.strain > first.strain
+    assert runner is not None
