@@ -222,6 +222,12 @@ def cg(
         b = b.astype(jnp.result_type(float))
     if jnp.issubdtype(b.dtype, jnp.complexfloating):
         raise TypeError("cg supports real arrays only")
+    return _implicit_solve(_pcg, matvec, b, x0, preconditioner, rtol, atol, maxiter, stabilise_every)
+
+
+def _implicit_solve(pcg, matvec, b, x0, preconditioner, rtol, atol, maxiter, stabilise_every):
+    """``pcg`` (:func:`_pcg` or :func:`_pcg_fused`) wrapped in ``custom_linear_solve``: implicit
+    derivatives, a cold NaN-on-failure adjoint solve, dtype-preserving operator and preconditioner."""
     stabilise_every = int(stabilise_every)
     if stabilise_every < 1:
         raise ValueError(f"stabilise_every must be >= 1, got {stabilise_every}")
@@ -235,11 +241,12 @@ def cg(
     options = (rtol, atol, maxiter, stabilise_every)
 
     def solve(a, rhs):
-        return _pcg(a, rhs, x0, precond, *options)
+        return pcg(a, rhs, x0, precond, *options)
 
     def adjoint_solve(a, rhs):
-        x, info = _pcg(a, rhs, None, precond, *options)
-        return jnp.where(info.converged, x, jnp.nan), info
+        x, info = pcg(a, rhs, None, precond, *options)
+        ok = info.converged.reshape(info.converged.shape + (1,) * (x.ndim - info.converged.ndim))
+        return jnp.where(ok, x, jnp.nan), info
 
     return lax.custom_linear_solve(mv, b, solve, adjoint_solve, symmetric=True, has_aux=True)
 
@@ -388,26 +395,7 @@ def cg_fused(
         raise ValueError("B needs a leading right-hand-side axis and at least one more")
     if not jnp.issubdtype(B.dtype, jnp.floating):
         raise TypeError("cg_fused supports real floating arrays only")
-    stabilise_every = int(stabilise_every)
-    if stabilise_every < 1:
-        raise ValueError(f"stabilise_every must be >= 1, got {stabilise_every}")
-    dtype = B.dtype
-    if X0 is not None:
-        X0 = jnp.asarray(X0).astype(dtype)
-        if X0.shape != B.shape:
-            raise ValueError(f"X0 has shape {X0.shape}, B has shape {B.shape}")
-    mv = _cast_output(matvec_batched, dtype)
-    precond = _identity if preconditioner is None else _cast_output(preconditioner, dtype)
-    options = (rtol, atol, maxiter, stabilise_every)
-
-    def solve(a, rhs):
-        return _pcg_fused(a, rhs, X0, precond, *options)
-
-    def adjoint_solve(a, rhs):
-        x, info = _pcg_fused(a, rhs, None, precond, *options)
-        return jnp.where(_bcast(info.converged, x), x, jnp.nan), info
-
-    return lax.custom_linear_solve(mv, B, solve, adjoint_solve, symmetric=True, has_aux=True)
+    return _implicit_solve(_pcg_fused, matvec_batched, B, X0, preconditioner, rtol, atol, maxiter, stabilise_every)
 
 
 def jacobi(diagonal: jax.Array) -> Callable[[jax.Array], jax.Array]:
