@@ -279,7 +279,9 @@ def _initial_guess(curves, quantity):
     }
 
 
-def _objective_factory(curves, quantity, free, fixed_vals):
+def _objective_factory(curves, quantity, free, fixed_vals, min_terms: int = 1):
+    """(params_of, S_of, n_of): S_of is 1e12 where fewer than ``min_terms`` points overlap another
+    curve (a "collapse" that spreads the curves apart has a tiny but meaningless S)."""
     pk = _pack(curves)
 
     def params_of(z):
@@ -288,14 +290,18 @@ def _objective_factory(curves, quantity, free, fixed_vals):
             p[name] = math.exp(val) if name == "nu" else val
         return p
 
-    def S_of(z):
+    def S_n(z):
         p = params_of(z)
         if not (0.05 < p["nu"] < 20.0):
-            return 1e12
+            return 1e12, 0
         S, n = _quality(pk, quantity, p["phi_c"], p["nu"], p["ratio"])
-        return S if n > 0 and math.isfinite(S) else 1e12
+        return (S, n) if n > 0 and math.isfinite(S) else (1e12, n)
 
-    return params_of, S_of
+    def S_of(z):
+        S, n = S_n(z)
+        return S if n >= min_terms else 1e12
+
+    return params_of, S_of, S_n
 
 
 def _minimise(S_of, z0, scales, restarts: int = 3, xatol: float = 1e-7):
@@ -323,21 +329,30 @@ def _minimise(S_of, z0, scales, restarts: int = 3, xatol: float = 1e-7):
     return best
 
 
-def _grid_start(S_of, free, z0, span, phis):
-    """Coarse grid over φ_c (and ν) around the starting point; best point returned."""
+def _global_starts(S_n, free, z0, phis, n_best: int = 4):
+    """Global stage: a grid over every free parameter (φ_c over the data range, ν log-spaced in
+    [0.5, 3], the ratio over a wide range around the data's estimate). Returns the starts of the local
+    refinement (``z0`` and the ``n_best`` lowest-S grid points among those whose collapse overlaps at
+    least half as many points as the best-overlapping one) and that minimum overlap."""
     grids = []
     for k, z in zip(free, z0):
         if k == "phi_c":
-            grids.append(np.linspace(phis.min(), phis.max(), 15))
+            grids.append(np.linspace(phis.min(), phis.max(), 21))
         elif k == "nu":
-            grids.append(np.log([0.6, 0.9, 1.3, 1.9, 2.8]))
+            grids.append(np.log(np.geomspace(0.5, 3.0, 9)))
         else:
-            grids.append(np.array([z]))
+            r = abs(float(z)) if np.isfinite(z) else 1.0
+            sign = 1.0 if z >= 0 else -1.0
+            grids.append(np.unique(np.concatenate([[z], sign * np.geomspace(0.1 * max(r, 0.05), 4.0 * max(r, 0.5), 9)])))
     mesh = np.meshgrid(*grids, indexing="ij")
     cands = np.stack([m.ravel() for m in mesh], axis=1)
-    vals = np.array([S_of(c) for c in cands])
-    best = cands[int(np.argmin(vals))]
-    return best if np.min(vals) < S_of(z0) else np.asarray(z0, float)
+    sn = [S_n(c) for c in cands]
+    vals = np.array([v for v, _ in sn])
+    terms = np.array([n for _, n in sn])
+    min_terms = max(1, int(0.5 * terms.max()))
+    vals = np.where(terms >= min_terms, vals, np.inf)
+    order = np.argsort(vals)[:n_best]
+    return [np.asarray(z0, float)] + [cands[k] for k in order if np.isfinite(vals[k])], min_terms
 
 
 def fit_collapse(
@@ -402,8 +417,10 @@ def fit_collapse(
     free = tuple(k for k in _PARAMS if k not in fixed_vals)
     if not free:
         raise ValueError("at least one parameter must be free")
-    params_of, S_of = _objective_factory(curves, quantity, free, fixed_vals)
+    _, _, S_n = _objective_factory(curves, quantity, free, fixed_vals)
     z0 = np.array([math.log(start[k]) if k == "nu" else start[k] for k in free])
+    starts, min_terms = _global_starts(S_n, free, z0, phis)
+    params_of, S_of, _ = _objective_factory(curves, quantity, free, fixed_vals, min_terms)
     span = float(phis.max() - phis.min())
     scales = np.array(
         [
@@ -411,10 +428,25 @@ def fit_collapse(
             for k in free
         ]
     )
-    if p0 is None or "phi_c" not in p0:
-        z0 = _grid_start(S_of, free, z0, span, phis)
-    res = _minimise(S_of, z0, scales)
+    # global stage then local refinement from the best grid points and the given start: the answer
+    # does not depend on p0 (tests/test_scaling.py starts from several points)
+    res = None
+    for z_start in starts:
+        r = _minimise(S_of, z_start, scales)
+        if res is None or r.fun < res.fun - 1e-12:
+            res = r
     best = params_of(res.x)
+    edge = []
+    if "phi_c" in free and min(best["phi_c"] - phis.min(), phis.max() - best["phi_c"]) < 0.05 * span:
+        edge.append(f"phi_c = {best['phi_c']:.5f} at or beyond the edge of the phi window "
+                    f"[{phis.min():.5f}, {phis.max():.5f}]")
+    if "nu" in free and not 0.06 < best["nu"] < 19.0:
+        edge.append(f"nu = {best['nu']:.4g} at its bound (0.05, 20)")
+    if edge:
+        import warnings
+
+        warnings.warn("fit_collapse: " + "; ".join(edge) + ": widen the window or fix the parameter",
+                      RuntimeWarning, stacklevel=2)
     pk = _pack(curves)
     S_min, n_terms = _quality(pk, quantity, best["phi_c"], best["nu"], best["ratio"])
 
@@ -554,7 +586,7 @@ def _bootstrap_cov(curves, quantity, free, fixed_vals, z_best, scales, n_boot, r
     reps = []
     for _ in range(n_boot):
         cb = [(L, phi, v + e * rng.standard_normal(v.shape), e) for L, phi, v, e in curves]
-        params_of, S_of = _objective_factory(cb, quantity, free, fixed_vals)
+        params_of, S_of, _ = _objective_factory(cb, quantity, free, fixed_vals)
         r = _minimise(S_of, z_best, 0.3 * scales, restarts=2, xatol=1e-5)
         p = params_of(r.x)
         reps.append([p[k] for k in free])

@@ -189,3 +189,36 @@ def test_fss_validation():
         fss.collapse_quality({16.0: good, 32.0: good}, "order", 0.79, 1.0)
     with pytest.raises(ValueError, match="finite"):
         fss.fit_collapse({16.0: good, math.inf: good}, "order")
+
+
+def test_collapse_fit_does_not_depend_on_its_start():
+    """The issue's failure: a start at the median of the p values used to be returned unchanged."""
+    import warnings
+
+    import numpy as np
+
+    from analysis import scaling
+
+    p = np.linspace(0.56, 0.63, 15)
+    data = scaling.site_percolation_dataset([16, 32, 48], p, 120, seed=5)
+    fits = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for p0 in (None, {"phi_c": 0.565}, {"phi_c": 0.595}, {"phi_c": 0.625, "nu": 2.5, "ratio": 0.5}):
+            fits.append(scaling.fit_collapse(data, "order", p0=p0))
+    pcs = np.array([f.phi_c for f in fits])
+    assert np.ptp(pcs) < 1e-5, pcs  # one answer from every start
+    assert abs(pcs[0] - 0.5927) < 0.03  # (L ≤ 48: corrections to scaling; accuracy is tested elsewhere)
+    assert abs(pcs[0] - 0.595) > 1e-6  # not the median of the p values
+
+
+def test_collapse_fit_warns_at_the_window_edge():
+    import numpy as np
+    import pytest
+
+    from analysis import scaling
+
+    p = np.linspace(0.62, 0.75, 8)  # p_c = 0.5927 lies below the window
+    data = scaling.site_percolation_dataset([16, 32], p, 60, seed=6)
+    with pytest.warns(RuntimeWarning, match="edge of the phi window"):  # noqa: PT031
+        scaling.fit_collapse(data, "order")
