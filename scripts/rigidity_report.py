@@ -6,7 +6,8 @@ Reads ``points.csv`` and ``series/*.csv``; writes ``fits.json``, ``table.md`` an
 ``f_rig.png`` (Fig. 4 style: poly and twin overlaid, LF-DEM-style labels dashed), ``chi.png`` (Fig. 5
 style, fitted log-χ parabola and φ_c) and ``master.png`` (Fig. 6 style, against φ − φ_c). Per curve
 (``"<sizes>|sigma=<σ>|kn=<k_n>|n=<N>"``): φ_c from the parabola in log χ around the χ maximum
-(``analysis.critical.fit_phi_c``; error: moving-block bootstrap of the snapshots and of the fit window,
+(``analysis.critical.fit_phi_c`` on the points within ±0.0075 of the maximum, or ±0.0105 when the
+grid there is still the coarse one; error: moving-block bootstrap of the snapshots and of the fit window,
 ``resample="both"``) with the correct labels and with LF-DEM-style labels; β from f_rig above φ_c with
 its window; and, per pair of a polydisperse curve and its bidisperse twin, Δφ_c in combined standard
 errors and the point-by-point z-scores of f_rig and χ. A curve whose χ maximum is at the edge of its φ
@@ -27,6 +28,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from analysis.critical import fit_beta, fit_phi_c, log_chi_parabola  # noqa: E402
+
+
+HALF_WIDTHS = (0.0075, 0.0105)
 
 
 def _f(x):
@@ -64,9 +68,17 @@ def _phi_c(pts, column, n):
     k = int(np.argmax(chi))
     if k == 0 or k == len(phi) - 1:
         return {"status": f"peak not bracketed (chi maximum at phi = {phi[k]:.4f}, the edge of the range)"}
-    n_points = min(5, len(phi))
+    # the paper's parabola "close to the peak": points within ±0.0075 of the χ maximum (Δφ = 0.0025 dense
+    # grid: up to 7 points), else within ±0.0105 (the Δφ = 0.01 coarse grid: the maximum and its neighbours)
+    for half in HALF_WIDTHS:
+        near = np.abs(phi - phi[k]) <= half + 1e-9
+        if near.sum() >= 3 and phi[near].min() < phi[k] < phi[near].max():
+            break
+    else:
+        return {"status": f"peak at phi = {phi[k]:.4f} not resolved: fewer than 3 points within ±{HALF_WIDTHS[-1]}"}
     try:
-        cp = fit_phi_c(phi, m_samples=samples, n_particles=n, n_points=n_points, resample="both")
+        cp = fit_phi_c(phi, m_samples=samples, n_particles=n, window=(phi[near].min(), phi[near].max()),
+                       resample="both")
     except ValueError as e:
         return {"status": f"fit failed: {e}"}
     return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
