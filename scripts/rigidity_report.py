@@ -164,10 +164,10 @@ def write_table(results, curves, fits):
     for key, pts in curves.items():
         for r, s in pts:
             if s is None:
-                out.append(f"| {key} | {_f(r['phi']):.3f} | {r.get('outcome')} (strain {r.get('jammed_strain')}) |" + " |" * 12)
+                out.append(f"| {key} | {_f(r['phi']):.4f} | {r.get('outcome')} (strain {r.get('jammed_strain')}) |" + " |" * 12)
                 continue
             out.append(
-                f"| {key} | {_f(r['phi']):.3f} | {r['outcome']} | {_f(r['strain_from']):.1f}-{_f(r['strain_to']):.1f} | "
+                f"| {key} | {_f(r['phi']):.4f} | {r['outcome']} | {_f(r['strain_from']):.1f}-{_f(r['strain_to']):.1f} | "
                 f"{int(r['n_snapshots'])} ({_f(r['n_independent']):.0f}) | {_pm(r['f_rig'], r['f_rig_err'], 4)} | "
                 f"{_pm(r['f_rig_incl'], r['f_rig_incl_err'], 4)} | {_pm(r['chi'], r['chi_err'], 2)} | {_f(r['chi_eq13']):.1f} | "
                 f"{_pm(r['z'], r['z_err'], 3)} | {_pm(r['sliding_fraction'], r['sliding_fraction_err'], 3)} | "
