@@ -50,8 +50,8 @@ def handshake_matching(a, b, w, n_nodes: int, rounds: int = 4):
         pick_b = jax.ops.segment_min(jnp.where(free & (key == best[b]), slot, big), b, n_nodes)
         pick = jnp.minimum(pick_a, pick_b)
         matched = cand & (pick[a] == slot) & (pick[b] == slot)
-        mate = mate.at[jnp.where(matched, a, n_nodes)].set(jnp.where(matched, b, -1), mode="drop")
-        return mate.at[jnp.where(matched, b, n_nodes)].set(jnp.where(matched, a, -1), mode="drop")
+        mate = mate.at[jnp.where(matched, a, n_nodes)].set(jnp.where(matched, b, -1).astype(mate.dtype), mode="drop")
+        return mate.at[jnp.where(matched, b, n_nodes)].set(jnp.where(matched, a, -1).astype(mate.dtype), mode="drop")
 
     return lax.fori_loop(0, rounds, one_round, -jnp.ones(n_nodes, jnp.int32))
 
