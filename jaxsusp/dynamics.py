@@ -33,7 +33,8 @@ from .contact import advance_stretch, contact_forces, pair_virial, remap_history
 from .geometry import pair_geometry
 from .lees_edwards import Box, wrap
 from .lubrication import pair_coefficients
-from .mobility import solve_many, solve_velocities
+from .linalg import cg
+from .mobility import _preconditioner, solve_many, solve_velocities
 from .model import ForceModel, ForceParams
 from .repulsion import repulsive_forces
 from .resistance import _blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets, velocity_stresslets
@@ -248,9 +249,6 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None
             u1, info1 = solve_velocities(op, b1, state.u_rate, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
             u0, info0 = solve_velocities(op, b0, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
         else:  # one preconditioner set-up (the grouping) shared by both solves
-            from .linalg import cg
-            from .mobility import _preconditioner
-
             prec = _preconditioner(op, model.preconditioner)
             u1, info1 = cg(op.matvec, b1, state.u_rate, preconditioner=prec, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
             u0, info0 = cg(op.matvec, b0, state.u_0, preconditioner=prec, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
