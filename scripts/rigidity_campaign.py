@@ -229,7 +229,6 @@ def cmd_run(cfg, args):
 
 def cmd_analyse(cfg, args):
     st = settings(cfg)
-    from analysis.trajectory import read_scene  # noqa: F401
     import h5py
 
     for sc in expand(cfg):
