@@ -1,6 +1,6 @@
 """A rigidity campaign: run its points one after the other, analyse each, commit the compact results.
 
-    python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--commit] [--max-hours H]
+    python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--skip SUBSTR ...] [--commit] [--max-hours H]
     python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
     python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files and status
 
@@ -199,6 +199,8 @@ def cmd_run(cfg, args):
         name = member_name(sc)
         if args.only and args.only not in name:
             continue
+        if any(k in name for k in args.skip):
+            continue
         if t_end is not None and time.time() > t_end:
             print("# --max-hours reached", flush=True)
             break
@@ -253,7 +255,9 @@ def main(argv=None):
     from jaxsusp.config import command_parser
 
     ap = command_parser(__doc__, {
-        "run": [("config", {}), ("--only", {"default": ""}), ("--commit", {"action": "store_true"}),
+        "run": [("config", {}), ("--only", {"default": ""}),
+                ("--skip", {"action": "append", "default": [], "help": "skip members whose name contains it"}),
+                ("--commit", {"action": "store_true"}),
                 ("--max-hours", {"type": float, "default": 0.0})],
         "analyse": [("config", {})],
         "list": [("config", {})],
