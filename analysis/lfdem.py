@@ -6,10 +6,24 @@ y is LF-DEM's z. Positions and vectors are returned in the jaxsusp frame, (x, z)
 angular velocities as ω_z(jaxsusp) = −ω_y(LF-DEM) (the x–z plane seen from +y turns the other way:
 a free particle in simple shear has ω_y = +γ̇/2 in LF-DEM, ω_z = −γ̇/2 in jaxsusp). LF-DEM's
 "repulsion units" are jaxsusp's internal units (force F₀, length a, 6πη₀ = 1), so no rescaling.
+Positions stay centred on the box, as LF-DEM writes them.
 
-Layout: the one of the shared reference runs (LF-DEM 00fa7cc0), where ``int_`` has the contact
-state in column 3 (``#3: contact state``). The layout is read from the column descriptions in the
-header, never from the file name; another layout is a ``ValueError`` naming the file and line.
+**Layouts** (:data:`LAYOUTS`, docs/conventions.md "LF-DEM files"), told apart by the ``#k: description``
+column lines of the header, never by the file name:
+
+* ``"older"`` — the layout of the shared reference runs (LF-DEM 00fa7cc0): ``int_`` has the contact
+  state in column 3 (normal 4-6, gap 7, contact forces 12 and 13-15); ``par_`` has position 3-5,
+  velocity 6-8, angular velocity 9-11.
+* ``"newer"`` — the layout of LF-DEM's later interaction output: ``int_`` has normal 3-5, gap 6,
+  lubrication 7 and 8-10, the contact state in column 11 and contact forces 12 and 13-15; its 2D
+  ``par_`` has position x and z as columns 3 and 4, velocity 5-7, angular velocity 8-10. Assumptions
+  (public descriptions incomplete): the header may hold any number of ``#`` lines (several dozen:
+  parameters, comments) before the column lines; the column meanings, signs and the snapshot lines
+  (``# cumulated strain : …``) are those of the older layout; contact forces include the dashpot.
+
+Another layout is a :class:`LFDEMFormatError` naming the file and line, as are a truncated file, a
+row with a missing column and a ``par_`` block with fewer rows than ``np``. Files written by
+``jaxsusp export --format lfdem`` carry ``# contact_forces spring_only`` (no dashpot in the forces).
 
 **Contact states.** LF-DEM ends every output interval with a step of dt = 0 and writes the states
 of that step; its strict Coulomb test re-run on stretches already rescaled onto the cone turns
@@ -33,7 +47,9 @@ import numpy as np
 
 __all__ = [
     "LFDEMFormatError",
+    "LAYOUTS",
     "read_header",
+    "detect_layout",
     "ParSnapshot",
     "IntSnapshot",
     "read_par",
@@ -62,20 +78,30 @@ def _err(path, line_no, msg):
     return LFDEMFormatError(f"{path}:{line_no}: {msg}")
 
 
+_COLUMN_LINE = re.compile(r"^(\d+)(?:-(\d+))?:\s*(.*)$")
+
+
 def read_header(path) -> dict:
-    """``# key value`` lines (np, VF, Lx, Ly, Lz, ...) and the ``#k: description`` column lines of an
-    LF-DEM output file, up to its first data block. Returns ``{"meta": {...}, "columns": {k: text}}``."""
-    meta, cols = {}, {}
+    """The header of an LF-DEM output file: every ``#`` line up to its first data block.
+
+    Returns ``{"meta", "columns", "widths", "lines", "end"}``: ``# key value`` lines (np, VF, Lx, Ly, Lz, ...)
+    in ``meta`` (other text under ``meta["comment"]``); per ``#k: description`` / ``#k-m: description``
+    line, the description, the width (m − k + 1) and the line number, keyed by the first column k;
+    ``end``: the number of the header's last line."""
+    meta, cols, widths, lines, end = {}, {}, {}, {}, 0
     with open(path) as f:
-        for line in f:
+        for k, line in enumerate(f, start=1):
             if not line.startswith("#"):
                 break
             body = line[1:].strip()
             if body.startswith("cumulated strain"):
                 break
-            m = re.match(r"^(\d+)(?:-(\d+))?:\s*(.*)$", body)
+            end = k
+            m = _COLUMN_LINE.match(body)
             if m:
-                cols[int(m.group(1))] = m.group(3)
+                first = int(m.group(1))
+                cols[first], lines[first] = m.group(3), k
+                widths[first] = int(m.group(2)) - first + 1 if m.group(2) else 1
                 continue
             parts = body.split()
             if len(parts) == 2:
@@ -85,14 +111,81 @@ def read_header(path) -> dict:
                     meta[parts[0]] = parts[1]
             elif parts:
                 meta.setdefault("comment", []).append(body)
-    return {"meta": meta, "columns": cols}
+    return {"meta": meta, "columns": cols, "widths": widths, "lines": lines, "end": end}
 
 
-def _blocks(path, ncols: int) -> Iterator[tuple[dict, np.ndarray, int]]:
-    """Snapshot blocks of a par_/int_ file: (``# key : value`` metadata, rows (M, ncols), first line)."""
-    meta, rows, start = None, [], 0
+# Known layouts: file kind -> layout name -> {first column (1-based): (word in its description, width)}.
+LAYOUTS = {
+    "int": {
+        "older": {3: ("contact state", 1), 4: ("normal vector", 3), 7: ("gap", 1),
+                  12: ("normal part of the contact force", 1), 13: ("tangential part of the contact force", 3)},
+        "newer": {3: ("normal vector", 3), 6: ("gap", 1), 11: ("contact state", 1),
+                  12: ("normal part of the contact force", 1), 13: ("tangential part of the contact force", 3)},
+    },
+    "par": {
+        "older": {2: ("radius", 1), 3: ("position", 3), 6: ("velocity", 3), 9: ("angular velocity", 3)},
+        "newer": {2: ("radius", 1), 3: ("position x", 1), 4: ("position z", 1), 5: ("velocity", 3),
+                  8: ("angular velocity", 3)},
+    },
+}
+
+# 0-based data columns per layout: int (state, normal x, normal z, gap, F_n, F_t x, F_t z);
+# par (radius, x, z, u_x, u_z, ω_y)
+_INT_COLUMNS = {"older": (2, 3, 5, 6, 11, 12, 14), "newer": (10, 2, 4, 5, 11, 12, 14)}
+_PAR_COLUMNS = {"older": (1, 2, 4, 5, 7, 9), "newer": (1, 2, 3, 4, 6, 8)}
+_SUPPORTED = {"int": "older (contact state in column 3) or newer (contact state in column 11)",
+              "par": "older (position in columns 3-5) or newer (position x, z in columns 3, 4)"}
+
+
+def _mismatches(header: dict, spec: dict) -> list[int]:
+    cols, widths = header["columns"], header["widths"]
+    return [k for k, (word, w) in spec.items()
+            if k not in cols or word not in cols[k].lower() or widths.get(k) != w]
+
+
+def detect_layout(path, kind: str, header: dict | None = None) -> str:
+    """The layout (``"older"`` or ``"newer"``, :data:`LAYOUTS`) of a ``par_`` or ``int_`` file (``kind``
+    ``"par"`` / ``"int"``), from the column descriptions of its header; :class:`LFDEMFormatError` naming
+    the file and the header line of the first mismatching column otherwise."""
+    if kind not in LAYOUTS:
+        raise ValueError(f"kind must be one of {sorted(LAYOUTS)}, got {kind!r}")
+    h = read_header(path) if header is None else header
+    if not h["columns"]:
+        raise _err(path, h["end"] + 1, f"unknown LF-DEM layout: no '#k: description' column lines in the header "
+                                       f"(supported {kind}_ layouts: {_SUPPORTED[kind]})")
+    miss = {name: _mismatches(h, spec) for name, spec in LAYOUTS[kind].items()}
+    for name, bad in miss.items():
+        if not bad:
+            return name
+    name = min(miss, key=lambda n: len(miss[n]))  # the nearest layout names the first difference
+    k = miss[name][0]
+    word, w = LAYOUTS[kind][name][k]
+    span = f"{k}" if w == 1 else f"{k}-{k + w - 1}"
+    line = h["lines"].get(k, h["end"] + 1)
+    raise _err(path, line, f"unknown LF-DEM layout: column {span} should describe '{word}' (as in the {name} "
+                           f"layout), header says {h['columns'].get(k)!r} (supported {kind}_ layouts: "
+                           f"{_SUPPORTED[kind]})")
+
+
+def _declared_columns(header: dict) -> int:
+    return max(k + header["widths"][k] - 1 for k in header["columns"])
+
+
+def _blocks(path, ncols: int, nrows: int | None = None) -> Iterator[tuple[dict, np.ndarray, int]]:
+    """Snapshot blocks of a par_/int_ file: (``# key : value`` metadata, rows (M, ncols), first line).
+
+    Every row must have ``ncols`` columns; with ``nrows``, every block must have that many rows."""
+    meta, rows, start, last = None, [], 0, 0
+
+    def block():
+        if nrows is not None and len(rows) != nrows:
+            raise _err(path, last, f"snapshot at strain {meta['cumulated_strain']:g} has {len(rows)} rows, "
+                                   f"expected {nrows} (np in the header): truncated file?")
+        return meta, np.asarray(rows, dtype=np.float64).reshape(-1, ncols), start
+
     with open(path) as f:
         for k, line in enumerate(f, start=1):
+            last = k
             if line.startswith("#"):
                 m = re.match(r"^#\s*([a-z ]+?)\s*:\s*(\S+)\s*$", line)
                 if not m:
@@ -100,7 +193,7 @@ def _blocks(path, ncols: int) -> Iterator[tuple[dict, np.ndarray, int]]:
                 key = m.group(1).replace(" ", "_")
                 if key == "cumulated_strain":
                     if meta is not None:
-                        yield meta, _as_array(rows, ncols, path, start), start
+                        yield block()
                     meta, rows, start = {}, [], k
                 if meta is None:
                     continue
@@ -115,28 +208,15 @@ def _blocks(path, ncols: int) -> Iterator[tuple[dict, np.ndarray, int]]:
                 raise _err(path, k, "data before the first '# cumulated strain' line")
             vals = line.split()
             if len(vals) < ncols:
-                raise _err(path, k, f"expected {ncols} columns, found {len(vals)} (truncated file or another layout?)")
+                raise _err(path, k, f"expected {ncols} columns (from the header), found {len(vals)} "
+                                    f"(truncated file or missing column?)")
             try:
                 rows.append([float(v) for v in vals[:ncols]])
             except ValueError:
                 raise _err(path, k, "non-numeric value") from None
-    if meta is not None:
-        yield meta, _as_array(rows, ncols, path, start), start
-
-
-def _as_array(rows, ncols, path, start):
-    if not rows:
-        raise _err(path, start, "snapshot block without data rows")
-    return np.asarray(rows, dtype=np.float64).reshape(-1, ncols)
-
-
-def _check_layout(path, cols: dict, expect: dict):
-    for k, word in expect.items():
-        if k not in cols or word not in cols[k].lower():
-            raise LFDEMFormatError(
-                f"{path}: unknown LF-DEM layout: column {k} should describe '{word}', header says "
-                f"{cols.get(k)!r} (supported: the layout with the contact state in column 3)"
-            )
+    if meta is None:
+        raise _err(path, last, "no snapshot ('# cumulated strain' line): truncated or empty file?")
+    yield block()
 
 
 @dataclass(frozen=True)
@@ -160,7 +240,8 @@ class ParSnapshot:
 @dataclass(frozen=True)
 class IntSnapshot:
     """One ``int_`` block: pairs (M, 2), LF-DEM state codes (0-3), normals (M, 2) from i to j (jaxsusp
-    frame), reduced gap, normal and tangential (M, 2) contact forces as written (dashpot included)."""
+    frame), reduced gap, normal and tangential (M, 2) contact forces as written. ``forces_with_dashpot``:
+    whether those include the contact dashpot (LF-DEM's files; not the spring-only ``jaxsusp export``)."""
 
     strain: float
     shear_disp: float
@@ -171,6 +252,7 @@ class IntSnapshot:
     gap: np.ndarray
     f_contact_n: np.ndarray
     f_contact_t: np.ndarray
+    forces_with_dashpot: bool = True
 
 
 def _box(path, meta) -> tuple[float, float]:
@@ -181,32 +263,34 @@ def _box(path, meta) -> tuple[float, float]:
 
 
 def read_par(path) -> list[ParSnapshot]:
-    """Every snapshot of a ``par_`` file (layout: 1 index, 2 radius, 3-5 position, 6-8 velocity,
-    9-11 angular velocity, ...)."""
+    """Every snapshot of a ``par_`` file, older or newer layout (:func:`detect_layout`)."""
     h = read_header(path)
-    _check_layout(path, h["columns"], {2: "radius", 3: "position", 6: "velocity", 9: "angular"})
+    r, x, z, ux, uz, wy = _PAR_COLUMNS[detect_layout(path, "par", h)]
     lx, ly = _box(path, h["meta"])
+    n = h["meta"].get("np")
+    nrows = int(n) if isinstance(n, float) and n.is_integer() else None
     out = []
-    for meta, a, _ in _blocks(path, 11):
+    for meta, a, _ in _blocks(path, _declared_columns(h), nrows):
         out.append(ParSnapshot(
             meta["cumulated_strain"], meta.get("shear_disp", math.nan), meta.get("shear_rate", math.nan),
-            meta.get("target_stress", math.nan), lx, ly, a[:, 1].copy(), a[:, [2, 4]].copy(),
-            a[:, [5, 7]].copy(), -a[:, 9].copy(),
+            meta.get("target_stress", math.nan), lx, ly, a[:, r].copy(), a[:, [x, z]].copy(),
+            a[:, [ux, uz]].copy(), -a[:, wy].copy(),
         ))  # fmt: skip
     return out
 
 
 def read_int(path) -> list[IntSnapshot]:
-    """Every snapshot of an ``int_`` file (layout with the contact state in column 3)."""
+    """Every snapshot of an ``int_`` file, older or newer layout (:func:`detect_layout`); a block may be
+    empty (no interacting pair)."""
     h = read_header(path)
-    _check_layout(path, h["columns"], {3: "contact state", 4: "normal", 7: "gap", 12: "normal part of the contact",
-                                       13: "tangential part of the contact"})
+    st, nx, nz, gap, fn, tx, tz = _INT_COLUMNS[detect_layout(path, "int", h)]
+    dashpot = h["meta"].get("contact_forces") != "spring_only"
     out = []
-    for meta, a, _ in _blocks(path, 15):
+    for meta, a, _ in _blocks(path, _declared_columns(h)):
         out.append(IntSnapshot(
             meta["cumulated_strain"], meta.get("shear_disp", math.nan), meta.get("shear_rate", math.nan),
-            a[:, :2].astype(np.int64), a[:, 2].astype(np.int64), a[:, [3, 5]].copy(), a[:, 6].copy(),
-            a[:, 11].copy(), a[:, [12, 14]].copy(),
+            a[:, :2].astype(np.int64), a[:, st].astype(np.int64), a[:, [nx, nz]].copy(), a[:, gap].copy(),
+            a[:, fn].copy(), a[:, [tx, tz]].copy(), dashpot,
         ))  # fmt: skip
     return out
 
@@ -277,6 +361,15 @@ def _pair_velocities(par: ParSnapshot, pairs: np.ndarray, normal: np.ndarray):
     return par.velocities[i], u_j, par.omega[i], par.omega[j]
 
 
+def _dashpot_part(ints: IntSnapshot, par: ParSnapshot, pairs: np.ndarray, normal: np.ndarray, delta: float):
+    """Tangential dashpot force of the written contact force along t (0 for spring-only files)."""
+    if not ints.forces_with_dashpot:
+        return np.zeros(pairs.shape[0])
+    u_i, u_j, w_i, w_j = _pair_velocities(par, pairs, normal)
+    return dashpot_tangential_force(par.radii[pairs[:, 0]], par.radii[pairs[:, 1]], normal, u_i, u_j, w_i, w_j,
+                                    delta=delta)
+
+
 def classify_contacts(ints: IntSnapshot, par: ParSnapshot, *, kn: float, kt_ratio: float = 0.9, mu: float = 0.5,
                       delta: float = 1e-3, tol: float = 1e-3, states: str = "forces") -> np.ndarray:
     """jaxsusp state codes (0 none, 1 sliding, 2 non-sliding) of every pair of an ``int_`` block.
@@ -303,9 +396,7 @@ def classify_contacts(ints: IntSnapshot, par: ParSnapshot, *, kn: float, kt_rati
     f_n = kn * abar**2 * (-ints.gap[fric])
     n = ints.normal[fric]
     t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-    u_i, u_j, w_i, w_j = _pair_velocities(par, p, n)
-    f_dash = dashpot_tangential_force(a_i, a_j, n, u_i, u_j, w_i, w_j, delta=delta)
-    f_t = np.sum(ints.f_contact_t[fric] * t, axis=1) - f_dash
+    f_t = np.sum(ints.f_contact_t[fric] * t, axis=1) - _dashpot_part(ints, par, p, n, delta)
     ratio = np.abs(f_t) / np.where(f_n > 0, mu * f_n, np.inf)
     on_cone = np.abs(1.0 - ratio) < tol
     out[fric] = np.where(on_cone, SLIDING, NON_SLIDING)
@@ -319,9 +410,7 @@ def spring_tangential_force(ints: IntSnapshot, par: ParSnapshot, *, delta: float
     p = ints.pairs[fric]
     n = ints.normal[fric]
     t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-    u_i, u_j, w_i, w_j = _pair_velocities(par, p, n)
-    f_dash = dashpot_tangential_force(par.radii[p[:, 0]], par.radii[p[:, 1]], n, u_i, u_j, w_i, w_j, delta=delta)
-    out[fric] = np.sum(ints.f_contact_t[fric] * t, axis=1) - f_dash
+    out[fric] = np.sum(ints.f_contact_t[fric] * t, axis=1) - _dashpot_part(ints, par, p, n, delta)
     return out
 
 
@@ -409,7 +498,8 @@ def rigidity_series(run: dict, transient: float = 0.0, *, states: str = "forces"
     pars, ints = read_par(run["par"]), read_int(run["int"])
     if len(pars) != len(ints):
         raise LFDEMFormatError(f"{run['int']}: {len(ints)} snapshots against {len(pars)} in {run['par']}")
-    info = {"labels": "LF-DEM state column as written" if states == "raw" else "force-based classifier (tol 1e-3)"}
+    info = {"labels": "LF-DEM state column as written" if states == "raw" else "force-based classifier (tol 1e-3)",
+            "layout": detect_layout(run["int"], "int")}
     if states == "forces" and kn is None:
         kn = infer_kn(ints, pars)
         info["kn"] = f"{kn:.5g} (inferred from the written normal contact forces)"

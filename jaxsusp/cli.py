@@ -10,6 +10,8 @@
   docs/conventions.md, "Run configuration"); resumes if its output exists.
 * ``jaxsusp sweep SWEEP.toml`` — a grid of runs as ensembles, locally or on a
   Dask cluster (schema in docs/conventions.md, "Sweep configuration"); resumes.
+* ``jaxsusp export RUN.h5 --format lfdem|gsd [--out DIR_OR_FILE]`` — a trajectory as LF-DEM's
+  par_/int_/data_ files (older layout) or as a HOOMD GSD file (``jaxsusp.export``).
 """
 
 from __future__ import annotations
@@ -152,6 +154,19 @@ def _simulate_demo(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from .export import export
+
+    try:
+        paths = export(args.run, args.format, args.out)
+    except ImportError as e:  # the optional gsd package
+        print(f"jaxsusp: error: {e}", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="jaxsusp", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -181,6 +196,11 @@ def main(argv: list[str] | None = None) -> int:
     w.add_argument("--host-devices", type=int, default=None,
                    help="split the CPU into this many JAX devices (for strategy = 'shard' in [sweep])")
     w.add_argument("--quiet", action="store_true")
+    e = sub.add_parser("export", help="write a trajectory as LF-DEM par_/int_/data_ files or a HOOMD GSD file")
+    e.add_argument("run", help="jaxsusp HDF5 trajectory")
+    e.add_argument("--format", required=True, choices=["lfdem", "gsd"])
+    e.add_argument("--out", default=None,
+                   help="folder for lfdem (default RUN_lfdem/), file or folder for gsd (default RUN.gsd)")
     args = parser.parse_args(argv)
     try:
         if args.command == "demo":
@@ -194,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
 
             analyse(args.runs, args.out, args.transient, args.lfdem_states)
             return 0
+        if args.command == "export":
+            return _export(args)
     except ValueError as e:
         print(f"jaxsusp: error: {e}", file=sys.stderr)
         return 2

@@ -327,29 +327,38 @@ def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
 class _JamWatch:
     """Shear jamming under stress control (chunk granularity; ``ratio = 0`` disables it).
 
-    Jammed: γ̇ stays below ``ratio`` × the largest chunk-mean γ̇ of the run (``ref``, kept across resumes)
-    through at least ``min_chunks`` consecutive chunks that together last at least the time in which
-    ``ref`` would shear the system by ``strain_window``. With ratio 1e-4 that is an apparent viscosity
-    10⁴ × the lowest of the run, held, instead of a run that steps forever at dt_max."""
+    Jammed: over the trailing stretch of at least ``min_chunks`` chunks lasting at least the time in
+    which ``ref`` (the largest chunk-mean γ̇ of the run, kept across resumes) would shear the system by
+    ``strain_window``, the net strain advanced less than ``ratio`` × what ``ref`` would give. With
+    ratio 1e-4 that is an apparent viscosity 10⁴ × the lowest of the run, held. The net (signed) strain
+    is what counts: a stiff jammed packing can keep γ̇ oscillating about zero (σ = 1000, φ = 0.86:
+    |γ̇| ≈ 0.02 of either sign for 5·10⁵ steps with the strain fixed to 1e-6), which a bound on |γ̇|
+    would never call jammed. After a resume the window refills (the trajectory itself is unaffected)."""
 
     def __init__(self, ratio: float, strain_window: float, ref: float | None = None, min_chunks: int = 5):
         self.ratio, self.window, self.min_chunks = float(ratio), float(strain_window), int(min_chunks)
         self.ref = float(ref) if ref else 0.0
-        self.slow_time, self.slow_chunks = 0.0, 0
+        self.hist: list[tuple[float, float]] = []  # (duration, net strain) per chunk, newest last
 
     def update(self, shear_rate: np.ndarray, dt: np.ndarray) -> bool:
         """Feed one chunk's per-step γ̇ and dt; True once the run counts as jammed."""
         if self.ratio <= 0:
             return False
-        g = np.abs(np.asarray(shear_rate, dtype=np.float64))
+        g = np.asarray(shear_rate, dtype=np.float64)
         dt = np.asarray(dt, dtype=np.float64)
-        mean = float(np.sum(g * dt) / max(np.sum(dt), 1e-300))
-        if self.ref > 0 and np.max(g) < self.ratio * self.ref:
-            self.slow_time += float(np.sum(dt))
-            self.slow_chunks += 1
-            return self.slow_chunks >= self.min_chunks and self.slow_time >= self.window / self.ref
-        self.slow_time, self.slow_chunks = 0.0, 0
-        self.ref = max(self.ref, mean)
+        t, net = float(np.sum(dt)), float(np.sum(g * dt))
+        self.hist.append((t, net))
+        del self.hist[:-20000]
+        if self.ref > 0:
+            span, moved, k, need = 0.0, 0.0, 0, self.window / self.ref
+            for tc, sc in reversed(self.hist):
+                span, moved, k = span + tc, moved + sc, k + 1
+                if span >= need and k >= self.min_chunks:
+                    break
+            if span >= need and k >= self.min_chunks and abs(moved) < self.ratio * self.ref * span:
+                return True
+        if t > 0:
+            self.ref = max(self.ref, net / t)
         return False
 
 
@@ -383,7 +392,7 @@ def _summarise(path: Path, transient: float | None, t0: float) -> RunResult:
 
 
 def _outcome(path: Path) -> tuple[str, float]:
-    """("done" | "jammed", strain at which it jammed) as recorded in the file's checkpoint."""
+    """("done" | "jammed" | "failed", strain at which it jammed) as recorded in the file's checkpoint."""
     with h5py.File(path, "r") as f:
         a = f["checkpoint"].attrs if "checkpoint" in f else {}
         return str(a.get("outcome", "done")), float(a.get("jammed_strain", float("nan")))
@@ -400,6 +409,79 @@ def _progress(done, target, eta, sps, t0, stream):
     stream.flush()
 
 
+class _StepFailure(Exception):
+    def __init__(self, msg: str, log: list):
+        super().__init__(msg)
+        self.log = log
+
+
+MAX_RETRIES = 4
+
+
+def _failure_reason(err: ErrorCode, rec, overlap_abort: float) -> str:
+    """Why a chunk is not acceptable ('' if it is): CG non-convergence, a non-finite state, or an overlap
+    blow-up (some step's overlap / smaller radius above ``overlap_abort``)."""
+    why = []
+    if err & ErrorCode.CG_NOT_CONVERGED:
+        why.append("CG did not converge")
+    if err & ErrorCode.NONFINITE:
+        why.append("non-finite state")
+    ov = np.asarray(rec.max_overlap)
+    peak = float(np.nanmax(ov)) if ov.size and np.any(np.isfinite(ov)) else float("nan")
+    if peak == peak and peak > overlap_abort:
+        why.append(f"overlap blow-up ({peak:.3g} of the smaller radius > overlap_abort {overlap_abort:g})")
+    return ", ".join(why)
+
+
+def _advance(model, spec, start, params, chunk, overlap_abort):
+    """One chunk from ``start``; neighbour overflow grows the list and repeats the chunk, a failed chunk
+    (:func:`_failure_reason`) is repeated from ``start`` with half the step (and twice the CG iterations)
+    up to ``MAX_RETRIES`` times. The retried chunk alone uses the smaller step: the next chunk starts again
+    with the scene's settings (deterministic, so a resumed run repeats the same retries).
+    Returns ``(state, records, model, spec, retries)`` or raises :class:`_StepFailure`."""
+    p, m = params, model
+    log = []
+    while True:
+        state1, rec = run_chunk(m, start, p, chunk)
+        err = ErrorCode(int(state1.errors))
+        if err & ErrorCode.PAIR_OVERFLOW:
+            spec, start = _grow_for_overflow(spec, start)
+            model, m = replace(model, spec=spec), replace(m, spec=spec)
+            continue
+        why = _failure_reason(err, rec, overlap_abort)
+        if not why:
+            return state1, rec, model, spec, log
+        entry = {"step": int(start.step), "strain": float(start.box.strain), "reason": why,
+                 "disp_max": float(p.disp_max) * 0.5}
+        if len(log) >= MAX_RETRIES:
+            raise _StepFailure(f"step {int(start.step)} (strain {float(start.box.strain):.4f}): {why} after "
+                               f"{MAX_RETRIES} retries with the step halved each time (disp_max down to "
+                               f"{float(p.disp_max):.2e})", log)
+        log.append(entry)
+        p = p._replace(disp_max=p.disp_max * 0.5, dt_max=p.dt_max * 0.5)
+        if err & ErrorCode.CG_NOT_CONVERGED:
+            m = replace(m, cg_maxiter=m.cg_maxiter * 2)
+
+
+def _blame(scene: Scene, e: _StepFailure) -> str:
+    """The parameter to change, when the failure says which."""
+    msg = str(e)
+    if "overlap blow-up" in msg and scene.sigma is not None:
+        return (f"(kn / sigma = {scene.kn / scene.sigma:.3g}: the contact springs are too soft for this stress; "
+                f"raise kn, see docs/stability.md)")
+    if "CG did not converge" in msg:
+        return f"(cg_rtol = {scene.cg_rtol:g}, delta = {scene.delta:g}: loosen cg_rtol or raise delta)"
+    return "(see docs/stability.md)"
+
+
+def _recovery_log(path: Path) -> list:
+    if not path.exists():
+        return []
+    with h5py.File(path, "r") as f:
+        a = f["checkpoint"].attrs if "checkpoint" in f else {}
+        return json.loads(a.get("recoveries", "[]"))
+
+
 def run(
     scene: Scene,
     strain: float,
@@ -412,6 +494,7 @@ def run(
     resume: bool = True,
     progress: bool | None = None,
     overlap_max: float = 0.1,
+    overlap_abort: float | None = None,
     jam_ratio: float = 1e-4,
     jam_strain: float = 0.05,
     initial=None,
@@ -425,6 +508,12 @@ def run(
     an existing file of the same scene continues from its checkpoint. ``overlap_max``: the
     overlap / smaller radius above which an excursion is reported (a warning when it starts and
     when it ends; it does not change the dynamics).
+
+    Failed steps: a chunk with a non-finite state, CG non-convergence or an overlap above ``overlap_abort``
+    (default max(0.5, ``overlap_max``)) × the smaller radius is repeated from the last good state with half the step (a ``RuntimeWarning`` says
+    so; every recovery is logged in the file's ``/checkpoint`` attribute ``recoveries``). After
+    ``MAX_RETRIES`` = 4 halvings the run writes the last good state (outcome ``"failed"``, the reason in
+    attribute ``failure``) and raises :class:`SimulationError` naming the parameter to change.
 
     Shear jamming (stress control): when γ̇ stays below ``jam_ratio`` × its running value for the time
     in which the flowing system would shear by ``jam_strain``, the run stops with
@@ -446,18 +535,21 @@ def run(
     with output_lock(path):
         return _run_locked(scene, strain, path, snapshot_interval=snapshot_interval,
                            checkpoint_interval=checkpoint_interval, chunk=chunk, transient=transient, resume=resume,
-                           progress=progress, overlap_max=overlap_max, jam_ratio=jam_ratio, jam_strain=jam_strain,
+                           progress=progress, overlap_max=overlap_max, overlap_abort=overlap_abort, jam_ratio=jam_ratio, jam_strain=jam_strain,
                            initial=initial)
 
 
 def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, chunk, transient, resume, progress,
-                overlap_max, jam_ratio, jam_strain, initial) -> RunResult:
+                overlap_max, overlap_abort, jam_ratio, jam_strain, initial) -> RunResult:
     strain = float(strain)
     if not (math.isfinite(strain) and strain > 0):
         raise ValueError(f"strain must be > 0, got {strain}")
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     overlap_max = _check_overlap_max(overlap_max)
+    overlap_abort = max(0.5, overlap_max) if overlap_abort is None else float(overlap_abort)
+    if not (math.isfinite(overlap_abort) and overlap_max <= overlap_abort <= 2.0):
+        raise ValueError(f"overlap_abort must be in [overlap_max, 2] (overlap / smaller radius), got {overlap_abort}")
     jam_ratio, jam_strain = _check_jam(jam_ratio, jam_strain)
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -490,27 +582,24 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
     last_ckpt = time.perf_counter()
     steps_done = 0
     eta_show = float("nan")
+    recoveries = _recovery_log(path) if resume else []
     while float(state.box.strain) < strain:
         start = state
-        state1, rec = run_chunk(model, start, params, chunk)
+        try:
+            state1, rec, model, spec, retried = _advance(model, spec, start, params, chunk, overlap_abort)
+        except _StepFailure as e:
+            meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref, "outcome": "failed",
+                    "failure": str(e), "recoveries": json.dumps(recoveries + e.log)}
+            _write_atomic(path, scene, rows, snaps, start, spec, meta)
+            raise SimulationError(f"{path}: {e} {_blame(scene, e)}; the file holds every step up to strain "
+                                  f"{float(start.box.strain):.4f} (outcome 'failed')") from None
+        if retried:
+            recoveries.extend(retried)
+            for r in retried:
+                warnings.warn(f"step {r['step']} (strain {r['strain']:.4f}): {r['reason']}; recovered by retrying "
+                              f"the chunk from the last good state with disp_max {r['disp_max']:.2e}",
+                              RuntimeWarning, stacklevel=3)
         err = ErrorCode(int(state1.errors))
-        tries = 0
-        while err & (ErrorCode.PAIR_OVERFLOW | ErrorCode.CG_NOT_CONVERGED):
-            tries += 1
-            if tries > 4:
-                raise SimulationError(f"step {int(start.step)}: unrecoverable {err!r} after {tries - 1} retries")
-            if err & ErrorCode.PAIR_OVERFLOW:
-                spec, start = _grow_for_overflow(spec, start)
-                model = replace(model, spec=spec)
-            if err & ErrorCode.CG_NOT_CONVERGED:
-                params = params._replace(disp_max=params.disp_max * 0.5)
-                model = replace(model, cg_maxiter=model.cg_maxiter * 2)
-                warnings.warn(f"CG did not converge near step {int(start.step)}: retrying with disp_max "
-                              f"{float(params.disp_max):.2e}, maxiter {model.cg_maxiter}", RuntimeWarning, stacklevel=2)
-            state1, rec = run_chunk(model, start, params, chunk)
-            err = ErrorCode(int(state1.errors))
-        if err & ErrorCode.NONFINITE:
-            raise SimulationError(f"non-finite state near step {int(start.step)} (strain {float(start.box.strain):.4f})")
         over = bool(err & ErrorCode.OVERLAP_TOO_LARGE)
         watch.update(over, float(state1.box.strain), float(np.max(rec.max_overlap)))
         if over:
@@ -528,7 +617,7 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
         jammed = jam.update(np.asarray(rec.shear_rate), np.asarray(rec.dt))
         done = jammed or float(state.box.strain) >= strain
         if done or time.perf_counter() - last_ckpt >= checkpoint_interval:
-            meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref}
+            meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref, "recoveries": json.dumps(recoveries)}
             if jammed:
                 meta.update(outcome="jammed", jammed_strain=float(state.box.strain))
             _write_atomic(path, scene, rows, snaps, state, spec, meta)

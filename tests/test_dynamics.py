@@ -17,10 +17,9 @@ import pytest
 from jaxsusp import neighbours as nb
 from jaxsusp import sizes
 from jaxsusp.dynamics import ETA0, DynamicsModel, DynamicsParams, ErrorCode, evaluate, init_state, run_chunk
-from jaxsusp.lubrication import pair_coefficients
 from jaxsusp.model import ForceModel, ForceParams
 from jaxsusp.packing import random_packing
-from jaxsusp.resistance import _blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets
+from jaxsusp.energy import power_balance
 from jaxsusp.runner import run
 from jaxsusp.scene import Scene
 
@@ -40,56 +39,21 @@ def _state(n=60, phi=0.78, swell=1.01, strain=0.2, seed=0, model=ForceModel()):
 def test_power_balance(control):
     """σ_xy γ̇ V = η₀γ̇²V + Φ_lub + Φ_drag + Φ_dash − W_interparticle + (torque-arm terms ∝ overlap).
 
-    Dissipations are computed independently from the dense pair blocks; W is the power of springs
-    and repulsion on the total (affine + non-affine) motion, with Lees-Edwards relative velocities.
+    :func:`jaxsusp.energy.power_balance` computes the dissipations independently from the dense pair blocks;
+    W is the power of springs and repulsion on the total (affine + non-affine) motion, with Lees-Edwards
+    relative velocities. A loose CG tolerance shows up in the residual (the check can fail).
     """
     state, model = _state()
     model = DynamicsModel(model.force, model.spec, control=control)
     p = DynamicsParams(ForceParams(kn=200.0), shear_rate=0.7, cg_rtol=1e-13)
-    ev = evaluate(model, state, p)
-    fm, fp = model.force, p.force
-    g, gd, u = ev.geom, float(ev.shear_rate), np.asarray(ev.u)
-    n = u.shape[0]
-    area = float(state.box.lx * state.box.ly)
     if control == "stress":
-        assert float(ev.sigma[1]) == pytest.approx(float(p.sigma), rel=1e-10)
-    valid = np.asarray(g.valid)
-    modes = pair_modes(fm, fp, g)
-    coef = pair_coefficients(g.a_i, g.a_j)
-    lub, dash = np.asarray(modes.lub), np.asarray(modes.dash)
-    assert lub.sum() > 10 and dash.sum() > 10
-    k_lub = np.asarray(_blocks(coef, modes.cx, modes.cy, g.n, g.t))
-    k_dash = np.asarray(_blocks(coef, jnp.where(modes.dash, modes.m_x, 0.0), jnp.where(modes.dash, modes.m_y, 0.0), g.n, g.t))
-    i, j = np.asarray(g.i), np.asarray(g.j)
-    dy = np.asarray(g.dy)
-    up = np.concatenate([u[i], u[j]], axis=1)
-    uinf = np.stack([0 * dy, 0 * dy, -0.5 + 0 * dy, dy, 0 * dy, -0.5 + 0 * dy], axis=1)
-    geom_lub = g._replace(valid=g.valid & modes.lub)
-    fm_lub = ForceModel(contacts=False, friction=False, repulsion=False)
-    b_e = np.asarray(strain_forcing(fm_lub, fp, geom_lub, n))
-    s_e = float(np.asarray(strain_stresslets(fm_lub, fp, geom_lub, n))[:, 1].sum())
-    phi_lub = np.einsum("pa,pab,pb->", up, k_lub, up) - 2 * gd * np.sum(u * b_e) + gd**2 * s_e
-    drag = np.asarray(resistance_operator(fm, fp, g, state.radii).drag)
-    phi_drag = np.sum(u * drag * u)
-    ud = up + gd * uinf
-    phi_dash = np.einsum("pa,pab,pb->", ud, k_dash, ud)
-    f_dash = -np.einsum("pab,pb->pa", k_dash, ud)[:, 3:5]
-    # interparticle power on total motion
-    cf, rf = ev.contact, ev.repulsion
-    fj = np.asarray(cf.f_pair) + np.asarray(rf.f_pair)
-    f_t = np.asarray(cf.f_t)
-    omega = u[:, 2] - 0.5 * gd
-    du = u[j, :2] - u[i, :2]
-    du[:, 0] += gd * dy
-    a_i, a_j, r = np.asarray(g.a_i), np.asarray(g.a_j), np.asarray(g.r)
-    t = np.asarray(g.t)
-    w_p = np.sum(np.where(valid, np.sum(fj * du, axis=1) + f_t * (a_i * omega[i] + a_j * omega[j]), 0.0))
-    arm = np.where(valid, a_i + a_j - r, 0.0)
-    corr = gd * np.sum(arm * np.sum(t * f_dash, axis=1) / 2) - gd * np.sum(f_t * arm / 2)
-    lhs = float(ev.sigma[1]) * gd * area
-    rhs = float(ETA0) * gd**2 * area + phi_lub + phi_drag + phi_dash - w_p + corr
-    assert lhs == pytest.approx(rhs, rel=1e-8)
-    assert phi_lub > 0 and phi_dash > 0
+        assert float(evaluate(model, state, p).sigma[1]) == pytest.approx(float(p.sigma), rel=1e-10)
+    pb = power_balance(model, state, p)
+    assert abs(pb.residual) < 1e-8
+    assert pb.lubrication > 0 and pb.dashpot > 0 and pb.drag > 0 and pb.interparticle != 0
+    assert pb.input == pytest.approx(pb.dissipation - pb.interparticle + pb.arm, rel=1e-8)
+    loose = power_balance(model, state, p._replace(cg_rtol=1e-2))
+    assert abs(loose.residual) > 1e-6
 
 
 def test_stress_control_reaches_target_and_rate_control_keeps_rate():

@@ -25,6 +25,15 @@ def test_jam_watch_rule():
     w2.update(np.full(10, 1e-9), np.full(10, 1.0))
     assert not w2.update(np.full(10, 0.05), dt)  # recovered: the slow streak resets
     assert not _JamWatch(0.0, 0.05).update(np.full(3, 0.0), np.ones(3))  # disabled
+    # a jammed packing whose shear rate oscillates about zero (|γ̇| far above ratio x ref): the net strain decides
+    w3 = _JamWatch(1e-4, 0.05, min_chunks=3)
+    w3.update(np.full(10, 0.9), dt)
+    osc = 0.02 * (-1.0) ** np.arange(10)
+    hits = [w3.update(osc, np.full(10, 0.01)) for _ in range(6)]
+    assert hits == [False, False, True, True, True, True]  # three chunks of the window without the flowing one
+    w4 = _JamWatch(1e-4, 0.05, min_chunks=3)  # the same oscillation on a slow positive drift is flowing
+    w4.update(np.full(10, 0.9), dt)
+    assert not any(w4.update(osc + 0.01, np.full(10, 0.01)) for _ in range(12))
 
 
 def test_a_jamming_point_stops_with_outcome_jammed(tmp_path):
