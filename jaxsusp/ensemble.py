@@ -53,7 +53,7 @@ from .dynamics import (
     _refresh,
     stack_records,
 )
-from .runner import (RunResult, _check_overlap_max, _grow_for_overflow, _init_member, _OverlapWatch, _snapshot, _summarise,
+from .runner import (RunResult, _check_jam, _check_overlap_max, _JamWatch, _outcome, _grow_for_overflow, _init_member, _OverlapWatch, _snapshot, _summarise,
                      _write_atomic, run)
 from .scene import Scene
 
@@ -181,6 +181,7 @@ class _Member:
     t0: float
     failed: str | None = None
     written: bool = False
+    jammed: float | None = None  # strain at which the member shear-jammed
 
 
 def _stack(trees):
@@ -254,6 +255,8 @@ def run_ensemble(
     progress: bool | None = None,
     devices: int | None = None,
     overlap_max: float = 0.1,
+    jam_ratio: float = 1e-4,
+    jam_strain: float = 0.05,
 ) -> list[RunResult]:
     """Simulate every scene of ``scenes`` to its ``strain`` together; member k writes ``outs[k]``.
 
@@ -261,9 +264,11 @@ def run_ensemble(
     (a member whose file already reached its strain is not advanced again).
     ``strategy``: ``"auto"`` (:func:`default_strategy`), ``"vmap"``, ``"shard"``
     (over ``devices`` local devices, default all) or ``"sequential"``. ``overlap_max``: as in
-    :func:`jaxsusp.run` (excursions reported per member). Returns one :class:`RunResult`
-    per member, in order; a member that failed (non-finite state) has NaN η_r
-    and its error is warned about, the others go on.
+    :func:`jaxsusp.run` (excursions reported per member). ``jam_ratio``, ``jam_strain``: shear jamming
+    as in :func:`jaxsusp.run`, per member: a jammed member is stopped with ``outcome="jammed"`` recorded
+    in its file (and not advanced on resume), the others go on. Returns one :class:`RunResult`
+    per member, in order; a member that failed (non-finite state) has NaN η_r, ``outcome="failed"``
+    in its file, and its error is warned about; the others go on.
     """
     scenes = list(scenes)
     check_compatible(scenes)
@@ -286,8 +291,10 @@ def run_ensemble(
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     overlap_max = _check_overlap_max(overlap_max)
+    jam_ratio, jam_strain = _check_jam(jam_ratio, jam_strain)
     kw = dict(snapshot_interval=snapshot_interval, checkpoint_interval=checkpoint_interval, chunk=chunk,
-              transient=transient, resume=resume, overlap_max=overlap_max)
+              transient=transient, resume=resume, overlap_max=overlap_max, jam_ratio=jam_ratio,
+              jam_strain=jam_strain)
     if strategy == "sequential":
         return [run(sc, t, p, progress=progress, **kw) for sc, t, p in zip(scenes, targets, paths)]
     n_dev = 1
@@ -307,6 +314,12 @@ def run_ensemble(
             p.parent.mkdir(parents=True, exist_ok=True)
             st, sp, nxt = _init_member(sc, p, resume, dtype)
             members.append(_Member(k, sc, p, t, nxt, [], [], time.perf_counter()))
+            if resume and p.exists():
+                outcome, js = _outcome(p)
+                if outcome == "jammed":  # recorded: not advanced again
+                    members[-1].jammed = js
+                    warnings.warn(f"ensemble member {k} ({p}): jammed at strain {js:.4f} (phi = {sc.phi}); "
+                                  "not advanced", RuntimeWarning, stacklevel=2)
             states.append(st)
             specs.append(sp)
         spec = _common_spec(specs, states)
@@ -315,6 +328,15 @@ def run_ensemble(
         params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]._replace(overlap_max=overlap_max))
                   for sc in scenes]
         watches = [_OverlapWatch(overlap_max, f"ensemble member {k} ({p}): ") for k, p in enumerate(paths)]
+        jams = []
+        for sc, p in zip(scenes, paths):
+            ref = None
+            if resume and p.exists():
+                import h5py
+
+                with h5py.File(p, "r") as f:
+                    ref = f["checkpoint"].attrs.get("jam_ref_rate")
+            jams.append(_JamWatch(jam_ratio if sc.sigma is not None else 0.0, jam_strain, ref))
 
         # fresh files: initial snapshot + checkpoint (as run() does)
         for mem, st, pr in zip(members, states, params):
@@ -324,14 +346,15 @@ def run_ensemble(
                 _write_atomic(mem.path, mem.scene, [], mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
                 mem.snaps = []
 
-        batch = [k for k in range(m_total) if float(states[k].box.strain) < targets[k]]
+        batch = [k for k in range(m_total) if float(states[k].box.strain) < targets[k] and members[k].jammed is None]
         batch_states = _stack([states[k] for k in batch]) if batch else None
         batch_params = _stack([params[k] for k in batch]) if batch else None
         last_ckpt = time.perf_counter()
         steps = 0
         while batch:
             strains = np.asarray(batch_states.box.strain)
-            active = np.array([strains[b] < members[k].target and members[k].failed is None for b, k in enumerate(batch)])
+            active = np.array([strains[b] < members[k].target and members[k].failed is None and members[k].jammed is None
+                               for b, k in enumerate(batch)])
             if not active.any():
                 break
             if active.sum() <= len(batch) // 2 and len(batch) > 1:
@@ -377,25 +400,40 @@ def run_ensemble(
                 steps += chunk
                 if errs[b] & int(ErrorCode.NONFINITE):
                     mem.failed = f"non-finite state near strain {float(start.box.strain[b]):.4f}"
-                    warnings.warn(f"ensemble member {k} ({mem.path}): {mem.failed}; it is stopped", RuntimeWarning,
-                                  stacklevel=2)
+                    # the last good state and the rows before it stay readable, marked failed
+                    _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, _take(start, b), spec,
+                                  {"next_snapshot": mem.next_snap, "outcome": "failed", "failure": mem.failed,
+                                   "jam_ref_rate": jams[k].ref})
+                    mem.rows, mem.snaps = [], []
+                    warnings.warn(f"ensemble member {k} ({mem.path}): {mem.failed}; it is stopped (outcome 'failed' "
+                                  "in its file), the others go on", RuntimeWarning, stacklevel=2)
                     continue
                 mem.rows.append(jax.tree.map(lambda x: x[:, b], rec_np))
                 s_now = float(strain_now[b])
                 watches[k].update(bool(over[b]), s_now, float(np.max(rec_np.max_overlap[:, b])))
-                if s_now < mem.next_snap and not (write_all or s_now >= mem.target):
+                if jams[k].update(rec_np.shear_rate[:, b], rec_np.dt[:, b]):
+                    mem.jammed = s_now
+                    warnings.warn(f"ensemble member {k} ({mem.path}): shear jammed at strain {s_now:.4f} "
+                                  f"(phi = {mem.scene.phi}, sigma = {mem.scene.sigma}); it is stopped with outcome "
+                                  "'jammed', the others go on", RuntimeWarning, stacklevel=2)
+                ended = s_now >= mem.target or mem.jammed is not None
+                if s_now < mem.next_snap and not (write_all or ended):
                     continue  # nothing to write: the state stays on the device
                 st = _take(batch_states, b)
                 if s_now >= mem.next_snap:
                     mem.snaps.append(_snapshot(model, _take(batch_params, b), st))
                     while mem.next_snap <= s_now:
                         mem.next_snap += snapshot_interval
-                if write_all or s_now >= mem.target:
-                    _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
+                if write_all or ended:
+                    meta = {"next_snapshot": mem.next_snap, "jam_ref_rate": jams[k].ref}
+                    if mem.jammed is not None:
+                        meta.update(outcome="jammed", jammed_strain=mem.jammed)
+                    _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, st, spec, meta)
                     mem.rows, mem.snaps = [], []
             if write_all:
                 last_ckpt = now
-            running = [b for b, k in enumerate(batch) if active[b] and members[k].failed is None]
+            running = [b for b, k in enumerate(batch)
+                       if active[b] and members[k].failed is None and members[k].jammed is None]
             s_all = np.asarray(batch_states.box.strain)
             n_done = m_total - sum(1 for b in running if s_all[b] < members[batch[b]].target)
             _progress(n_done, m_total, float(min(s_all[running])) if running else float("nan"), steps, t_start, stream)

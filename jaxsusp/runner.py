@@ -93,7 +93,7 @@ class RunResult(NamedTuple):
     path: str
     seconds: float
     steps_per_strain: float
-    outcome: str = "done"  # "done" | "jammed" (shear rate collapsed, see run's jam_ratio)
+    outcome: str = "done"  # "done" | "jammed" (shear rate collapsed, see run's jam_ratio) | "failed" (ensembles)
     jammed_strain: float = float("nan")
 
 
@@ -298,13 +298,21 @@ def _check_initial(scene: Scene, initial):
     return np.mod(pos, [lx, ly]), lx, ly
 
 
+def _same_scene(stored: str, scene: Scene) -> bool:
+    """The file's scene (JSON) is ``scene``, validation switches (``allow_soft_contacts``) aside."""
+    a, b = json.loads(stored), json.loads(scene.to_json())
+    for d in (a, b):
+        d.pop("allow_soft_contacts", None)
+    return Scene.from_dict({**a, "allow_soft_contacts": True}) == Scene.from_dict({**b, "allow_soft_contacts": True})
+
+
 def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
     """Initial state of one run: its checkpoint (resume), the given ``initial`` configuration or a fresh
     packing. Returns (state, spec, next_snapshot)."""
     if resume and path.exists():
         _check_readable(path)
         with h5py.File(path, "r") as f:
-            if Scene.from_json(f.attrs["scene"]) != scene:
+            if not _same_scene(f.attrs["scene"], scene):
                 raise ValueError(f"{path} holds a different scene; pass resume=False or another out")
             state, spec = _state_from_group(f["checkpoint"])
             return state, spec, float(f["checkpoint"].attrs["next_snapshot"])

@@ -15,10 +15,15 @@ from ._validation import check_finite, check_n, check_phi
 from .dynamics import DynamicsModel, DynamicsParams
 from .model import ForceModel, ForceParams, check_params
 
-__all__ = ["Scene", "SIGMA0_FACTOR"]
+__all__ = ["Scene", "SIGMA0_FACTOR", "KN_PER_SIGMA_MIN"]
 
 SIGMA0_FACTOR = 6.0 * math.pi
-_OMIT_IF_DEFAULT = {"solver": "sequential", "preconditioner": "block_jacobi"}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
+# Softest contacts accepted under stress control: k_n >= 5 σ (both in the Scene's units). The stability grid
+# (docs/stability.md) measures the largest overlap ≈ 0.8 σ/k_n of the smaller radius wherever the shear stress
+# drives the contacts (0.41 at k_n/σ = 2 for φ = 0.40 at σ = 1 and at σ = 1000): below the bound overlaps exceed
+# ~16 % of a radius and the rigid-particle model stops being meaningful.
+KN_PER_SIGMA_MIN = 5.0
+_OMIT_IF_DEFAULT = {"solver": "sequential", "preconditioner": "block_jacobi", "allow_soft_contacts": False}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
 
 
 @dataclass(frozen=True)
@@ -32,6 +37,9 @@ class Scene:
 
     ``radius_scale`` multiplies preset radii (ambiguity A5): 1.0 takes Table II's values as radii in
     units of a; 1/1.29 reads them in ℓ_c with a = 1.29 ℓ_c.
+
+    Under stress control ``kn`` must be at least :data:`KN_PER_SIGMA_MIN` × ``sigma`` (softer contacts
+    overlap by more than ~16 % of a radius: docs/stability.md); ``allow_soft_contacts=True`` lifts the check.
 
     Give exactly one of ``sigma`` (stress control, the paper's mode) and
     ``shear_rate`` (rate control), and one of ``sizes`` (a preset name
@@ -65,6 +73,7 @@ class Scene:
     precision: Literal["float64", "float32"] = "float64"
     solver: Literal["sequential", "fused"] = "sequential"
     preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
+    allow_soft_contacts: bool = False
 
     def __post_init__(self):
         check_n(self.n)
@@ -109,6 +118,13 @@ class Scene:
             raise ValueError(f"precision must be 'float64' or 'float32', got {self.precision!r}")
         check_params(self.force_params())
         self.force_model()  # validates the literals
+        if self.sigma is not None and self.kn > 0 and self.kn < KN_PER_SIGMA_MIN * self.sigma \
+                and not self.allow_soft_contacts:
+            raise ValueError(
+                f"kn = {self.kn:g} is below {KN_PER_SIGMA_MIN:g} x sigma = {KN_PER_SIGMA_MIN * self.sigma:g} "
+                f"(kn / sigma = {self.kn / self.sigma:.3g}): the largest overlaps would reach about "
+                f"{0.8 * self.sigma / self.kn:.0%} of the smaller radius (docs/stability.md); allowed: "
+                f"kn >= {KN_PER_SIGMA_MIN:g} * sigma, or allow_soft_contacts=True to run it anyway")
 
     def __repr__(self) -> str:
         parts = []

@@ -8,7 +8,8 @@ into ensembles of at most ``ensemble_size``; each ensemble is one task.
 
 Output folder layout::
 
-    <out>/index.json            every member: id, file, scene, ensemble, status, strain, eta_r, eta_r_err
+    <out>/index.json            every member: id, file, scene, ensemble, status (pending | started | done | jammed |
+                                failed), strain, eta_r, eta_r_err
     <out>/<label>-<hash>.h5     one file per member, the format of jaxsusp.run
 
 The file name hashes the member's scene, so rerunning a sweep (after a
@@ -30,7 +31,7 @@ from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Sequence
 
 from .ensemble import STATIC_FIELDS, Strategy, run_ensemble
-from .runner import _check_overlap_max
+from .runner import _check_overlap_max, _outcome
 from .scene import Scene
 
 __all__ = ["SweepMember", "SweepResult", "expand", "group", "load_config", "phi_sweep", "sweep", "sweep_from_config"]
@@ -200,6 +201,8 @@ def sweep(
     for e in entries.values():
         if e["strain"] == e["strain"]:
             e["status"] = "done" if e["strain"] >= strain else "started"
+            if _outcome(out / e["file"])[0] == "jammed":
+                e["status"] = "jammed"
     meta = dict(format="jaxsusp-sweep-1", strain=strain, transient=transient, ensemble_size=ensemble_size,
                 strategy=strategy, grid={k: list(v) for k, v in (grid or {}).items()}, base=dict(base or {}))
 
@@ -210,7 +213,10 @@ def sweep(
         for m, r in zip(task, results):
             e = entries[m.id]
             reached = _file_strain(m.path)
-            e.update(status="done" if reached >= strain and r["eta_r"] == r["eta_r"] else "failed",
+            status = "done" if reached >= strain and r["eta_r"] == r["eta_r"] else "failed"
+            if r.get("outcome") == "jammed":
+                status = "jammed"
+            e.update(status=status, jammed_strain=r.get("jammed_strain", float("nan")),
                      strain=reached, eta_r=r["eta_r"], eta_r_err=r["eta_r_err"],
                      steps_per_strain=r["steps_per_strain"], n_steps=r["n_steps"], wall=r["wall"])
         save()

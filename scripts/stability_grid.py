@@ -15,7 +15,8 @@ N = 40 for 0.05 strain (the CI tests use the same code).
 
 Per cell (``results/stability/cells.csv``, one row per cell, written as each cell finishes; run files
 in ``--runs``, default ``~/jaxsusp-runs/stability``, resumable): outcome (done | jammed | failed |
-refused | budget), non-finite values in the rheology (must be 0), recoveries (retries with a smaller
+refused | budget; a cell that Scene refuses is also run with ``allow_soft_contacts=True``, its
+numbers recorded as the evidence for the rule), non-finite values in the rheology (must be 0), recoveries (retries with a smaller
 step, and how many were CG non-convergence), the largest overlap / smaller radius, the smallest dt,
 steps per strain, the power-balance residual of the last state (at the run's cg_rtol and at 1e-12),
 steady η_r (after strain 0.5) and mean Z = 2 N_contacts / N, CPU seconds. ``budget``: the cell ran out
@@ -75,25 +76,32 @@ def design(tiny: bool = False) -> list[dict]:
         add("kn", phi=0.80, sigma=100.0, kn_ratio=2.0)
         add("float32", phi=0.80, sigma=100.0, precision="float32")
         return cells
-    for sigma in SIGMAS:
-        for phi in PHIS:
-            add("plane", phi=phi, sigma=sigma)
     corners = [(phi, s) for phi in (0.40, 0.86) for s in (1.0, 1000.0)] + [(0.80, 100.0)]
-    lines = ([("kn", {"kn_ratio": r}) for r in (2.0, 200.0)] + [("mu", {"mu": m}) for m in (0.0, 1.0, 10.0)]
+    kn_line = [("kn", {"kn_ratio": r}) for r in (2.0, 200.0)]
+    lines = ([("mu", {"mu": m}) for m in (0.0, 1.0, 10.0)]
              + [("sizes", {"sizes": "lognormal-0.448"}), ("setting", {"setting": "lfdem"}),
                 ("float32", {"precision": "float32"})])
+    # order: the sigma = 1 row, the k_n line (it decides the refusal rule), the rest of the plane, the lines
+    for phi in PHIS:
+        add("plane", phi=phi, sigma=SIGMAS[0])
+    for group, kw in kn_line:
+        for phi, sigma in corners:
+            add(group, phi=phi, sigma=sigma, **kw)
+    for sigma in SIGMAS[1:]:
+        for phi in PHIS:
+            add("plane", phi=phi, sigma=sigma)
     for group, kw in lines:
         for phi, sigma in corners:
             add(group, phi=phi, sigma=sigma, **kw)
     return cells
 
 
-def make_scene(c: dict) -> Scene:
+def make_scene(c: dict, allow_soft: bool = False) -> Scene:
     disp, rtol = SETTINGS[c["setting"]]
     r = jsizes.preset(c["sizes"], c["n"], seed=0)
     return Scene(n=c["n"], phi=c["phi"], sizes=c["sizes"], radius_scale=float(1.0 / np.sqrt(np.mean(r**2))),
                  sigma=c["sigma"], kn=c["kn_ratio"] * c["sigma"], mu=c["mu"], disp_max=disp, cg_rtol=rtol,
-                 precision=c["precision"], seed=0)
+                 precision=c["precision"], seed=0, allow_soft_contacts=allow_soft)
 
 
 def _clear_caches():
@@ -151,11 +159,15 @@ def measure(h5: Path, sc: Scene) -> dict:
 def run_cell(c: dict, runs: Path, budget: float) -> dict:
     row = {k: c.get(k, "") for k in COLUMNS}
     row["kn"] = c["kn_ratio"] * c["sigma"]
+    refused = ""
     try:
         sc = make_scene(c)
     except ValueError as e:
-        row.update(outcome="refused", message=str(e))
-        return row
+        if "allow_soft_contacts" not in str(e):
+            row.update(outcome="refused", message=str(e))
+            return row
+        refused = str(e)  # refused by Scene; measured anyway (allow_soft_contacts) as the rule's evidence
+        sc = make_scene(c, allow_soft=True)
     h5 = runs / f"{c['cell']}.h5"
     cpu_file = runs / f"{c['cell']}.cpu.json"
     cpu = json.loads(cpu_file.read_text())["cpu_seconds"] if cpu_file.exists() else 0.0
@@ -181,6 +193,9 @@ def run_cell(c: dict, runs: Path, budget: float) -> dict:
         row.update(outcome="failed", message=failure[:300])
     elif row.get("outcome") == "done" and row["strain"] < c["strain"] - 1e-9:
         row["outcome"] = "budget"
+    if refused:
+        row["message"] = f"{refused} [measured with allow_soft_contacts=True: {row['outcome']}]"
+        row["outcome"] = "refused"
     row["cpu_seconds"] = cpu
     _clear_caches()
     return row
@@ -204,6 +219,14 @@ def _write(path: Path, rows: list[dict]):
     tmp.replace(path)
 
 
+def _refused(c: dict) -> bool:
+    try:
+        make_scene(c)
+    except ValueError:
+        return True
+    return False
+
+
 def cmd_run(args):
     runs = Path(args.runs).expanduser()
     runs.mkdir(parents=True, exist_ok=True)
@@ -213,7 +236,7 @@ def cmd_run(args):
             continue
         done = {r["cell"]: r for r in _read(out)}
         if c["cell"] in done and done[c["cell"]]["outcome"] in ("done", "jammed", "failed", "refused") \
-                and not args.redo:
+                and not args.redo and not (_refused(c) and done[c["cell"]]["outcome"] != "refused"):
             continue
         t0 = time.perf_counter()
         row = run_cell(c, runs, args.budget)

@@ -191,11 +191,19 @@ def test_overflow_inside_a_run_is_recovered(tmp_path, monkeypatch):
         (dict(kn=float("nan")), "kn"),
         (dict(disp_max=0.5), "disp_max"),
         (dict(sizes=None, radii=(1.0, 2.0)), "radii"),
+        (dict(kn=400.0), r"kn = 400 is below 5 x sigma = 500 .*allow_soft_contacts=True"),
     ],
 )
 def test_scene_bad_input(kw, match):
     with pytest.raises(ValueError, match=match):
         Scene(**{**dict(n=10), **kw})
+
+
+def test_soft_contacts_run_only_when_allowed_and_the_switch_leaves_hashes_alone():
+    sc = Scene(n=10, kn=400.0, allow_soft_contacts=True)
+    assert "allow_soft_contacts" in sc.to_json() and Scene.from_json(sc.to_json()) == sc
+    assert "allow_soft_contacts" not in Scene(n=10).to_json()  # default omitted: old files and sweep hashes stay
+    Scene(n=10, shear_rate=1.0, sigma=None, kn=1.0)  # rate control: no stress to compare with (run-time checks)
 
 
 def test_float32_run_resumes_in_float32(tmp_path):
@@ -260,3 +268,54 @@ def test_overlap_excursions_are_reported_once_each_and_do_not_change_the_dynamic
     for bad in (0.0, -1.0, 2.0, float("nan")):
         with pytest.raises(ValueError, match="overlap_max"):
             run(sc, 0.01, tmp_path / "c.h5", overlap_max=bad)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("moment", ["before_rename", "inside_checkpoint_write"])
+def test_sigkill_during_a_checkpoint_write_loses_at_most_one_interval(tmp_path, moment):
+    """The child is SIGKILLed while it writes its 3rd checkpoint: after the temporary copy is complete but before
+    the atomic rename, or half-way through writing the checkpoint group into the copy. The file keeps the 2nd
+    checkpoint, stays readable, and the resumed trajectory is bitwise the uninterrupted one."""
+    marker = tmp_path / "in_write"
+    out = tmp_path / "killed.h5"
+    patch = {
+        "before_rename": "real = os.replace\n"
+                         "def hook(*a, **k):\n"
+                         "    calls.append(1)\n"
+                         "    if len(calls) == 3:\n"
+                         "        open(MARK, 'w').close(); time.sleep(120)\n"
+                         "    return real(*a, **k)\n"
+                         "runner.os.replace = hook\n",
+        "inside_checkpoint_write": "real = runner._state_to_group\n"
+                                   "def hook(g, *a, **k):\n"
+                                   "    calls.append(1)\n"
+                                   "    if len(calls) == 3:\n"
+                                   "        g.create_dataset('partial', data=[1.0]); g.file.flush()\n"
+                                   "        open(MARK, 'w').close(); time.sleep(120)\n"
+                                   "    return real(g, *a, **k)\n"
+                                   "runner._state_to_group = hook\n",
+    }[moment]
+    script = tmp_path / "job.py"
+    script.write_text(
+        "import os, time\nimport jaxsusp\nfrom jaxsusp import Scene, run\nfrom jaxsusp import runner\n"
+        f"MARK = {str(marker)!r}\ncalls = []\n" + patch +
+        f"run(Scene(**{SCENE!r}), 0.04, {str(out)!r}, chunk=40, checkpoint_interval=0.0, snapshot_interval=0.01)\n")
+    env = {k: v for k, v in os.environ.items() if k != "JAX_ENABLE_X64"}
+    proc = subprocess.Popen([sys.executable, str(script)], env=env)
+    for _ in range(600):
+        if marker.exists() or proc.poll() is not None:
+            break
+        time.sleep(0.25)
+    assert marker.exists(), "the child never reached its 3rd checkpoint write"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    with h5py.File(out, "r") as f:  # the previous checkpoint: the initial one + one chunk of 40 steps
+        assert f["rheology/strain"].shape[0] == 40 and "partial" not in f["checkpoint"]
+    sc = Scene(**SCENE)
+    run(sc, 0.04, out, chunk=40, checkpoint_interval=0.0, snapshot_interval=0.01)
+    run(sc, 0.04, tmp_path / "ref.h5", chunk=40, checkpoint_interval=0.0, snapshot_interval=0.01)
+    with h5py.File(out) as a, h5py.File(tmp_path / "ref.h5") as b:
+        for name in a["rheology"]:
+            np.testing.assert_array_equal(a["rheology"][name][()], b["rheology"][name][()])
+        np.testing.assert_array_equal(a["snapshots/strain"][()], b["snapshots/strain"][()])
+        np.testing.assert_array_equal(a["checkpoint/.positions"][()], b["checkpoint/.positions"][()])

@@ -142,3 +142,31 @@ def test_disk_full_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
     res = run(sc, 0.004, out, chunk=5)  # and the run resumes from the intact file
     assert res.n_steps > first.n_steps and res.strain > first.strain
     assert runner is not None
+
+
+def test_a_sweep_marks_the_jammed_member_and_goes_on(tmp_path):
+    """The issue's jamming scene inside a sweep with a flowing one: the jammed member is stopped with outcome
+    'jammed' (status 'jammed' in index.json), the other reaches its strain; a rerun does no work. The members
+    run as one vmapped ensemble (run() itself is tested above)."""
+    strategy = "vmap"
+    from jaxsusp.sweep import sweep
+
+    base = dict(n=150, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=2)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = sweep({"phi": [0.76, 0.86]}, base=base, strain=0.03, out=tmp_path, strategy=strategy, chunk=50,
+                    snapshot_interval=0.01)
+    assert any("shear jammed" in str(w.message) for w in rec)
+    idx = json.loads((tmp_path / "index.json").read_text())
+    status = {m["scene"]["phi"]: m for m in idx["members"]}
+    assert status[0.86]["status"] == "jammed" and status[0.86]["jammed_strain"] < 0.02
+    assert status[0.76]["status"] == "done" and status[0.76]["strain"] >= 0.03
+    with h5py.File(tmp_path / status[0.86]["file"], "r") as f:
+        assert f["checkpoint"].attrs["outcome"] == "jammed"
+    assert len(res.rows) == 2
+    mtimes = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.h5")}
+    sweep({"phi": [0.76, 0.86]}, base=base, strain=0.03, out=tmp_path, strategy=strategy, chunk=50,
+          snapshot_interval=0.01)
+    assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.h5")} == mtimes
+    idx2 = json.loads((tmp_path / "index.json").read_text())
+    assert {m["scene"]["phi"]: m["status"] for m in idx2["members"]} == {0.76: "done", 0.86: "jammed"}

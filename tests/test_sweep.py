@@ -177,3 +177,52 @@ def test_shipped_paper_configs_describe_the_issue_scenes(name):
     assert all((s.sigma, s.kn, s.mu, s.n) == (25.0, 2000.0, 0.5, int(name.split("_n")[1].split(".")[0]))
                for s in scenes)
     assert cfg["sweep"]["strain"] > cfg["sweep"]["transient"] > 0
+
+
+@pytest.mark.slow
+def test_a_dask_worker_killed_mid_task_loses_nothing_and_duplicates_nothing(tmp_path):
+    """SIGKILL the worker process that holds a member's lock once that member has checkpointed: Dask reruns the
+    lost task on a (restarted) worker, which takes the dead writer's lock over and resumes from the checkpoint;
+    every member finishes once, with the rheology of an uninterrupted local sweep."""
+    distributed = pytest.importorskip("distributed")
+    import threading
+    import time
+
+    grid = {"phi": [0.72, 0.74]}
+    kw = dict(KW, checkpoint_interval=0.0)
+    local = sweep(grid, base=BASE, strain=0.04, out=tmp_path / "local", ensemble_size=2, **kw)
+    out = tmp_path / "dask"
+    killed = {}
+
+    def killer():
+        for _ in range(2400):
+            for lock in out.glob("*.h5.lock"):
+                h5 = lock.with_suffix("")
+                try:
+                    with h5py.File(h5, "r") as f:
+                        rows = f["rheology/strain"].shape[0]
+                    pid = json.loads(lock.read_text())["pid"]
+                except (OSError, KeyError, ValueError):
+                    continue
+                if rows >= 2 * RUN_KW.get("chunk", 20):
+                    os.kill(pid, signal.SIGKILL)
+                    killed.update(pid=pid, rows=rows)
+                    return
+            time.sleep(0.05)
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
+            distributed.Client(lc) as client:
+        t = threading.Thread(target=killer, daemon=True)
+        t.start()
+        remote = sweep(grid, base=BASE, strain=0.04, out=out, ensemble_size=2, client=client, **kw)
+        t.join(timeout=1)
+    assert killed, "the worker was never killed (the task finished first)"
+    idx = json.loads((out / "index.json").read_text())
+    assert sorted(m["file"] for m in idx["members"]) == sorted(r["file"] for r in local.rows)  # each once
+    assert all(m["status"] == "done" for m in idx["members"])
+    assert sorted(p.name for p in out.glob("*.h5")) == sorted(r["file"] for r in local.rows)
+    for r in local.rows:
+        a, b = _rheology(tmp_path / "local" / r["file"]), _rheology(out / r["file"])
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])
+    assert [r["file"] for r in remote.rows] == [r["file"] for r in local.rows]
