@@ -183,7 +183,8 @@ def test_shipped_paper_configs_describe_the_issue_scenes(name):
 def test_a_dask_worker_killed_mid_task_loses_nothing_and_duplicates_nothing(tmp_path):
     """SIGKILL the worker process that holds a member's lock once that member has checkpointed: Dask reruns the
     lost task on a (restarted) worker, which takes the dead writer's lock over and resumes from the checkpoint;
-    every member finishes once, with the rheology of an uninterrupted local sweep."""
+    every member finishes once (no rows lost or repeated), with the rheology of an uninterrupted local sweep (to
+    1e-12, as for the uninterrupted Dask sweep above: another process's compiled program)."""
     distributed = pytest.importorskip("distributed")
     import threading
     import time
@@ -224,5 +225,6 @@ def test_a_dask_worker_killed_mid_task_loses_nothing_and_duplicates_nothing(tmp_
     for r in local.rows:
         a, b = _rheology(tmp_path / "local" / r["file"]), _rheology(out / r["file"])
         for k in a:
-            np.testing.assert_array_equal(a[k], b[k])
+            assert a[k].shape == b[k].shape
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-12, atol=0)
     assert [r["file"] for r in remote.rows] == [r["file"] for r in local.rows]
