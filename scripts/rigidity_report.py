@@ -8,7 +8,7 @@ style, fitted log-χ parabola and φ_c) and ``master.png`` (Fig. 6 style, agains
 (``"<sizes>|sigma=<σ>|kn=<k_n>|n=<N>"``): φ_c from the parabola in log χ around the χ maximum
 (``analysis.critical.fit_phi_c`` on the points within ±0.0075 of the maximum, or ±0.0105 when the
 grid there is still the coarse one; error: moving-block bootstrap of the snapshots and of the fit window,
-``resample="both"``) with the correct labels and with LF-DEM-style labels; β from f_rig above φ_c with
+``resample="both"``; runs of other seeds at one φ are pooled) with the correct labels and with LF-DEM-style labels; β from f_rig above φ_c with
 its window; and, per pair of a polydisperse curve and its bidisperse twin, Δφ_c in combined standard
 errors and the point-by-point z-scores of f_rig and χ. A curve whose χ maximum is at the edge of its φ
 range is reported as "peak not bracketed" (no φ_c) rather than extrapolated.
@@ -54,8 +54,43 @@ def load(results: Path):
         ser = list(csv.DictReader(open(results / r["series"])))
         curves[curve_key(r)].append((r, {k: np.array([_f(s[k]) for s in ser]) for k in ser[0]}))
     for k in curves:
-        curves[k].sort(key=lambda t: _f(t[0]["phi"]))
+        by_phi = defaultdict(list)
+        for r, ser in curves[k]:
+            by_phi[round(_f(r["phi"]), 6)].append((r, ser))
+        curves[k] = sorted((_pool(v) for v in by_phi.values()), key=lambda t: _f(t[0]["phi"]))
     return curves
+
+
+_CHI_OF = {"chi": "f_rig", "chi_lfdem": "f_rig_lfdem", "chi_nosliding": "f_rig_nosliding"}
+
+
+def _pool(entries):
+    """One (row, series) per φ: runs of other seeds at the same φ are pooled. The series are concatenated
+    (χ = N Var(m) over every snapshot of every seed: the ensemble's fluctuation, between-seed spread
+    included); each value with an error becomes the snapshot-weighted mean with the errors combined
+    as independent, and χ is recomputed from the pooled series (its error combined the same way)."""
+    done = [(r, s) for r, s in entries if s is not None]
+    if len(entries) == 1 or len(done) < 2:
+        return done[0] if done else entries[0]
+    rows = [r for r, _ in done]
+    w = np.array([_f(r["n_snapshots"]) for r in rows])
+    w = w / w.sum()
+    row = dict(rows[0])
+    row["seed"] = "+".join(str(r["seed"]) for r in rows)
+    for col in ("n_snapshots", "n_independent", "cpu_seconds"):
+        row[col] = str(sum(_f(r[col]) for r in rows))
+    for col in rows[0]:
+        if col.endswith("_err") and col[:-4] in rows[0]:
+            v = np.array([_f(r[col[:-4]]) for r in rows])
+            e = np.array([_f(r[col]) for r in rows])
+            row[col[:-4]], row[col] = str(float(np.sum(w * v))), str(float(np.sqrt(np.sum((w * e) ** 2))))
+    ser = {k: np.concatenate([s[k] for _, s in done]) for k in done[0][1]}
+    n = int(_f(row["n"]))
+    for chi_col, m_col in _CHI_OF.items():
+        if m_col in ser and chi_col in row:
+            row[chi_col] = str(float(n * np.var(ser[m_col])))
+    row["pooled_seeds"] = str(len(rows))
+    return row, ser
 
 
 def _phi_c(pts, column, n):

@@ -102,3 +102,22 @@ def test_shipped_rigidity_config_is_the_issue_scene():
     assert np.all(np.diff(coarse) <= 0.0100001)
     near = [p for p in phis if abs(p - 0.805) <= 0.015]
     assert len(near) >= 7 and np.max(np.diff(near)) <= 0.005 + 1e-9
+
+
+def test_runs_of_other_seeds_at_one_phi_are_pooled():
+    import rigidity_report
+
+    rng = np.random.default_rng(1)
+    a, b = 0.3 + 0.02 * rng.standard_normal(100), 0.4 + 0.02 * rng.standard_normal(300)
+    base = dict(sizes="normal-0.2", n="1000", phi="0.8", outcome="done", n_snapshots="0", n_independent="10",
+                cpu_seconds="100", chi="0", chi_err="1.0", f_rig_err="0.01")
+    ra = dict(base, seed="0", n_snapshots="100", f_rig=str(a.mean()))
+    rb = dict(base, seed="1", n_snapshots="300", f_rig=str(b.mean()), f_rig_err="0.02")
+    row, ser = rigidity_report._pool([(ra, {"f_rig": a}), (rb, {"f_rig": b})])
+    assert row["seed"] == "0+1" and float(row["n_snapshots"]) == 400 and float(row["cpu_seconds"]) == 200
+    assert float(row["f_rig"]) == pytest.approx(0.25 * a.mean() + 0.75 * b.mean())
+    assert float(row["f_rig_err"]) == pytest.approx(np.hypot(0.25 * 0.01, 0.75 * 0.02))
+    pooled = np.concatenate([a, b])
+    assert ser["f_rig"].size == 400 and float(row["chi"]) == pytest.approx(1000 * np.var(pooled))
+    assert float(row["chi"]) > 1000 * max(np.var(a), np.var(b))  # the between-seed spread is part of χ
+    assert rigidity_report._pool([(ra, {"f_rig": a})])[0] is ra
