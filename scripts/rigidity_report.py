@@ -27,7 +27,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from analysis.critical import fit_beta, fit_phi_c, log_chi_parabola  # noqa: E402
+from analysis.critical import fit_beta, fit_gamma, fit_phi_c, log_chi_parabola  # noqa: E402
 
 
 HALF_WIDTHS = (0.0075, 0.0105)
@@ -139,6 +139,34 @@ def _beta(pts, fit, column="f_rig", err_column="f_rig_err"):
             "window": list(b.window), "n_points": b.n_points}
 
 
+GAMMA_WINDOWS = {"far": (0.01, 0.08), "near": (0.0005, 0.01)}  # on φ_c − φ (the paper: 3.75 far, 0.3 for < 1e-2)
+
+
+def _gamma(pts, fit):
+    """Apparent χ exponents below φ_c, far from and near it (``GAMMA_WINDOWS``), with φ_c resampled."""
+    if fit.get("status") != "ok":
+        return {"status": "no phi_c"}
+    phi = np.array([_f(r["phi"]) for r, s in pts if s is not None])
+    chi = np.array([_f(r["chi"]) for r, s in pts if s is not None])
+    ce = np.array([_f(r["chi_err"]) for r, s in pts if s is not None])
+    out = {}
+    for name, win in GAMMA_WINDOWS.items():
+        t = fit["phi_c"] - phi
+        sel = (t >= win[0]) & (t <= win[1]) & (chi > 0)
+        if sel.sum() < 3:
+            out[name] = {"status": f"{int(sel.sum())} points in {win}: too few"}
+            continue
+        try:
+            g = fit_gamma(phi, chi, fit["phi_c"], chi_err=np.where(ce > 0, ce, np.nan) if np.all(ce[sel] > 0) else None,
+                          phi_c_err=fit["phi_c_err"], side="below", window=win)
+        except ValueError as e:
+            out[name] = {"status": f"fit failed: {e}"}
+            continue
+        out[name] = {"status": "ok", "gamma": g.exponent, "gamma_err": g.exponent_err_total, "window": list(g.window),
+                     "n_points": g.n_points}
+    return out
+
+
 def _twin_of(key):
     sizes = key.split("|", 1)[0]
     return None if sizes.startswith("bidisperse-") else key.replace(sizes, "bidisperse-" + sizes, 1)
@@ -155,6 +183,7 @@ def report(results: Path):
             "phi": [_f(r["phi"]) for r, _ in pts],
             "outcomes": [r.get("outcome", "done") for r, _ in pts],
             "phi_c": fit, "phi_c_lfdem_labels": fit_lf, "beta": _beta(pts, fit),
+            "gamma_below": _gamma(pts, fit),
             "cpu_hours": sum(_f(r["cpu_seconds"]) for r, _ in pts) / 3600.0,
             "chi_max_rel_err": max((_f(r["chi_err"]) / _f(r["chi"]) for r, s in pts if s is not None and _f(r["chi"]) > 0),
                                    default=float("nan")),
@@ -208,14 +237,18 @@ def write_table(results, curves, fits):
                 f"{_pm(r['z'], r['z_err'], 3)} | {_pm(r['sliding_fraction'], r['sliding_fraction_err'], 3)} | "
                 f"{_pm(r['largest_cluster'], r['largest_cluster_err'], 3)} | {_f(r['eta_r']):.0f} ± {_f(r['eta_r_err']):.0f} | "
                 f"{_pm(r['f_rig_lfdem'], r['f_rig_lfdem_err'], 3)} | {_f(r['cpu_seconds']) / 3600:.2f} |")
-    out += ["", "| curve | φ_c | φ_c, LF-DEM-style labels | β (window in φ − φ_c) | CPU h |", "|---|---|---|---|---|"]
+    out += ["", "| curve | φ_c | φ_c, LF-DEM-style labels | β (window in φ − φ_c) | γ far / near (window in φ_c − φ) "
+            "| CPU h |", "|---|---|---|---|---|---|"]
     for key, f in fits.items():
         def show(p):
             return (f"{p['phi_c']:.4f} ± {p['phi_c_err']:.4f} (window {p['window'][0]:.3f}-{p['window'][1]:.3f})"
                     if p.get("status") == "ok" else p.get("status"))
         b = f["beta"]
         bt = f"{b['beta']:.3f} ± {b['beta_err']:.3f} ({b['window'][0]:.3f}-{b['window'][1]:.3f})" if b.get("status") == "ok" else b.get("status")
-        out.append(f"| {key} | {show(f['phi_c'])} | {show(f['phi_c_lfdem_labels'])} | {bt} | {f['cpu_hours']:.2f} |")
+        gt = " / ".join(f"{g['gamma']:.2f} ± {g['gamma_err']:.2f} ({g['window'][0]:.4f}-{g['window'][1]:.3f}, "
+                        f"{g['n_points']} pts)" if g.get("status") == "ok" else g.get("status", "–")
+                        for g in (f.get("gamma_below", {}).get(k, {}) for k in GAMMA_WINDOWS))
+        out.append(f"| {key} | {show(f['phi_c'])} | {show(f['phi_c_lfdem_labels'])} | {bt} | {gt} | {f['cpu_hours']:.2f} |")
     comps = [(k, f["poly_vs_twin"]) for k, f in fits.items() if "poly_vs_twin" in f]
     if comps:
         out += ["", "| poly vs twin | φ | z(f_rig) | z(χ) |", "|---|---|---|---|"]
