@@ -488,7 +488,8 @@ def rigidity_series(run: dict, transient: float = 0.0, *, states: str = "forces"
     """(strains, per-snapshot :class:`analysis.snapshots.SnapshotRigidity`, info) of an LF-DEM run.
 
     ``states="forces"`` classifies sliding from the forces (F_n^spring = k_n ā²(−gap); ``kn`` and ``mu``
-    are inferred from the files unless given: k_n from the written normal forces, μ from the contacts
+    are taken from ``# kn`` / ``# mu`` header lines when present (jaxsusp's export writes them), otherwise
+    inferred from the files unless given: k_n from the written normal forces, μ from the contacts
     written as sliding, which lie on the cone);
     ``"raw"`` uses LF-DEM's column. ``info`` says which was used."""
     from .snapshots import analyze_contacts, contacts_from_states
@@ -500,6 +501,11 @@ def rigidity_series(run: dict, transient: float = 0.0, *, states: str = "forces"
         raise LFDEMFormatError(f"{run['int']}: {len(ints)} snapshots against {len(pars)} in {run['par']}")
     info = {"labels": "LF-DEM state column as written" if states == "raw" else "force-based classifier (tol 1e-3)",
             "layout": detect_layout(run["int"], "int")}
+    meta = read_header(run["int"])["meta"]
+    for key in ("kn", "mu"):  # written by jaxsusp's export (and by LF-DEM versions that list their parameters)
+        if states == "forces" and {"kn": kn, "mu": mu}[key] is None and isinstance(meta.get(key), float):
+            info[key] = f"{meta[key]:.5g} (from the file header)"
+            kn, mu = (meta[key], mu) if key == "kn" else (kn, meta[key])
     if states == "forces" and kn is None:
         kn = infer_kn(ints, pars)
         info["kn"] = f"{kn:.5g} (inferred from the written normal contact forces)"

@@ -208,7 +208,8 @@ def _column_lines(names: list[str]) -> list[str]:
 
 def lfdem_header(kind: str, scene: dict, snap: Snapshot) -> str:
     """The header of a ``par``/``int``/``data`` file: LF-DEM's ``# key value`` lines (np, VF, Lx, Ly = 0,
-    Lz, flow_type), ``# contact_forces spring_only`` and the column descriptions of the older layout."""
+    Lz, flow_type, and the run's kn and mu), ``# contact_forces spring_only`` and the column descriptions of
+    the older layout."""
     from . import __version__
 
     lx, ly, _ = snap.box
@@ -217,6 +218,11 @@ def lfdem_header(kind: str, scene: dict, snap: Snapshot) -> str:
              f"# np {snap.radii.size}", f"# VF {phi:.10g}", f"# Lx {lx:.10g}", "# Ly 0", f"# Lz {ly:.10g}",
              "# flow_type shear", "# data in repulsion units.", "# contact_forces spring_only",
              "# columns not stored by jaxsusp are written as 0"]
+    # the contact parameters, so that the force classifier needs no inference (a jammed or fully non-sliding
+    # run has no sliding contact to infer mu from): k_n in the unit of the written forces, F_n = k_n ā overlap
+    for key in ("kn", "mu"):
+        if scene.get(key) is not None:
+            lines.append(f"# {key} {float(scene[key]):.10g}")
     lines += _column_lines({"par": _PAR_COLUMNS, "int": _INT_COLUMNS, "data": _DATA_COLUMNS}[kind])
     return "\n".join(lines) + "\n\n"
 

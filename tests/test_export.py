@@ -250,6 +250,10 @@ def test_lfdem_round_trip_of_a_real_run(real_run, tmp_path, capsys):
     # identical rigidity (pebble game) from both readers
     strains_h5, rig_h5 = rigidity_series(path)
     strains_lf, rig_lf, info = lfdem.rigidity_series(run, states="raw")
+    # the force classifier takes k_n and μ from the export's header (no inference, no sliding contact needed)
+    _, rig_fc, info_fc = lfdem.rigidity_series(run)
+    assert "from the file header" in info_fc["kn"] and "from the file header" in info_fc["mu"]
+    assert [r.f_rig for r in rig_fc] == [r.f_rig for r in rig_lf]
     assert info["layout"] == "older" and "as written" in info["labels"]
     np.testing.assert_allclose(strains_lf, strains_h5, rtol=1e-9)
     assert [r.f_rig for r in rig_lf] == [r.f_rig for r in rig_h5]
