@@ -346,7 +346,12 @@ def run_ensemble(
                 _write_atomic(mem.path, mem.scene, [], mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
                 mem.snaps = []
 
-        batch = [k for k in range(m_total) if float(states[k].box.strain) < targets[k] and members[k].jammed is None]
+        # the batch keeps every member for the whole call (finished, jammed or failed ones are frozen lanes): the
+        # compiled program, and so each member's arithmetic, does not depend on which members have finished.
+        # A resume after a kill that fell between two members' checkpoint writes then repeats the uninterrupted
+        # run bit for bit (a shrinking batch changed the program: differences of 1e-17 after a member finished).
+        batch = list(range(m_total)) if any(float(states[k].box.strain) < targets[k] and members[k].jammed is None
+                                            for k in range(m_total)) else []
         batch_states = _stack([states[k] for k in batch]) if batch else None
         batch_params = _stack([params[k] for k in batch]) if batch else None
         last_ckpt = time.perf_counter()
@@ -357,13 +362,6 @@ def run_ensemble(
                                for b, k in enumerate(batch)])
             if not active.any():
                 break
-            if active.sum() <= len(batch) // 2 and len(batch) > 1:
-                keep = [b for b in range(len(batch)) if active[b]]
-                batch = [batch[b] for b in keep]
-                idx = jnp.asarray(keep)
-                batch_states = jax.tree.map(lambda x: x[idx], batch_states)
-                batch_params = jax.tree.map(lambda x: x[idx], batch_params)
-                active = active[keep]
             start = batch_states
             states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
             errs = np.asarray(states1.errors)

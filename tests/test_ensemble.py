@@ -42,7 +42,7 @@ def _compare(a_path, b_path, rtol):
 
 
 def test_ensemble_members_match_single_runs(tmp_path):
-    """Different φ, σ, μ, k_n, sizes and target strains (one member freezes early, the batch is compacted)."""
+    """Different φ, σ, μ, k_n, sizes and target strains (one member freezes early and stays a frozen lane)."""
     scenes = _members()
     targets = [0.02, 0.01, 0.02]
     ens = run_ensemble(scenes, targets, [tmp_path / f"e{k}.h5" for k in range(3)], **KW)
@@ -55,14 +55,17 @@ def test_ensemble_members_match_single_runs(tmp_path):
     assert len({r.n_steps for r in ens}) > 1
 
 
-def test_ensemble_resume_continues_identically(tmp_path, monkeypatch):
-    """Interrupt an ensemble after its 4th checkpoint write, resume: bit for bit the uninterrupted run."""
+@pytest.mark.parametrize("kill_at, targets", [(4, (0.02, 0.02)), (5, (0.02, 0.006))])
+def test_ensemble_resume_continues_identically(tmp_path, monkeypatch, kill_at, targets):
+    """Interrupt an ensemble at a checkpoint write, resume: bit for bit the uninterrupted run. Write 4 is after
+    both members' first chunk; write 5 falls between the two members' writes of the second chunk, the one in
+    which the second member reaches its (shorter) target, so the files resume one chunk apart."""
     import jaxsusp.ensemble as ens
 
     scenes = _members()[:2]
     full = [tmp_path / f"f{k}.h5" for k in range(2)]
     part = [tmp_path / f"p{k}.h5" for k in range(2)]
-    run_ensemble(scenes, 0.02, full, **KW)
+    run_ensemble(scenes, list(targets), full, **KW)
     real, count = ens._write_atomic, [0]
 
     class Killed(Exception):
@@ -71,21 +74,27 @@ def test_ensemble_resume_continues_identically(tmp_path, monkeypatch):
     def write(*a, **k):
         real(*a, **k)
         count[0] += 1
-        if count[0] == 4:  # 2 initial files + both members after the first chunk
+        if count[0] == kill_at:  # 2 initial files, then one write per member and chunk
             raise Killed
 
     monkeypatch.setattr(ens, "_write_atomic", write)
     with pytest.raises(Killed):
-        run_ensemble(scenes, 0.02, part, **KW)
+        run_ensemble(scenes, list(targets), part, **KW)
     monkeypatch.setattr(ens, "_write_atomic", real)
-    again = run_ensemble(scenes, 0.02, part, **KW)
+    rows = []
+    for f in part:
+        with h5py.File(f) as fh:
+            rows.append(fh["rheology/strain"].shape[0])
+    assert (rows[0] != rows[1]) == (kill_at == 5)  # the files resume a chunk apart in the second case
+    again = run_ensemble(scenes, list(targets), part, **KW)
     for a, b in zip(full, part):
         with h5py.File(a) as fa, h5py.File(b) as fb:
-            for name in ("strain", "sigma_xy", "dt"):
+            for name in ("strain", "sigma_xy", "dt", "shear_rate"):
                 np.testing.assert_array_equal(fa["rheology"][name][()], fb["rheology"][name][()])
+            np.testing.assert_array_equal(fa["checkpoint/.positions"][()], fb["checkpoint/.positions"][()])
     # finished members are not advanced again
     n_before = [r.n_steps for r in again]
-    assert [r.n_steps for r in run_ensemble(scenes, 0.02, part, **KW)] == n_before
+    assert [r.n_steps for r in run_ensemble(scenes, list(targets), part, **KW)] == n_before
 
 
 def test_ensemble_overflow_is_recovered_for_all_members(tmp_path, monkeypatch):
