@@ -14,19 +14,43 @@ where Y, dY is the master curve at x_{L,j} estimated by a weighted straight line
 the two points of every *other* size that bracket x_{L,j}, and 𝒩 counts the terms that
 have at least one such neighbour. S ≈ 1 for a collapse consistent with the errors.
 
-Errors of the fitted parameters (``error_rule``):
+Errors of the fitted parameters (``error_rule``; :func:`compare_error_rules` gives all of them
+for one fit):
 
 * ``"curvature"`` (default): treat 𝒩 S as a χ²; a quadratic surface fitted to S around the
   minimum gives cov = 2 H⁻¹/𝒩 · max(S_min, 1) (inflated when S_min > 1);
 * ``"smin+1"``: half the width of the interval where S <= S_min + 1, one parameter at a time
-  (others fixed); very conservative, since S is a χ² *per term*;
-* ``"bootstrap"``: parametric resampling value* ~ N(value, value_err), refitted.
+  (others fixed; :func:`smin1_interval` gives the interval); very conservative, since S is a χ²
+  *per term*;
+* ``"bootstrap"``: parametric resampling value* ~ N(value, value_err), each replica refitted by a
+  *local* search started at the optimum.
 
-𝒩 S is not a true χ² (every point also serves as a reference for the others), and S has
-kinks where the bracketing changes. In synthetic tests (known scaling function, 1 % noise,
-4 sizes) the curvature errors were too small by a factor ~1-1.4 (RMS pull) for
-L = 16-128 and up to ~2 (for ν) for L = 31.6-89, the paper's range, where φ_c and β/ν are
-nearly degenerate. Quote bootstrap errors, or fix ν, for final numbers.
+Coverage of the 68 % intervals, measured by ``scripts/calibrate_collapse.py``
+(results/fss_calibration/; fraction of data sets with |estimate − truth| <= error, binomial ±):
+
+=======================  =============  =============  =============================
+data (replicas)          rule           φ_c            ν
+=======================  =============  =============  =============================
+synthetic (120)          curvature      52 ± 5 %       61 ± 4 %
+                         smin+1         97 ± 2 %       100 ± 1 %
+                         bootstrap      56 ± 5 %       57 ± 5 %   (n_boot = 40)
+site percolation (32)    curvature      34 ± 8 %       41 ± 9 %
+                         smin+1         41 ± 9 %       94 ± 4 %
+                         bootstrap      31 ± 8 %       44 ± 9 %
+=======================  =============  =============  =============================
+
+(synthetic: the exact scaling form, L = 16-128, 12 points per L, 1 % Gaussian noise of known σ;
+percolation: :func:`site_percolation_dataset`, L = 32, 64, 128, 12 p in [0.55, 0.635], 200
+samples, exact p_c and ν.) **No rule covers.** The default is the curvature rule: closest to 68 %
+on the synthetic data (tied with the bootstrap within the binomial errors, and ten times cheaper
+and deterministic); it under-covers there (RMS pull 1.25 for φ_c, 1.1 for ν) and badly on the
+percolation data, where the spread of the fitted p_c over independent data sets (0.004) is 2.4×
+every quoted error: S is rough (it has kinks where the bracketing changes) and the fit hops
+between nearby minima along the φ_c-ν-ratio valley, which neither the local curvature nor the
+locally refitted bootstrap sees (on one percolation data set a bootstrap with *full* refits gave
+a spread of 0.0039 against 0.0016 for the local one). For final numbers: quote the spread over
+independent data sets (or a fully refitted bootstrap), or fix ν; ``"smin+1"`` is a conservative
+bound for ν but not for φ_c.
 
 Also :func:`extrapolate_phi_c` for φ_c(L) = φ_c∞ + c L^{−1/ν}, and a small exactly solved
 test system, :func:`site_percolation_order` (2D site percolation: p_c = 0.5927460,
@@ -50,18 +74,26 @@ __all__ = [
     "QUANTITIES",
     "CollapseFit",
     "CollapseQuality",
+    "DEFAULT_ERROR_RULE",
+    "ERROR_RULES",
     "PhiCExtrapolation",
     "collapse_quality",
+    "compare_error_rules",
     "extrapolate_phi_c",
     "fit_collapse",
     "scaled_variables",
     "site_percolation_dataset",
     "site_percolation_order",
+    "smin1_interval",
 ]
 
 QUANTITIES = ("order", "susceptibility", "correlation_length")
 _SIGN = {"order": 1.0, "susceptibility": -1.0, "correlation_length": -1.0}
 _PARAMS = ("phi_c", "nu", "ratio")
+ERROR_RULES = ("curvature", "smin+1", "bootstrap")
+#: chosen by the coverage study (scripts/calibrate_collapse.py; module docstring): closest to 68 %
+#: on synthetic data, though under-covering (φ_c 52 ± 5 %, ν 61 ± 4 %)
+DEFAULT_ERROR_RULE = "curvature"
 
 #: exact 2D site-percolation values (square lattice), for tests and demonstrations
 PERCOLATION_2D = {
@@ -362,7 +394,7 @@ def fit_collapse(
     p0: Mapping[str, float] | None = None,
     fix: Mapping[str, float] | None = None,
     phi_window: tuple[float, float] | None = None,
-    error_rule: str = "curvature",
+    error_rule: str = DEFAULT_ERROR_RULE,
     n_boot: int = 100,
     seed=0,
 ) -> CollapseFit:
@@ -371,9 +403,45 @@ def fit_collapse(
 
     ``data``: {L: (phi, value, value_err)} with L = √N. ``p0``: starting values (default:
     from the data); ``fix``: parameters held fixed, e.g. ``{"nu": 4/3}``; ``phi_window``:
-    only points with φ in [lo, hi] are used. ``error_rule``: "curvature", "smin+1" or
-    "bootstrap" (``n_boot`` refits).
+    only points with φ in [lo, hi] are used. ``error_rule``: "curvature" (default,
+    :data:`DEFAULT_ERROR_RULE`), "smin+1" or "bootstrap" (``n_boot`` refits). None of them is a
+    calibrated 68 % interval: measured coverages of φ_c's interval are 52 % (curvature), 97 %
+    (smin+1), 56 % (bootstrap) on synthetic data and 31-41 % on site percolation (module
+    docstring; ``scripts/calibrate_collapse.py``).
     """
+    _check_rules((error_rule,))
+    return compare_error_rules(
+        data, quantity, (error_rule,), p0=p0, fix=fix, phi_window=phi_window, n_boot=n_boot, seed=seed,
+        _stacklevel=3,
+    )[error_rule]
+
+
+def _check_rules(rules) -> tuple[str, ...]:
+    rules = (rules,) if isinstance(rules, str) else tuple(rules)
+    if not rules:
+        raise ValueError("at least one error rule is required")
+    for r in rules:
+        if r not in ERROR_RULES:
+            raise ValueError(f"error_rule must be one of {ERROR_RULES}, got {r!r}")
+    return rules
+
+
+def compare_error_rules(
+    data: Curves,
+    quantity: str,
+    rules: Sequence[str] = ERROR_RULES,
+    *,
+    p0: Mapping[str, float] | None = None,
+    fix: Mapping[str, float] | None = None,
+    phi_window: tuple[float, float] | None = None,
+    n_boot: int = 100,
+    seed=0,
+    _stacklevel: int = 2,
+) -> dict[str, CollapseFit]:
+    """One collapse fit (as :func:`fit_collapse`), its errors by each of ``rules``:
+    {rule: CollapseFit}. The fitted values are shared; only the errors differ. Used by
+    ``scripts/calibrate_collapse.py`` to measure the coverage of every rule on one fit."""
+    rules = _check_rules(rules)
     _check_quantity(quantity)
     curves = _prepare(data)
     if phi_window is not None:
@@ -389,10 +457,6 @@ def fit_collapse(
                 )
             cut.append((L, phi[m], v[m], e[m]))
         curves = cut
-    if error_rule not in ("curvature", "smin+1", "bootstrap"):
-        raise ValueError(
-            f"error_rule must be 'curvature', 'smin+1' or 'bootstrap', got {error_rule!r}"
-        )
     fixed_vals = {} if fix is None else {k: float(v) for k, v in fix.items()}
     for k in fixed_vals:
         if k not in _PARAMS:
@@ -446,7 +510,7 @@ def fit_collapse(
         import warnings
 
         warnings.warn("fit_collapse: " + "; ".join(edge) + ": widen the window or fix the parameter",
-                      RuntimeWarning, stacklevel=2)
+                      RuntimeWarning, stacklevel=_stacklevel)
     pk = _pack(curves)
     S_min, n_terms = _quality(pk, quantity, best["phi_c"], best["nu"], best["ratio"])
 
@@ -470,39 +534,42 @@ def fit_collapse(
             for k in free
         ]
     )
-    if error_rule == "curvature":
-        cov_free = _curvature_cov(S_nat, x_best, S_min, n_terms, nat_scales)
-    elif error_rule == "smin+1":
-        cov_free = np.diag(
-            [
-                _smin1_halfwidth(S_nat, x_best, S_min, i, nat_scales[i]) ** 2
-                for i in range(len(free))
-            ]
+    out = {}
+    for error_rule in rules:
+        if error_rule == "curvature":
+            cov_free = _curvature_cov(S_nat, x_best, S_min, n_terms, nat_scales)
+        elif error_rule == "smin+1":
+            cov_free = np.diag(
+                [
+                    _smin1_halfwidth(S_nat, x_best, S_min, i, nat_scales[i]) ** 2
+                    for i in range(len(free))
+                ]
+            )
+        else:
+            cov_free = _bootstrap_cov(
+                curves, quantity, free, fixed_vals, res.x, scales, n_boot, _rng(seed)
+            )
+        cov = np.zeros((3, 3))
+        ii = [_PARAMS.index(k) for k in free]
+        cov[np.ix_(ii, ii)] = cov_free
+        err = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        err = np.where(np.isnan(np.diag(cov)), np.nan, err)
+        out[error_rule] = CollapseFit(
+            phi_c=float(best["phi_c"]),
+            phi_c_err=float(err[0]),
+            nu=float(best["nu"]),
+            nu_err=float(err[1]),
+            ratio=float(best["ratio"]),
+            ratio_err=float(err[2]),
+            quality=float(S_min),
+            n_terms=int(n_terms),
+            cov=cov,
+            error_rule=error_rule,
+            quantity=quantity,
+            fixed=tuple(k for k in _PARAMS if k in fixed_vals),
+            success=bool(res.success),
         )
-    else:
-        cov_free = _bootstrap_cov(
-            curves, quantity, free, fixed_vals, res.x, scales, n_boot, _rng(seed)
-        )
-    cov = np.zeros((3, 3))
-    ii = [_PARAMS.index(k) for k in free]
-    cov[np.ix_(ii, ii)] = cov_free
-    err = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    err = np.where(np.isnan(np.diag(cov)), np.nan, err)
-    return CollapseFit(
-        phi_c=float(best["phi_c"]),
-        phi_c_err=float(err[0]),
-        nu=float(best["nu"]),
-        nu_err=float(err[1]),
-        ratio=float(best["ratio"]),
-        ratio_err=float(err[2]),
-        quality=float(S_min),
-        n_terms=int(n_terms),
-        cov=cov,
-        error_rule=error_rule,
-        quantity=quantity,
-        fixed=tuple(k for k in _PARAMS if k in fixed_vals),
-        success=bool(res.success),
-    )
+    return out
 
 
 def _step_to_rise(S, x, S_min, i, h0, target) -> float:
@@ -563,22 +630,74 @@ def _curvature_cov(S, x, S_min, n_terms, h0) -> np.ndarray:
     return cov
 
 
-def _smin1_halfwidth(S, x, S_min, i, h0) -> float:
+def _smin1_bounds(S, x, S_min, i, h0, level: float = 1.0) -> tuple[float, float]:
+    """Distances (down, up) from x along parameter i (others fixed) to the first point where S
+    reaches S_min + ``level``; NaN where S stays below it out to 1e6·h0."""
     e = np.zeros_like(x)
     e[i] = 1.0
     widths = []
-    for sgn in (1.0, -1.0):
+    for sgn in (-1.0, 1.0):
 
         def f(d, sgn=sgn):
-            return S(x + sgn * d * e) - (S_min + 1.0)
+            return S(x + sgn * d * e) - (S_min + level)
 
         h = h0
         while f(h) < 0 and h < 1e6 * h0:
             h *= 2.0
         if f(h) < 0:
-            return float("nan")
+            widths.append(float("nan"))
+            continue
         widths.append(brentq(f, 0.0, h, xtol=1e-10 * max(h, 1e-12)) if f(0.0) < 0 else 0.0)
-    return 0.5 * sum(widths)
+    return widths[0], widths[1]
+
+
+def _smin1_halfwidth(S, x, S_min, i, h0) -> float:
+    return 0.5 * sum(_smin1_bounds(S, x, S_min, i, h0))
+
+
+def smin1_interval(
+    data: Curves,
+    fit: CollapseFit,
+    param: str,
+    *,
+    phi_window: tuple[float, float] | None = None,
+    level: float = 1.0,
+) -> tuple[float, float]:
+    """(lo, hi): the range of ``param`` around ``fit``'s optimum where S <= S_min + ``level``,
+    the other parameters held at their fitted values (Houdayer-Hartmann's width of the minimum; the
+    ``"smin+1"`` error is half its length). ``data`` and ``phi_window`` as given to the fit.
+    Over-covers strongly (see :func:`fit_collapse`): S is a χ² per term, so S_min + 1 is a χ²
+    rise of 𝒩."""
+    if param not in _PARAMS or param in fit.fixed:
+        raise ValueError(f"param must be a free parameter of the fit, got {param!r}")
+    if not level > 0:
+        raise ValueError(f"level must be > 0, got {level}")
+    curves = _prepare(data)
+    if phi_window is not None:
+        lo_w, hi_w = (float(v) for v in phi_window)
+        curves = [
+            (L, ph[(ph >= lo_w) & (ph <= hi_w)], v[(ph >= lo_w) & (ph <= hi_w)],
+             e[(ph >= lo_w) & (ph <= hi_w)])
+            for L, ph, v, e in curves
+        ]
+    pk = _pack(curves)
+    best = {"phi_c": fit.phi_c, "nu": fit.nu, "ratio": fit.ratio}
+
+    def S_1(v):
+        p = dict(best)
+        p[param] = float(v[0])
+        if not (0.05 < p["nu"] < 20.0):
+            return 1e12
+        S, n = _quality(pk, fit.quantity, p["phi_c"], p["nu"], p["ratio"])
+        return S if n > 0 else 1e12
+
+    x = np.array([best[param]])
+    span = float(max(c[1].max() for c in curves) - min(c[1].min() for c in curves))
+    h0 = {"phi_c": 1e-3 * max(span, 1e-6), "nu": 1e-3 * fit.nu,
+          "ratio": 1e-3 * max(abs(fit.ratio), 0.1)}[param]
+    S_min = S_1(x)
+    down, up = _smin1_bounds(S_1, x, S_min, 0, h0, level)
+    return float(x[0] - down), float(x[0] + up)
 
 
 def _bootstrap_cov(curves, quantity, free, fixed_vals, z_best, scales, n_boot, rng) -> np.ndarray:

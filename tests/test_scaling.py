@@ -222,3 +222,36 @@ def test_collapse_fit_warns_at_the_window_edge():
     data = scaling.site_percolation_dataset([16, 32], p, 60, seed=6)
     with pytest.warns(RuntimeWarning, match="edge of the phi window"):  # noqa: PT031
         scaling.fit_collapse(data, "order")
+
+
+def test_default_error_rule_covers_on_synthetic_data():
+    """Coverage calibration (scripts/calibrate_collapse.py has the full study, 120 replicas): over
+    32 synthetic data sets of known truth the default rule's 68 % interval for φ_c contains the
+    truth in 52 ± 5 % of them (the default under-covers; see analysis/scaling.py). The band is
+    ±2σ binomial at n = 32 around that measurement, capped below 0.9: a change that shrinks or
+    inflates the errors fails it."""
+    kw = {"n_boot": 20} if fss.DEFAULT_ERROR_RULE == "bootstrap" else {}
+    hits = []
+    for i in range(32):
+        data = _synthetic(np.random.default_rng([16, i]))
+        fit = fss.fit_collapse(data, "order", seed=i, **kw)
+        assert fit.error_rule == fss.DEFAULT_ERROR_RULE
+        hits.append(abs(fit.phi_c - PC) <= fit.phi_c_err)
+    assert 0.35 <= np.mean(hits) <= 0.85, np.mean(hits)
+
+
+def test_smin1_interval_contains_the_optimum():
+    rng = np.random.default_rng(5)
+    data = _synthetic(rng)
+    fit = fss.fit_collapse(data, "order", error_rule="smin+1")
+    for k in ("phi_c", "nu", "ratio"):
+        lo, hi = fss.smin1_interval(data, fit, k)
+        best = getattr(fit, k)
+        assert np.isfinite([lo, hi]).all() and lo < best < hi
+        assert 0.5 * (hi - lo) == pytest.approx(getattr(fit, k + "_err"), rel=1e-9)
+        for edge in (lo, hi):  # S reaches S_min + 1 at both ends
+            p = {"phi_c": fit.phi_c, "nu": fit.nu, "ratio": fit.ratio, k: edge}
+            S = fss.collapse_quality(data, "order", p["phi_c"], p["nu"], p["ratio"]).S
+            assert S == pytest.approx(fit.quality + 1.0, abs=1e-6)
+    with pytest.raises(ValueError, match="free parameter"):
+        fss.smin1_interval(data, fss.fit_collapse(data, "order", fix={"nu": NU}), "nu")
