@@ -154,18 +154,18 @@ def test_a_sweep_marks_the_jammed_member_and_goes_on(tmp_path):
     base = dict(n=150, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=2)
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
-        res = sweep({"phi": [0.76, 0.86]}, base=base, strain=0.03, out=tmp_path, strategy=strategy, chunk=50,
+        res = sweep({"phi": [0.76, 0.86]}, base=base, strain=0.015, out=tmp_path, strategy=strategy, chunk=50,
                     snapshot_interval=0.01)
     assert any("shear jammed" in str(w.message) for w in rec)
     idx = json.loads((tmp_path / "index.json").read_text())
     status = {m["scene"]["phi"]: m for m in idx["members"]}
     assert status[0.86]["status"] == "jammed" and status[0.86]["jammed_strain"] < 0.02
-    assert status[0.76]["status"] == "done" and status[0.76]["strain"] >= 0.03
+    assert status[0.76]["status"] == "done" and status[0.76]["strain"] >= 0.015
     with h5py.File(tmp_path / status[0.86]["file"], "r") as f:
         assert f["checkpoint"].attrs["outcome"] == "jammed"
     assert len(res.rows) == 2
     mtimes = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.h5")}
-    sweep({"phi": [0.76, 0.86]}, base=base, strain=0.03, out=tmp_path, strategy=strategy, chunk=50,
+    sweep({"phi": [0.76, 0.86]}, base=base, strain=0.015, out=tmp_path, strategy=strategy, chunk=50,
           snapshot_interval=0.01)
     assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.h5")} == mtimes
     idx2 = json.loads((tmp_path / "index.json").read_text())

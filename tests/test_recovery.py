@@ -73,7 +73,7 @@ def test_persistent_failure_stops_with_a_clear_error_and_a_readable_file(tmp_pat
         assert int(rn._state_from_group(f["checkpoint"])[0].step) == 20
 
 
-def test_failure_reason_reads_overlap_blow_up():
+def test_failure_reason_reads_overlap_blow_up(tmp_path):
     class Rec:
         max_overlap = np.array([0.05, 0.7, np.nan])
 
@@ -81,4 +81,4 @@ def test_failure_reason_reads_overlap_blow_up():
     assert "overlap blow-up" in why and "0.7" in why
     assert rn._failure_reason(ErrorCode.NONE, Rec, 0.8) == ""
     with pytest.raises(ValueError, match="overlap_abort"):
-        run(SC, 0.01, "unused.h5", overlap_abort=0.05)
+        run(SC, 0.01, tmp_path / "unused.h5", overlap_abort=0.05)

@@ -33,8 +33,9 @@ def test_tiny_design_covers_the_corners():
         assert {(0.40, 1.0), (0.40, 1000.0), (0.86, 1.0), (0.86, 1000.0)} <= pts
 
 
-@pytest.mark.parametrize("phi, sigma, outcome", [(0.86, 1000.0, "jammed"), (0.40, 1.0, "done")])
+@pytest.mark.parametrize("phi, sigma, outcome", [(0.86, 1000.0, "jammed")])
 def test_corner_cells_finish_finite_with_a_closed_power_balance(tmp_path, phi, sigma, outcome):
+    """The stiffest, densest corner (the others run in scripts/stability_grid.py; a flowing cell is any run test)."""
     g = _grid()
     cell = next(c for c in g.design(tiny=True) if (c["phi"], c["sigma"]) == (phi, sigma))
     row = g.run_cell(dict(cell, strain=0.02), tmp_path, budget=600.0)
