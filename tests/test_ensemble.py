@@ -41,6 +41,7 @@ def _compare(a_path, b_path, rtol):
         np.testing.assert_array_equal(a[f"snapshots/{last}/contacts/state"][()], b[f"snapshots/{last}/contacts/state"][()])
 
 
+@pytest.mark.slow
 def test_ensemble_members_match_single_runs(tmp_path):
     """Different φ, σ, μ, k_n, sizes and target strains (one member freezes early and stays a frozen lane)."""
     scenes = _members()

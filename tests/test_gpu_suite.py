@@ -6,6 +6,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
+import pytest
+
+
+@pytest.mark.slow
 def test_gpu_suite_tiny(capsys):
     import gpu_suite
 
