@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-__all__ = ["PreconditionerKind", "handshake_matching", "cluster_partition", "cluster_block_jacobi", "spd_inverse"]
+__all__ = ["PreconditionerKind", "handshake_matching", "cluster_partition", "cluster_grouping", "cluster_block_jacobi", "spd_inverse"]
 
 PreconditionerKind = Literal["block_jacobi", "pairs", "clusters", "jacobi", "none"]
 
@@ -94,46 +94,79 @@ def _pair_weight(blocks):
     return jnp.sum(jnp.abs(blocks[:, 0:2, 3:5]), axis=(1, 2))
 
 
-def cluster_block_jacobi(op, levels: int = 2, rounds: int = 4) -> Callable[[jax.Array], jax.Array]:
-    """M = blockdiag over clusters of (R_FU restricted to the cluster)⁻¹, for a
-    :class:`jaxsusp.resistance.ResistanceOperator`. Works on (N, 3) and (K, N, 3) residuals."""
+def cluster_grouping(op, levels: int = 2, rounds: int = 4) -> jax.Array:
+    """The clusters of :func:`cluster_block_jacobi` for a
+    :class:`jaxsusp.resistance.ResistanceOperator`: (N, 2) int32, column 0 the cluster's representative
+    (smallest member index), column 1 the particle's slot in it (0 … 2**levels − 1).
+
+    The grouping may be kept over several steps (the dynamics regroup at each neighbour-list rebuild and
+    each chunk start): the blocks are always those of the current operator, so a stale grouping only
+    costs iterations, never accuracy."""
     n = op.drag.shape[0]
-    k = 2**levels
-    d = 3 * k
     valid = op.i < n  # padded slots hold the sentinel
     i = jnp.where(valid, op.i, 0)
     j = jnp.where(valid, op.j, 0)
     w = jnp.where(valid, _pair_weight(op.blocks), 0.0)
     group, slot = cluster_partition(i, j, w, n, levels, rounds)
+    return jnp.stack([group, slot], axis=1).astype(jnp.int32)
+
+
+def cluster_block_jacobi(op, levels: int = 2, rounds: int = 4, grouping=None) -> Callable[[jax.Array], jax.Array]:
+    """M = blockdiag over clusters of (R_FU restricted to the cluster)⁻¹, for a
+    :class:`jaxsusp.resistance.ResistanceOperator`. Works on (N, 3) and (K, N, 3) residuals.
+
+    ``grouping``: an (N, 2) array from :func:`cluster_grouping` (possibly from an earlier step); default:
+    grouped here. Clusters of one particle use their 3 × 3 block; the others are compacted into
+    ⌊N/2⌋ slots (a cluster of ≥ 2 has ≥ 2 members), so the (3K × 3K) inverses cost half of one per
+    particle."""
+    n = op.drag.shape[0]
+    k = 2**levels
+    d = 3 * k
+    if grouping is None:
+        grouping = cluster_grouping(op, levels, rounds)
+    group, slot = grouping[:, 0], grouping[:, 1]
+    valid = op.i < n
+    i = jnp.where(valid, op.i, 0)
+    j = jnp.where(valid, op.j, 0)
     dt = op.blocks.dtype
-    # cluster blocks (N, d, d) indexed by the cluster's representative particle
-    mats = jnp.zeros((n, d, d), dt)
+    idx = jnp.arange(n, dtype=jnp.int32)
+    size = jnp.zeros(n, jnp.int32).at[group].add(1)
+    multi_rep = (group == idx) & (size > 1)  # representatives of clusters of ≥ 2
+    cap = max(n // 2, 1)
+    cid_of_rep = jnp.cumsum(multi_rep.astype(jnp.int32)) - 1
+    multi = size[group] > 1  # (N,) the particle sits in a cluster of ≥ 2
+    cid = jnp.where(multi, cid_of_rep[group], cap)  # compact cluster index; cap = dropped
     diag = op.block_diagonal()  # (N, 3, 3)
+    mats = jnp.zeros((cap, d, d), dt)
     r3 = jnp.arange(3)
     rows = 3 * slot[:, None] + r3[None, :]  # (N, 3)
-    mats = mats.at[group[:, None, None], rows[:, :, None], rows[:, None, :]].add(diag)
-    same = valid & (group[i] == group[j])
+    mats = mats.at[cid[:, None, None], rows[:, :, None], rows[:, None, :]].add(diag, mode="drop")
+    same = valid & (group[i] == group[j]) & multi[i]
     off = op.blocks[:, 0:3, 3:6]  # the i–j block of the pair
-    gi = jnp.where(same, group[i], n)  # dropped when not in one cluster
+    ci = jnp.where(same, cid[i], cap)  # dropped when not in one cluster
     ri = 3 * slot[i][:, None] + r3[None, :]
     rj = 3 * slot[j][:, None] + r3[None, :]
-    mats = mats.at[gi[:, None, None], ri[:, :, None], rj[:, None, :]].add(off, mode="drop")
-    mats = mats.at[gi[:, None, None], rj[:, :, None], ri[:, None, :]].add(jnp.swapaxes(off, 1, 2), mode="drop")
-    # empty slots (and clusters nobody belongs to): identity on the diagonal keeps every block SPD
-    occupied = jnp.zeros((n, k), bool).at[group, slot].set(True)
-    occ_rows = jnp.repeat(occupied, 3, axis=1)  # (N, d)
+    mats = mats.at[ci[:, None, None], ri[:, :, None], rj[:, None, :]].add(off, mode="drop")
+    mats = mats.at[ci[:, None, None], rj[:, :, None], ri[:, None, :]].add(jnp.swapaxes(off, 1, 2), mode="drop")
+    # empty slots (and unused compact clusters): identity on the diagonal keeps every block SPD
+    occupied = jnp.zeros((cap, k), bool).at[cid, slot].set(True, mode="drop")
+    occ_rows = jnp.repeat(occupied, 3, axis=1)  # (cap, d)
     mats = mats + jnp.where(occ_rows, 0.0, 1.0)[:, :, None] * jnp.eye(d, dtype=dt)[None]
     inv = spd_inverse(mats)
+    single_inv = spd_inverse(jnp.where(multi[:, None, None], jnp.eye(3, dtype=dt)[None], diag))  # (N, 3, 3)
     # each particle's 3 rows of its cluster's inverse and the indices of its cluster's members:
-    # z_i = Σ_m inv[g_i][slot_i, m] r_{member m} (36 multiply-adds per particle per application)
-    members = jnp.full((n, k), n, jnp.int32).at[group, slot].set(jnp.arange(n, dtype=jnp.int32))
-    inv_rows = inv.reshape(n, k, 3, d)[group, slot]  # (N, 3, d)
-    mem_i = members[group]  # (N, k)
+    # z_i = Σ_m inv[c_i][slot_i, m] r_{member m} (36 multiply-adds per particle per application)
+    members = jnp.full((cap + 1, k), n, jnp.int32).at[cid, slot].set(idx, mode="drop")
+    cl = jnp.minimum(cid, cap - 1)
+    inv_rows = jnp.where(multi[:, None, None], inv.reshape(cap, k, 3, d)[cl, slot], 0.0)  # (N, 3, d)
+    mem_i = members[cid]  # (N, k); singletons: the padding row (all n)
 
     def apply_one(r):
         rp = jnp.concatenate([r, jnp.zeros((1, 3), r.dtype)])  # row n = padding (empty slots)
         rc = rp[mem_i].reshape(n, d)
-        return jnp.einsum("nab,nb->na", inv_rows, rc, precision=lax.Precision.HIGHEST).astype(r.dtype)
+        z = jnp.einsum("nab,nb->na", inv_rows, rc, precision=lax.Precision.HIGHEST)
+        z = z + jnp.where(multi[:, None], 0.0, jnp.einsum("nab,nb->na", single_inv, r, precision=lax.Precision.HIGHEST))
+        return z.astype(r.dtype)
 
     def apply(r):
         if r.ndim == 3:

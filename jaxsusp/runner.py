@@ -482,12 +482,12 @@ def _blame(scene: Scene, e: _StepFailure) -> str:
     return "(see docs/stability.md)"
 
 
-def _recovery_log(path: Path) -> list:
+def _recovery_log(path: Path, key: str = "recoveries") -> list:
     if not path.exists():
         return []
     with h5py.File(path, "r") as f:
         a = f["checkpoint"].attrs if "checkpoint" in f else {}
-        return json.loads(a.get("recoveries", "[]"))
+        return json.loads(a.get(key, "[]"))
 
 
 def run(
@@ -522,6 +522,8 @@ def run(
     so; every recovery is logged in the file's ``/checkpoint`` attribute ``recoveries``). After
     ``MAX_RETRIES`` = 4 halvings the run writes the last good state (outcome ``"failed"``, the reason in
     attribute ``failure``) and raises :class:`SimulationError` naming the parameter to change.
+    A chunk that overflows the neighbour list's capacity is repeated with a larger list (no pair is
+    dropped); each growth is logged in the ``/checkpoint`` attribute ``capacity_growth``.
 
     Shear jamming (stress control): when γ̇ stays below ``jam_ratio`` × its running value for the time
     in which the flowing system would shear by ``jam_strain``, the run stops with
@@ -591,16 +593,22 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
     steps_done = 0
     eta_show = float("nan")
     recoveries = _recovery_log(path) if resume else []
+    growth = _recovery_log(path, "capacity_growth") if resume else []
     while float(state.box.strain) < strain:
         start = state
+        capacity = spec.capacity
         try:
             state1, rec, model, spec, retried = _advance(model, spec, start, params, chunk, overlap_abort)
         except _StepFailure as e:
             meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref, "outcome": "failed",
-                    "failure": str(e), "recoveries": json.dumps(recoveries + e.log)}
+                    "failure": str(e), "recoveries": json.dumps(recoveries + e.log),
+                    "capacity_growth": json.dumps(growth)}
             _write_atomic(path, scene, rows, snaps, start, spec, meta)
             raise SimulationError(f"{path}: {e} {_blame(scene, e)}; the file holds every step up to strain "
                                   f"{float(start.box.strain):.4f} (outcome 'failed')") from None
+        if spec.capacity != capacity:  # the chunk overflowed the pair list: grown and repeated, none dropped
+            growth.append({"step": int(start.step), "strain": float(start.box.strain), "capacity_from": capacity,
+                           "capacity_to": spec.capacity})
         if retried:
             recoveries.extend(retried)
             for r in retried:
@@ -625,7 +633,8 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
         jammed = jam.update(np.asarray(rec.shear_rate), np.asarray(rec.dt))
         done = jammed or float(state.box.strain) >= strain
         if done or time.perf_counter() - last_ckpt >= checkpoint_interval:
-            meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref, "recoveries": json.dumps(recoveries)}
+            meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref, "recoveries": json.dumps(recoveries),
+                    "capacity_growth": json.dumps(growth)}
             if jammed:
                 meta.update(outcome="jammed", jammed_strain=float(state.box.strain))
             _write_atomic(path, scene, rows, snaps, state, spec, meta)

@@ -56,9 +56,15 @@ def rms_scale(sizes: str, n: int, seed: int) -> float:
     return float(1.0 / np.sqrt(np.mean(r**2)))
 
 
+FAST = (2e-3, 1e-4)  # the campaigns' step setting (disp_max, cg_rtol): not named in member names
+
+
 def member_name(sc: Scene) -> str:
-    return (f"{sc.sizes}_sigma{sc.sigma:g}_kn{sc.kn:g}_n{sc.n}_phi{sc.phi:.4f}_seed{sc.seed}"
+    name = (f"{sc.sizes}_sigma{sc.sigma:g}_kn{sc.kn:g}_n{sc.n}_phi{sc.phi:.4f}_seed{sc.seed}"
             f"_rs{sc.radius_scale:.4f}")
+    if (sc.disp_max, sc.cg_rtol) != FAST:  # another setting of the same point is another member
+        name += f"_disp{sc.disp_max:g}_cg{sc.cg_rtol:g}"
+    return name
 
 
 def expand(cfg: dict, with_strain: bool = False) -> list:

@@ -3,6 +3,7 @@
     python scripts/stability_grid.py run [--tiny] [--only SUBSTR] [--budget 300] [--runs DIR] [--out DIR]
     python scripts/stability_grid.py report [--out results/stability]   # table + heat maps, no simulation
     python scripts/stability_grid.py list [--tiny]
+    python scripts/stability_grid.py big [--n 8000] [--phi 0.82] [--strain 0.1]   # capacity growth at large N
 
 Design (sparse, covers every corner; N = 200, 1 strain unit per cell, stress control):
   plane   φ ∈ {0.40, 0.60, 0.70, 0.76, 0.80, 0.82, 0.84, 0.86} × σ ∈ {1, 10, 100, 1000} at k_n = 20σ, μ = 0.5,
@@ -21,6 +22,12 @@ step, and how many were CG non-convergence), the largest overlap / smaller radiu
 steps per strain, the power-balance residual of the last state (at the run's cg_rtol and at 1e-12),
 steady η_r (after strain 0.5) and mean Z = 2 N_contacts / N, CPU seconds. ``budget``: the cell ran out
 of ``--budget`` CPU seconds before 1 strain unit (the strain reached is recorded).
+
+``big``: one large system (default the issue's N = 8000 at φ = 0.82, σ = 100, k_n = 2000, fast setting) for
+``--strain``, started with the list sized to the pairs of the initial packing *with no headroom*, so that
+the first new pair overflows it; afterwards the run file's ``capacity_growth`` log and, at the final state,
+the list against a KD-tree search of every pair within the cutoff (none may be missing) →
+``results/stability/big_n<N>.json``.
 """
 
 from __future__ import annotations
@@ -253,6 +260,78 @@ def cmd_list(args):
         print(c["cell"])
 
 
+def _kdtree_pairs(pos, rad, box, h_cut: float, skin: float) -> set:
+    """Every pair i < j with r_ij < (a_i + a_j)(1 + h_cut/2) + skin, by a KD-tree over the 5 × 3 Lees-Edwards
+    images (independent of jaxsusp's cell list)."""
+    from scipy.spatial import cKDTree
+
+    n = len(pos)
+    s = (float(box.strain) * float(box.ly)) % float(box.lx)
+    shifts = np.array([(kx * float(box.lx) + ky * s, ky * float(box.ly)) for ky in (-1, 0, 1) for kx in (-2, -1, 0, 1, 2)])
+    images = (pos[None] + shifts[:, None]).reshape(-1, 2)
+    owner = np.tile(np.arange(n), len(shifts))
+    out = set()
+    for i, hits in enumerate(cKDTree(images).query_ball_point(pos, 2 * rad.max() * (1 + h_cut / 2) + skin)):
+        hits = np.asarray(hits, dtype=int)
+        j = owner[hits]
+        r = np.linalg.norm(images[hits] - pos[i], axis=-1)
+        keep = (j > i) & (r < (rad[i] + rad[j]) * (1 + h_cut / 2) + skin)
+        out.update((i, int(jj)) for jj in j[keep])
+    return out
+
+
+def cmd_big(args):
+    import h5py
+    import jax.numpy as jnp
+
+    import jaxsusp.runner as runner
+    from jaxsusp import neighbours as nb
+
+    real = nb.allocate
+
+    def no_headroom(*a, **k):  # the list holds exactly the initial pairs: the first new pair overflows it
+        spec, nl = real(*a, **k)
+        spec = spec.__class__(**{**spec.__dict__, "capacity": int(nl.count)})
+        return spec, nb.build(spec, nl.reference, jnp.asarray(a[1]), a[2])
+
+    runner.nb.allocate = no_headroom
+    sc = make_scene({**BASE, "phi": args.phi, "sigma": 100.0, "kn_ratio": 20.0, "n": args.n})
+    runs = Path(args.runs).expanduser()
+    runs.mkdir(parents=True, exist_ok=True)
+    h5 = runs / f"big_n{args.n}_phi{args.phi:.2f}.h5"
+    t0 = time.process_time()
+    res = run(sc, args.strain, h5, chunk=50, checkpoint_interval=300.0, snapshot_interval=0.05)
+    cpu = time.process_time() - t0
+    with h5py.File(h5, "r") as f:
+        growth = json.loads(f["checkpoint"].attrs.get("capacity_growth", "[]"))
+        errors = f["rheology/errors"][()]
+        strain = f["rheology/strain"][()]
+        state, spec = runner._state_from_group(f["checkpoint"])
+    m = np.asarray(state.nlist.mask)
+    have = set(zip(np.asarray(state.nlist.i)[m].tolist(), np.asarray(state.nlist.j)[m].tolist()))
+    pos, rad = np.asarray(state.positions), np.asarray(state.radii)
+    need = _kdtree_pairs(pos, rad, state.box, spec.h_cut, 0.0)  # within the cutoff now: must all be listed
+    ref = _kdtree_pairs(np.asarray(state.nlist.reference), rad,
+                        state.box._replace(strain=state.nlist.reference_strain), spec.h_cut, spec.skin)
+    out = {
+        "scene": json.loads(sc.to_json()), "strain": float(strain[-1]), "steps": int(strain.size),
+        "outcome": res.outcome if hasattr(res, "outcome") else "done",
+        "initial_capacity": growth[0]["capacity_from"] if growth else spec.capacity, "final_capacity": spec.capacity,
+        "pairs_listed": len(have), "capacity_growth": growth,
+        "overflow_steps": int(np.sum((errors & 1) != 0)),
+        "pairs_within_cutoff": len(need), "missing_within_cutoff": len(need - have),
+        "kdtree_at_build_not_listed": len(ref - have), "listed_not_in_kdtree_at_build": len(have - ref),
+        "cpu_seconds": round(cpu, 1),
+    }
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    dest = Path(args.out) / f"big_n{args.n}.json"
+    dest.write_text(json.dumps(out, indent=1) + "\n")
+    print(json.dumps({k: v for k, v in out.items() if k not in ("scene", "capacity_growth")}, indent=1))
+    print(f"{len(growth)} growth events; written {dest}")
+    if out["missing_within_cutoff"] or out["kdtree_at_build_not_listed"] or out["overflow_steps"]:
+        raise SystemExit("pairs were dropped: see " + str(dest))
+
+
 def cmd_report(args):
     sys.path.insert(0, str(ROOT))
     from analysis.stability import write_report
@@ -269,9 +348,12 @@ def main(argv=None):
                 ("--out", {"default": str(ROOT / "results" / "stability")})],
         "report": [("--out", {"default": str(ROOT / "results" / "stability")})],
         "list": [("--tiny", {"action": "store_true"})],
+        "big": [("--n", {"type": int, "default": 8000}), ("--phi", {"type": float, "default": 0.82}),
+                ("--strain", {"type": float, "default": 0.1}), ("--runs", {"default": "~/jaxsusp-runs/stability"}),
+                ("--out", {"default": str(ROOT / "results" / "stability")})],
     })  # fmt: skip
     args = ap.parse_args(argv)
-    {"run": cmd_run, "report": cmd_report, "list": cmd_list}[args.command](args)
+    {"run": cmd_run, "report": cmd_report, "list": cmd_list, "big": cmd_big}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ report that regenerates fits and figures from committed files alone."""
 import csv
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +46,11 @@ def test_config_expansion_orders_points_and_takes_the_longest_strain():
         ("bidisperse-normal-0.2", 0.80, 2.0)]
     a = pts[0][0]
     assert a.radius_scale == pytest.approx(1 / np.sqrt(1.5**2 + 0.2**2), rel=1e-6)  # mean 1.5, s.d. 0.2 exactly
-    assert rc.member_name(a) == "normal-0.2_sigma100_kn2000_n100_phi0.7900_seed0_rs0.6608"
+    # the campaigns' setting (disp_max 2e-3, cg_rtol 1e-4) is not named; any other setting is
+    assert rc.member_name(a) == "normal-0.2_sigma100_kn2000_n100_phi0.7900_seed0_rs0.6608_disp0.001_cg1e-08"
+    fast = replace(a, disp_max=2e-3, cg_rtol=1e-4)
+    assert rc.member_name(fast) == "normal-0.2_sigma100_kn2000_n100_phi0.7900_seed0_rs0.6608"
+    assert rc.member_name(replace(fast, cg_rtol=1e-3)).endswith("_rs0.6608_disp0.002_cg0.001")
 
 
 def test_report_from_committed_style_files(tmp_path):

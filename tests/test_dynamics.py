@@ -6,6 +6,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import json
 import warnings
 
 import h5py
@@ -20,7 +21,8 @@ from jaxsusp.dynamics import ETA0, DynamicsModel, DynamicsParams, ErrorCode, eva
 from jaxsusp.model import ForceModel, ForceParams
 from jaxsusp.packing import random_packing
 from jaxsusp.energy import power_balance
-from jaxsusp.runner import run
+from jaxsusp.runner import _state_from_group, run
+from test_neighbours import brute_pairs
 from jaxsusp.scene import Scene
 
 
@@ -163,18 +165,28 @@ def test_overflow_inside_a_run_is_recovered(tmp_path, monkeypatch):
 
     real = nb.allocate
 
-    def tiny(*a, **k):
+    def tiny(*a, **k):  # capacity = the pairs listed now, no headroom: the first new pair overflows
         spec, nl = real(*a, **k)
-        spec = spec.__class__(**{**spec.__dict__, "capacity": 256})
-        spec, nl = nb.rebuild(spec, nl.reference, jnp.asarray(a[1]), a[2])
-        return spec, nl
+        spec = spec.__class__(**{**spec.__dict__, "capacity": int(nl.count)})
+        return spec, nb.build(spec, nl.reference, jnp.asarray(a[1]), a[2])
 
     monkeypatch.setattr(runner.nb, "allocate", tiny)
-    sc = Scene(n=100, phi=0.8, sigma=100.0, seed=1)
-    res = run(sc, 0.01, tmp_path / "o.h5", chunk=20, checkpoint_interval=0.0)
+    sc = Scene(n=100, phi=0.8, sigma=100.0, seed=1, skin=0.05)  # small skin: frequent rebuilds
+    res = run(sc, 0.05, tmp_path / "o.h5", chunk=20, checkpoint_interval=0.0)  # grows near strain 0.035
     with h5py.File(tmp_path / "o.h5") as f:
         assert f["rheology/strain"].shape[0] == res.n_steps
         assert np.all(f["rheology/errors"][()] & int(ErrorCode.PAIR_OVERFLOW) == 0)
+        growth = json.loads(f["checkpoint"].attrs["capacity_growth"])
+        state, spec = _state_from_group(f["checkpoint"])
+    # the growth is logged, each time to a larger list, ending at the list the file holds
+    assert growth and growth[0]["capacity_to"] > growth[0]["capacity_from"]
+    assert all(g["capacity_to"] > g["capacity_from"] for g in growth)
+    assert growth[-1]["capacity_to"] == spec.capacity
+    # no pair dropped: every pair within the cutoff at the final positions is in the list (brute force)
+    m = np.asarray(state.nlist.mask)
+    have = set(zip(np.asarray(state.nlist.i)[m].tolist(), np.asarray(state.nlist.j)[m].tolist()))
+    need = brute_pairs(np.asarray(state.positions), np.asarray(state.radii), state.box, spec.h_cut, 0.0)
+    assert need and need <= have
 
 
 @pytest.mark.parametrize(

@@ -13,7 +13,8 @@ from jaxsusp.dynamics import evaluate, init_state
 from jaxsusp.geometry import pair_geometry
 from jaxsusp.lees_edwards import Box
 from jaxsusp.packing import pack
-from jaxsusp.preconditioners import _pair_weight, cluster_block_jacobi, cluster_partition, handshake_matching, spd_inverse
+from jaxsusp.preconditioners import (_pair_weight, cluster_block_jacobi, cluster_grouping, cluster_partition,
+                                     handshake_matching, spd_inverse)
 from jaxsusp.resistance import resistance_operator
 
 
@@ -86,3 +87,28 @@ def test_solves_agree_with_block_jacobi_in_fewer_iterations():
         np.testing.assert_allclose(np.asarray(e.u), np.asarray(ref.u), rtol=1e-7, atol=1e-9)
         assert int(e.info_rate.iterations) < int(ref.info_rate.iterations)
         assert bool(e.info_rate.converged) and bool(e.info_0.converged)
+
+
+def test_a_grouping_from_another_state_gives_that_grouping_s_exact_block_inverse():
+    """A stale grouping (taken from another configuration) with the current operator's blocks: M is the
+    inverse of the current cluster blocks of that grouping (dense oracle), singletons and compaction included."""
+    sc, st, spec = _state()
+    _, st2, _ = _state(seed=4)  # another packing: its grouping is arbitrary for st's operator
+    model, params = sc.dynamics(spec)
+
+    def operator(s):
+        g = pair_geometry(s.positions, s.radii, s.box, s.nlist)
+        return resistance_operator(model.force, params.force, g, s.radii)
+
+    op = operator(st)
+    grouping = cluster_grouping(operator(st2), levels=2)
+    group = np.asarray(grouping[:, 0])
+    assert 1 in collections.Counter(group.tolist()).values()  # singletons present
+    a = op.dense()
+    m_dense = np.zeros_like(a)
+    for gid in np.unique(group):
+        idx = np.concatenate([np.arange(3 * p, 3 * p + 3) for p in np.nonzero(group == gid)[0]])
+        m_dense[np.ix_(idx, idx)] = np.linalg.inv(a[np.ix_(idx, idx)])
+    apply = cluster_block_jacobi(op, levels=2, grouping=grouping)
+    r = np.random.default_rng(5).normal(size=(sc.n, 3))
+    np.testing.assert_allclose(np.asarray(apply(jnp.asarray(r))).ravel(), m_dense @ r.ravel(), rtol=1e-9, atol=1e-11)
