@@ -53,7 +53,7 @@ from .dynamics import (
     _refresh,
     stack_records,
 )
-from .runner import (RunResult, _check_jam, _check_overlap_max, _JamWatch, _outcome, _grow_for_overflow, _init_member, _OverlapWatch, _snapshot, _summarise,
+from .runner import (RunResult, _check_jam, _check_overlap_max, _JamWatch, _outcome, _grow_for_overflow, _init_member, _OverlapWatch, _overlap_hint, _snapshot, _summarise,
                      _write_atomic, run)
 from .scene import Scene
 
@@ -327,7 +327,8 @@ def run_ensemble(
         model, _ = scenes[0].dynamics(spec)
         params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]._replace(overlap_max=overlap_max))
                   for sc in scenes]
-        watches = [_OverlapWatch(overlap_max, f"ensemble member {k} ({p}): ") for k, p in enumerate(paths)]
+        watches = [_OverlapWatch(overlap_max, f"ensemble member {k} ({p}): ", _overlap_hint(sc))
+                   for k, (p, sc) in enumerate(zip(paths, scenes))]
         jams = []
         for sc, p in zip(scenes, paths):
             ref = None

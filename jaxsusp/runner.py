@@ -59,12 +59,21 @@ def _check_overlap_max(overlap_max: float) -> float:
     return v
 
 
+def _overlap_hint(scene) -> str:
+    """The parameter behind large overlaps (docs/stability.md: the largest overlap ≈ 0.8 σ/k_n of the smaller
+    radius under stress control)."""
+    if scene.sigma is None:
+        return f" (contact stiffness kn = {scene.kn:g}: a larger kn or a lower shear rate lowers it)"
+    return (f" (kn / sigma = {scene.kn / scene.sigma:.3g}; the largest overlaps grow as sigma / kn: a larger kn "
+            f"lowers them, see docs/stability.md)")
+
+
 class _OverlapWatch:
     """Reports each excursion of the maximum overlap above the bound once when it starts and once when
     it ends (chunk granularity), instead of once per chunk. The per-step values are in the file."""
 
-    def __init__(self, bound: float, label: str = ""):
-        self.bound, self.label = bound, label
+    def __init__(self, bound: float, label: str = "", hint: str = ""):
+        self.bound, self.label, self.hint = bound, label, hint
         self.since: float | None = None
         self.peak = 0.0
 
@@ -72,8 +81,8 @@ class _OverlapWatch:
         if over and self.since is None:
             self.since, self.peak = strain, peak
             warnings.warn(f"{self.label}overlap above {self.bound:g} of the smaller radius near strain {strain:.4f} "
-                          f"(max {peak:.3g}); per-step values in /rheology/max_overlap, one more warning when it "
-                          f"falls back", RuntimeWarning, stacklevel=3)
+                          f"(max {peak:.3g}){self.hint}; per-step values in /rheology/max_overlap, one more warning "
+                          f"when it falls back", RuntimeWarning, stacklevel=3)
         elif over:
             self.peak = max(self.peak, peak)
         elif self.since is not None:
@@ -570,7 +579,7 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
     state, spec, next_snap = _init_member(scene, path, resume, dtype, initial)
     model, params = scene.dynamics(spec)
     params = jax.tree.map(lambda v: jnp.asarray(v, dtype), params._replace(overlap_max=overlap_max))
-    watch = _OverlapWatch(overlap_max)
+    watch = _OverlapWatch(overlap_max, hint=_overlap_hint(scene))
     jam_ref = None
     if resume and path.exists():
         outcome, jammed_at = _outcome(path)

@@ -264,6 +264,8 @@ def test_overlap_excursions_are_reported_once_each_and_do_not_change_the_dynamic
     assert 1 <= starts < sum(over)
     assert _count(rec, "overlap above") == starts
     assert _count(rec, "overlap back below") == ends
+    # the warning names the parameter behind the overlap
+    assert _count(rec, f"(kn / sigma = {sc.kn / sc.sigma:.3g}; the largest overlaps grow as sigma / kn") == starts
     with h5py.File(tmp_path / "a.h5") as a, h5py.File(tmp_path / "b.h5") as b:
         for name in ("strain", "sigma_xy", "max_overlap"):
             np.testing.assert_array_equal(a["rheology"][name][()], b["rheology"][name][()])
