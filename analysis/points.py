@@ -11,11 +11,16 @@ Per snapshot (steady state: strain ≥ ``transient``):
 * ``f_rig_lfdem``: the same snapshot with each sliding contact relabelled non-sliding with
   probability ``LFDEM_RELABEL`` (the rate at which LF-DEM's written states mislabel sliding
   contacts, ``../shared/reference/lfdem_n500/README.md``: 1 − 0.063/0.180), seeded per snapshot;
-* ``f_rig_nosliding``: every sliding contact relabelled (the bound of that artefact).
+* ``f_rig_nosliding``: every sliding contact relabelled (the bound of that artefact);
+* ``xi2_num``, ``xi2_den``: Σ 2 R_s² s² and Σ s² over the finite (not box-wrapping) rigid clusters, and
+  ``xi2_num_top``, ``xi2_den_top`` the largest cluster's share of them (0 when it wraps), so that the
+  second-moment correlation length (``analysis.clusters``) can be recomputed from the committed series
+  with or without the largest cluster.
 
 Per point: means with errors from Sokal's τ_int (``analysis.critical``), χ = N Var(m) with a
-moving-block bootstrap error, Eq. 13 as written, η_r from the rheology (8 strain blocks), and the
-number of independent samples S/(2τ_int).
+moving-block bootstrap error, Eq. 13 as written, η_r from the rheology (8 strain blocks), the
+number of independent samples S/(2τ_int), and ``xi_cluster`` = √(Σ xi2_num / Σ xi2_den) with a block
+jackknife error (10 blocks of snapshots).
 """
 
 from __future__ import annotations
@@ -25,17 +30,22 @@ from typing import NamedTuple
 
 import numpy as np
 
+import warnings
+
+from jaxsusp.lees_edwards import Box
+
+from .clusters import ClusterGeometry, cluster_correlation_length, cluster_geometry
 from .critical import autocorrelation_time, order_parameter
 from .snapshots import STATE_NONSLIDING, STATE_SLIDING, analyze_snapshot
 from .trajectory import iter_snapshots, read_rheology
 
-__all__ = ["LFDEM_RELABEL", "SERIES_COLUMNS", "PointSeries", "point_series", "point_row", "steady_eta"]
+__all__ = ["LFDEM_RELABEL", "SERIES_COLUMNS", "PointSeries", "point_series", "point_row", "steady_eta", "xi_from_series"]
 
 LFDEM_RELABEL = 1.0 - 0.063 / 0.180  # ≈ 0.65: fraction of sliding contacts LF-DEM writes as non-sliding
 
 SERIES_COLUMNS = (
     "strain", "f_rig", "f_rig_incl", "n_rigid", "n_contacts", "n_sliding", "largest_cluster",
-    "f_rig_lfdem", "f_rig_nosliding",
+    "f_rig_lfdem", "f_rig_nosliding", "xi2_num", "xi2_den", "xi2_num_top", "xi2_den_top",
 )  # fmt: skip
 
 
@@ -72,9 +82,41 @@ def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL,
         cols["largest_cluster"].append(r.largest_cluster)
         cols["f_rig_lfdem"].append(r_lf.f_rig)
         cols["f_rig_nosliding"].append(r_ns.f_rig)
+        for key, v in zip(("xi2_num", "xi2_den", "xi2_num_top", "xi2_den_top"), _xi2_terms(snap, r.rigidity)):
+            cols[key].append(v)
     if n is None:
         raise ValueError(f"{path}: no snapshot at strain >= {transient}")
     return PointSeries(n, {k: np.asarray(v, dtype=float) for k, v in cols.items()})
+
+
+def _xi2_terms(snap, rigidity) -> tuple[float, float, float, float]:
+    """(Σ 2R²s², Σ s²) over the finite rigid clusters of one snapshot and the largest cluster's share."""
+    try:
+        g = cluster_geometry(snap.positions, Box(*snap.box), rigidity.particle_cluster, snap.pairs)
+    except ValueError as e:  # a rigid cluster not connected by the snapshot's contacts: say so, record NaN
+        warnings.warn(f"strain {snap.strain:.4f}: no cluster geometry ({e})", RuntimeWarning, stacklevel=3)
+        return (float("nan"),) * 4
+    if g.size.size == 0:
+        return 0.0, 0.0, 0.0, 0.0
+    fin = ~g.wraps
+    s = g.size.astype(float)
+    num, den = float(np.sum(2.0 * g.rg2[fin] * s[fin] ** 2)), float(np.sum(s[fin] ** 2))
+    top = int(np.argmax(g.size))
+    if g.wraps[top]:
+        return num, den, 0.0, 0.0
+    return num, den, float(2.0 * g.rg2[top] * s[top] ** 2), float(s[top] ** 2)
+
+
+def xi_from_series(columns: dict, exclude_largest: bool = False, n_blocks: int = 10):
+    """Second-moment correlation length of a point from its per-snapshot sums (committed series), with the
+    block-jackknife error of :func:`analysis.clusters.cluster_correlation_length`."""
+    num = np.asarray(columns["xi2_num"], float) - (np.asarray(columns["xi2_num_top"], float) if exclude_largest else 0)
+    den = np.asarray(columns["xi2_den"], float) - (np.asarray(columns["xi2_den_top"], float) if exclude_largest else 0)
+    ok = np.isfinite(num) & np.isfinite(den)
+    # one pseudo-cluster per snapshot carries the snapshot's sums: s² = den, 2R²s² = num
+    geoms = [ClusterGeometry(np.zeros(1), np.array([math.sqrt(d)]), np.array([nu / (2.0 * d) if d > 0 else 0.0]),
+                             np.zeros(1, bool)) for nu, d in zip(num[ok], den[ok])]
+    return cluster_correlation_length(geoms, n_blocks=n_blocks)
 
 
 def steady_eta(path, transient: float, n_blocks: int = 8) -> tuple[float, float, float]:
@@ -116,6 +158,7 @@ def point_row(series: PointSeries, path, transient: float) -> dict:
     sl, sl_err = _mean_err(c["n_sliding"] / nc)
     lc, lc_err = _mean_err(c["largest_cluster"] / n)
     eta, eta_err, sps = steady_eta(path, transient)
+    xi = xi_from_series(c)
     return {
         "strain_from": float(c["strain"][0]), "strain_to": float(c["strain"][-1]),
         "n_snapshots": int(c["strain"].shape[0]),
@@ -128,4 +171,5 @@ def point_row(series: PointSeries, path, transient: float) -> dict:
         "f_rig_lfdem": op_lf.f, "f_rig_lfdem_err": op_lf.f_err, "chi_lfdem": op_lf.chi, "chi_lfdem_err": op_lf.chi_err,
         "f_rig_nosliding": op_ns.f, "f_rig_nosliding_err": op_ns.f_err,
         "chi_nosliding": op_ns.chi, "chi_nosliding_err": op_ns.chi_err,
+        "xi_cluster": xi.xi, "xi_cluster_err": xi.xi_err,
     }  # fmt: skip

@@ -22,8 +22,10 @@ for one fit):
 * ``"smin+1"``: half the width of the interval where S <= S_min + 1, one parameter at a time
   (others fixed; :func:`smin1_interval` gives the interval); very conservative, since S is a χ²
   *per term*;
-* ``"bootstrap"``: parametric resampling value* ~ N(value, value_err), each replica refitted by a
-  *local* search started at the optimum.
+* ``"bootstrap"``: parametric resampling value* ~ N(value, value_err), each replica refitted from
+  scratch (global stage + local refinement), cov × max(S_min, 1). (Until 2026-12-15 the replicas were
+  refitted by a local search started at the optimum, which stays near it: 16 % smaller spreads on the
+  synthetic data below.)
 
 Coverage of the 68 % intervals, measured by ``scripts/calibrate_collapse.py``
 (results/fss_calibration/; fraction of data sets with |estimate − truth| <= error, binomial ±):
@@ -547,7 +549,7 @@ def compare_error_rules(
             )
         else:
             cov_free = _bootstrap_cov(
-                curves, quantity, free, fixed_vals, res.x, scales, n_boot, _rng(seed)
+                curves, quantity, free, fixed_vals, res.x, scales, n_boot, _rng(seed), S_min
             )
         cov = np.zeros((3, 3))
         ii = [_PARAMS.index(k) for k in free]
@@ -700,16 +702,27 @@ def smin1_interval(
     return float(x[0] - down), float(x[0] + up)
 
 
-def _bootstrap_cov(curves, quantity, free, fixed_vals, z_best, scales, n_boot, rng) -> np.ndarray:
+def _bootstrap_cov(curves, quantity, free, fixed_vals, z_best, scales, n_boot, rng, S_min: float = 1.0) -> np.ndarray:
+    """Parametric bootstrap: value* ~ N(value, value_err), every replica refitted from scratch (the global
+    grid stage, then local refinements from its best points and from the original optimum: a local search
+    started at the optimum alone stays near it and under-states the spread), cov × max(S_min, 1) as for
+    the curvature rule (the collapse's excess scatter)."""
     n_boot = _check_int("n_boot", n_boot, 2)
     reps = []
     for _ in range(n_boot):
         cb = [(L, phi, v + e * rng.standard_normal(v.shape), e) for L, phi, v, e in curves]
-        params_of, S_of, _ = _objective_factory(cb, quantity, free, fixed_vals)
-        r = _minimise(S_of, z_best, 0.3 * scales, restarts=2, xatol=1e-5)
+        _, _, S_n = _objective_factory(cb, quantity, free, fixed_vals)
+        phis = np.concatenate([c[1] for c in cb])
+        starts, min_terms = _global_starts(S_n, free, z_best, phis)
+        params_of, S_of, _ = _objective_factory(cb, quantity, free, fixed_vals, min_terms)
+        r = None
+        for z in starts:
+            rz = _minimise(S_of, z, scales, restarts=2, xatol=1e-6)
+            if r is None or rz.fun < r.fun - 1e-12:
+                r = rz
         p = params_of(r.x)
         reps.append([p[k] for k in free])
-    return np.atleast_2d(np.cov(np.array(reps).T))
+    return np.atleast_2d(np.cov(np.array(reps).T)) * max(float(S_min), 1.0)
 
 
 # --------------------------------------------------------------------------------------

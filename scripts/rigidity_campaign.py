@@ -47,7 +47,7 @@ POINT_COLUMNS = KEY_COLUMNS + [
     "sliding_fraction_err", "largest_cluster", "largest_cluster_err", "eta_r", "eta_r_err",
     "steps_per_strain", "f_rig_lfdem", "f_rig_lfdem_err", "chi_lfdem", "chi_lfdem_err", "f_rig_nosliding",
     "f_rig_nosliding_err", "chi_nosliding", "chi_nosliding_err", "outcome", "jammed_strain",
-    "cpu_seconds", "disp_max", "cg_rtol", "mu", "series",
+    "cpu_seconds", "disp_max", "cg_rtol", "mu", "series", "xi_cluster", "xi_cluster_err",
 ]  # fmt: skip
 
 
@@ -142,8 +142,13 @@ def _fmt(v):
 
 
 def _key(row: dict) -> tuple:
-    return (row["sizes"], f"{float(row['sigma']):g}", f"{float(row['kn']):g}", int(row["n"]),
-            f"{float(row['phi']):.4f}", int(row["seed"]), f"{float(row['radius_scale']):.4f}")
+    """A point: its scene and its step setting (two settings of one scene are two rows)."""
+    def g(k):
+        v = row.get(k, "")
+        return f"{float(v):g}" if v not in ("", None) else ""
+
+    return (row["sizes"], g("sigma"), g("kn"), int(row["n"]), f"{float(row['phi']):.4f}", int(row["seed"]),
+            f"{float(row['radius_scale']):.4f}", g("disp_max"), g("cg_rtol"))
 
 
 def _cpu_file(st, name) -> Path:

@@ -84,7 +84,8 @@ def _pool(entries):
             v = np.array([_f(r[col[:-4]]) for r in rows])
             e = np.array([_f(r[col]) for r in rows])
             row[col[:-4]], row[col] = str(float(np.sum(w * v))), str(float(np.sqrt(np.sum((w * e) ** 2))))
-    ser = {k: np.concatenate([s[k] for _, s in done]) for k in done[0][1]}
+    common = set.intersection(*(set(s) for _, s in done))  # series written before a column existed lack it
+    ser = {k: np.concatenate([s[k] for _, s in done]) for k in done[0][1] if k in common}
     n = int(_f(row["n"]))
     for chi_col, m_col in _CHI_OF.items():
         if m_col in ser and chi_col in row:
@@ -307,11 +308,50 @@ def figures(results, curves, fits):
     plt.close("all")
 
 
+SETTING_COLUMNS = (("f_rig", "f_rig"), ("chi", "χ"), ("z", "Z"), ("sliding_fraction", "sliding"),
+                   ("largest_cluster", "largest cl."), ("eta_r", "η_r"))
+
+
+def settings_table(reference: Path, check: Path) -> str:
+    """The step-setting check (``examples/rigidity_settings_check.toml``): every point of ``check`` beside the
+    campaign's point of the same scene (``reference``, the fast setting), with z-scores in combined standard
+    errors (the two runs share the initial packing; after the discarded strain unit they are independent
+    trajectories). Written to ``check/table.md``."""
+    ref = {(r["sizes"], r["sigma"], r["kn"], r["n"], r["phi"], r["seed"], r["radius_scale"]): r
+           for r in csv.DictReader(open(reference / "points.csv"))}
+    head = ["φ", "disp_max", "cg_rtol", "n_indep."] + [lab for _, lab in SETTING_COLUMNS] + ["steps / strain",
+                                                                                            "CPU s / strain"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    zs = []
+    for r in csv.DictReader(open(check / "points.csv")):
+        key = (r["sizes"], r["sigma"], r["kn"], r["n"], r["phi"], r["seed"], r["radius_scale"])
+        if key not in ref:
+            continue
+        pair = (ref[key], r)
+        for q in pair:
+            strain = _f(q["strain_to"])
+            cells = [f"{_f(q['phi']):g}", f"{_f(q['disp_max']):g}", f"{_f(q['cg_rtol']):g}", f"{_f(q['n_independent']):.0f}"]
+            cells += [_pm(_f(q[c]), _f(q[c + "_err"]), 4 if c != "eta_r" else 0) for c, _ in SETTING_COLUMNS]
+            cells += [f"{_f(q['steps_per_strain']):.0f}", f"{_f(q['cpu_seconds']) / strain:.0f}"]
+            out.append("| " + " | ".join(cells) + " |")
+        a, b = pair
+        z = [(_f(b[c]) - _f(a[c])) / math.hypot(_f(a[c + "_err"]), _f(b[c + "_err"])) for c, _ in SETTING_COLUMNS]
+        zs.append(z)
+        out.append("| z (check − campaign) | | | | " + " | ".join(f"{v:+.1f}" for v in z) + " | | |")
+    text = "\n".join(out) + "\n"
+    (check / "table.md").write_text(text)
+    return text
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     results = Path(argv[0]) if argv else ROOT / "results" / "rigidity"
     report(results)
     print(f"wrote {results}/fits.json, table.md, f_rig_chi.png, master.png")
+    check = results.parent / "settings_check"
+    if not argv and (check / "points.csv").exists():
+        print(settings_table(results, check))
+        print(f"wrote {check}/table.md")
 
 
 if __name__ == "__main__":

@@ -32,6 +32,20 @@ def test_point_series_and_row(tmp_path):
     assert row["chi_eq13"] == pytest.approx(n * row["f_rig"] * (1 - row["f_rig"]))
     assert row["z"] == pytest.approx(np.mean(2 * c["n_contacts"] / n))
     assert row["n_snapshots"] == c["strain"].size and row["eta_r"] > 0 and row["eta_r_err"] > 0
+    # the second-moment ξ from the committed per-snapshot sums = ξ computed from the snapshots directly
+    from analysis.clusters import cluster_correlation_length, cluster_geometry
+    from analysis.snapshots import analyze_snapshot
+    from analysis.trajectory import iter_snapshots
+    from jaxsusp.lees_edwards import Box
+
+    geoms = []
+    for snap in iter_snapshots(out, min_strain=0.1):
+        r = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)
+        geoms.append(cluster_geometry(snap.positions, Box(*snap.box), r.rigidity.particle_cluster, snap.pairs))
+    direct = cluster_correlation_length(geoms)
+    assert sum(g.size.size for g in geoms) > 0  # the scene has rigid clusters
+    assert row["xi_cluster"] == pytest.approx(direct.xi, rel=1e-9)
+    assert row["xi_cluster_err"] == pytest.approx(direct.xi_err, rel=1e-9)
 
 
 def test_config_expansion_orders_points_and_takes_the_longest_strain():
