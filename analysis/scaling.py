@@ -17,42 +17,39 @@ have at least one such neighbour. S ≈ 1 for a collapse consistent with the err
 Errors of the fitted parameters (``error_rule``; :func:`compare_error_rules` gives all of them
 for one fit):
 
-* ``"curvature"`` (default): treat 𝒩 S as a χ²; a quadratic surface fitted to S around the
-  minimum gives cov = 2 H⁻¹/𝒩 · max(S_min, 1) (inflated when S_min > 1);
+* ``"bootstrap"`` (default): parametric resampling value* ~ N(value, value_err), each replica refitted
+  from scratch (global grid stage + local refinement, as the fit itself), cov × max(S_min, 1).
+  (Until 2026-12-15 the replicas were refitted by a local search started at the optimum; it stays near
+  the optimum and under-covered: 56 % on the synthetic data, 31 % on percolation.)
+* ``"curvature"``: treat 𝒩 S as a χ²; a quadratic surface fitted to S around the minimum gives
+  cov = 2 H⁻¹/𝒩 · max(S_min, 1) (inflated when S_min > 1); cheap and deterministic, too small;
 * ``"smin+1"``: half the width of the interval where S <= S_min + 1, one parameter at a time
-  (others fixed; :func:`smin1_interval` gives the interval); very conservative, since S is a χ²
-  *per term*;
-* ``"bootstrap"``: parametric resampling value* ~ N(value, value_err), each replica refitted from
-  scratch (global stage + local refinement), cov × max(S_min, 1). (Until 2026-12-15 the replicas were
-  refitted by a local search started at the optimum, which stays near it: 16 % smaller spreads on the
-  synthetic data below.)
+  (others fixed; :func:`smin1_interval` gives the interval); very conservative for ν, since S is a χ²
+  *per term*, and still too small for φ_c on percolation.
 
-Coverage of the 68 % intervals, measured by ``scripts/calibrate_collapse.py``
-(results/fss_calibration/; fraction of data sets with |estimate − truth| <= error, binomial ±):
+Coverage of the 68 % intervals, measured by ``scripts/calibrate_collapse.py --synthetic 60
+--percolation 16 --n-boot 25`` (results/fss_calibration/; fraction of data sets with
+|estimate − truth| <= error, binomial ±; RMS pull in brackets):
 
-=======================  =============  =============  =============================
-data (replicas)          rule           φ_c            ν
-=======================  =============  =============  =============================
-synthetic (120)          curvature      52 ± 5 %       61 ± 4 %
-                         smin+1         97 ± 2 %       100 ± 1 %
-                         bootstrap      56 ± 5 %       57 ± 5 %   (n_boot = 40)
-site percolation (32)    curvature      34 ± 8 %       41 ± 9 %
-                         smin+1         41 ± 9 %       94 ± 4 %
-                         bootstrap      31 ± 8 %       44 ± 9 %
-=======================  =============  =============  =============================
+=======================  =============  ==================  ==================  ===============
+data (replicas)          rule           φ_c                 ν                   β/ν
+=======================  =============  ==================  ==================  ===============
+synthetic (60)           bootstrap      73 ± 6 % (0.95)     73 ± 6 % (0.93)     70 ± 6 %
+                         curvature      55 ± 6 % (1.34)     58 ± 6 % (1.20)     47 ± 6 %
+                         smin+1         95 ± 3 % (0.47)     100 ± 2 % (0.28)    98 ± 2 %
+site percolation (16)    bootstrap      81 ± 10 % (0.80)    75 ± 11 % (1.10)    69 ± 12 %
+                         curvature      31 ± 12 % (8.3)     31 ± 12 % (2.9)     25 ± 11 %
+                         smin+1         38 ± 12 % (2.0)     88 ± 8 % (0.67)     38 ± 12 %
+=======================  =============  ==================  ==================  ===============
 
 (synthetic: the exact scaling form, L = 16-128, 12 points per L, 1 % Gaussian noise of known σ;
 percolation: :func:`site_percolation_dataset`, L = 32, 64, 128, 12 p in [0.55, 0.635], 200
-samples, exact p_c and ν.) **No rule covers.** The default is the curvature rule: closest to 68 %
-on the synthetic data (tied with the bootstrap within the binomial errors, and ten times cheaper
-and deterministic); it under-covers there (RMS pull 1.25 for φ_c, 1.1 for ν) and badly on the
-percolation data, where the spread of the fitted p_c over independent data sets (0.004) is 2.4×
-every quoted error: S is rough (it has kinks where the bracketing changes) and the fit hops
-between nearby minima along the φ_c-ν-ratio valley, which neither the local curvature nor the
-locally refitted bootstrap sees (on one percolation data set a bootstrap with *full* refits gave
-a spread of 0.0039 against 0.0016 for the local one). For final numbers: quote the spread over
-independent data sets (or a fully refitted bootstrap), or fix ν; ``"smin+1"`` is a conservative
-bound for ν but not for φ_c.
+samples, exact p_c and ν; β/ν there carries corrections to scaling, +0.046 ± 0.01.) **The globally
+refitted bootstrap is the one rule that covers on both**, and it is the default. The others stay for
+comparison: on percolation the fitted p_c hops between nearby minima along the φ_c-ν-ratio valley (S
+has kinks where the bracketing changes), which the local curvature cannot see; the spread of p_c over
+independent data sets (0.0038) is 2.4× the curvature error and matched by the bootstrap's (0.0044).
+Cost: ``n_boot`` global refits (≈ 0.4 s each at the synthetic data's size, one core).
 
 Also :func:`extrapolate_phi_c` for φ_c(L) = φ_c∞ + c L^{−1/ν}, and a small exactly solved
 test system, :func:`site_percolation_order` (2D site percolation: p_c = 0.5927460,
@@ -94,7 +91,7 @@ _PARAMS = ("phi_c", "nu", "ratio")
 ERROR_RULES = ("curvature", "smin+1", "bootstrap")
 #: chosen by the coverage study (scripts/calibrate_collapse.py; module docstring): closest to 68 %
 #: on synthetic data, though under-covering (φ_c 52 ± 5 %, ν 61 ± 4 %)
-DEFAULT_ERROR_RULE = "curvature"
+DEFAULT_ERROR_RULE = "bootstrap"
 
 #: exact 2D site-percolation values (square lattice), for tests and demonstrations
 PERCOLATION_2D = {
@@ -396,7 +393,7 @@ def fit_collapse(
     fix: Mapping[str, float] | None = None,
     phi_window: tuple[float, float] | None = None,
     error_rule: str = DEFAULT_ERROR_RULE,
-    n_boot: int = 100,
+    n_boot: int = 50,
     seed=0,
 ) -> CollapseFit:
     """Fit φ_c∞, ν and β/ν (``quantity="order"``) or γ/ν (``"susceptibility"``) by
@@ -404,11 +401,11 @@ def fit_collapse(
 
     ``data``: {L: (phi, value, value_err)} with L = √N. ``p0``: starting values (default:
     from the data); ``fix``: parameters held fixed, e.g. ``{"nu": 4/3}``; ``phi_window``:
-    only points with φ in [lo, hi] are used. ``error_rule``: "curvature" (default,
-    :data:`DEFAULT_ERROR_RULE`), "smin+1" or "bootstrap" (``n_boot`` refits). None of them is a
-    calibrated 68 % interval: measured coverages of φ_c's interval are 52 % (curvature), 97 %
-    (smin+1), 56 % (bootstrap) on synthetic data and 31-41 % on site percolation (module
-    docstring; ``scripts/calibrate_collapse.py``).
+    only points with φ in [lo, hi] are used. ``error_rule``: "bootstrap" (default,
+    :data:`DEFAULT_ERROR_RULE`; ``n_boot`` global refits, ``seed``), "curvature" or "smin+1". The
+    bootstrap's 68 % interval for φ_c covered the truth in 73 ± 6 % of synthetic and 81 ± 10 % of
+    site-percolation data sets; the curvature rule's in 55 % and 31 % (module docstring,
+    ``scripts/calibrate_collapse.py``).
     """
     _check_rules((error_rule,))
     return compare_error_rules(

@@ -111,7 +111,7 @@ def test_fit_recovers_known_exponents(quantity, ratio):
     )
     # peaked scaling functions need a denser grid: HH interpolates the master curve linearly
     data = _synthetic(rng, quantity, n=12 if quantity == "order" else 24)
-    fit = fss.fit_collapse(data, quantity)
+    fit = fss.fit_collapse(data, quantity, error_rule="curvature")  # the values; the errors are tested below
     assert fit.success and 0.4 < fit.quality < 2.0
     assert abs(fit.phi_c - PC) < 3 * fit.phi_c_err and fit.phi_c_err < 0.005
     assert abs(fit.nu - NU) < 3 * fit.nu_err and fit.nu_err < 0.2
@@ -125,7 +125,7 @@ def test_fit_recovers_known_exponents(quantity, ratio):
 def test_fit_with_fixed_nu_and_other_error_rules():
     rng = np.random.default_rng(5)
     data = _synthetic(rng)
-    fixed = fss.fit_collapse(data, "order", fix={"nu": NU})
+    fixed = fss.fit_collapse(data, "order", fix={"nu": NU}, n_boot=12)
     assert fixed.nu == NU and fixed.nu_err == 0.0 and fixed.fixed == ("nu",)
     assert abs(fixed.phi_c - PC) < 3 * fixed.phi_c_err
     boot = fss.fit_collapse(data, "order", error_rule="bootstrap", n_boot=12, seed=1)
@@ -134,7 +134,7 @@ def test_fit_with_fixed_nu_and_other_error_rules():
         assert f.phi_c == pytest.approx(fixed.phi_c, abs=0.01)
         assert np.isfinite([f.phi_c_err, f.nu_err, f.ratio_err]).all()
     # S_min + 1 (a chi^2 change of N_terms) is far wider than the curvature error
-    assert smin1.nu_err > 3 * fss.fit_collapse(data, "order").nu_err
+    assert smin1.nu_err > 3 * fss.fit_collapse(data, "order", error_rule="curvature").nu_err
 
 
 def test_site_percolation_exponents():
@@ -205,7 +205,7 @@ def test_collapse_fit_does_not_depend_on_its_start():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for p0 in (None, {"phi_c": 0.565}, {"phi_c": 0.595}, {"phi_c": 0.625, "nu": 2.5, "ratio": 0.5}):
-            fits.append(scaling.fit_collapse(data, "order", p0=p0))
+            fits.append(scaling.fit_collapse(data, "order", p0=p0, error_rule="curvature"))
     pcs = np.array([f.phi_c for f in fits])
     assert np.ptp(pcs) < 1e-5, pcs  # one answer from every start
     assert abs(pcs[0] - 0.5927) < 0.03  # (L ≤ 48: corrections to scaling; accuracy is tested elsewhere)
@@ -221,23 +221,37 @@ def test_collapse_fit_warns_at_the_window_edge():
     p = np.linspace(0.62, 0.75, 8)  # p_c = 0.5927 lies below the window
     data = scaling.site_percolation_dataset([16, 32], p, 60, seed=6)
     with pytest.warns(RuntimeWarning, match="edge of the phi window"):  # noqa: PT031
-        scaling.fit_collapse(data, "order")
+        scaling.fit_collapse(data, "order", error_rule="curvature")
 
 
+@pytest.mark.slow
 def test_default_error_rule_covers_on_synthetic_data():
-    """Coverage calibration (scripts/calibrate_collapse.py has the full study, 120 replicas): over
-    32 synthetic data sets of known truth the default rule's 68 % interval for φ_c contains the
-    truth in 52 ± 5 % of them (the default under-covers; see analysis/scaling.py). The band is
-    ±2σ binomial at n = 32 around that measurement, capped below 0.9: a change that shrinks or
-    inflates the errors fails it."""
-    kw = {"n_boot": 20} if fss.DEFAULT_ERROR_RULE == "bootstrap" else {}
+    """Coverage calibration (scripts/calibrate_collapse.py has the full study): over 32 synthetic data sets
+    of known truth the default rule's (the globally refitted bootstrap) 68 % interval for φ_c contains the
+    truth in 73 ± 6 % of them. The band is ±2σ binomial at n = 32 around 0.68: a change that shrinks or
+    inflates the errors fails it. (≈ 5 CPU-minutes: in the slow set.)"""
+    assert fss.DEFAULT_ERROR_RULE == "bootstrap"
     hits = []
     for i in range(32):
         data = _synthetic(np.random.default_rng([16, i]))
-        fit = fss.fit_collapse(data, "order", seed=i, **kw)
+        fit = fss.fit_collapse(data, "order", seed=i, n_boot=20)
         assert fit.error_rule == fss.DEFAULT_ERROR_RULE
         hits.append(abs(fit.phi_c - PC) <= fit.phi_c_err)
-    assert 0.35 <= np.mean(hits) <= 0.85, np.mean(hits)
+    assert 0.52 <= np.mean(hits) <= 0.84, np.mean(hits)
+
+
+def test_default_errors_are_not_the_curvature_rule_s_and_pull_sensibly():
+    """Quick guard in the default suite: on 6 synthetic data sets the default (bootstrap) errors of φ_c are
+    larger than the curvature rule's (which under-covers, 55 %), and the RMS pull is of order 1."""
+    pulls, ratio = [], []
+    for i in range(6):
+        data = _synthetic(np.random.default_rng([17, i]))
+        fits = fss.compare_error_rules(data, "order", ("curvature", "bootstrap"), n_boot=8, seed=i)
+        b, c = fits["bootstrap"], fits["curvature"]
+        pulls.append((b.phi_c - PC) / b.phi_c_err)
+        ratio.append(b.phi_c_err / c.phi_c_err)
+    assert np.median(ratio) > 1.05, ratio
+    assert 0.3 < np.sqrt(np.mean(np.square(pulls))) < 2.0, pulls
 
 
 def test_smin1_interval_contains_the_optimum():
