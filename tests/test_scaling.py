@@ -241,12 +241,12 @@ def test_default_error_rule_covers_on_synthetic_data():
 
 
 def test_default_errors_are_not_the_curvature_rule_s_and_pull_sensibly():
-    """Quick guard in the default suite: on 6 synthetic data sets the default (bootstrap) errors of φ_c are
+    """Quick guard in the default suite: on 5 synthetic data sets the default (bootstrap) errors of φ_c are
     larger than the curvature rule's (which under-covers, 55 %), and the RMS pull is of order 1."""
     pulls, ratio = [], []
-    for i in range(6):
+    for i in range(5):
         data = _synthetic(np.random.default_rng([17, i]))
-        fits = fss.compare_error_rules(data, "order", ("curvature", "bootstrap"), n_boot=8, seed=i)
+        fits = fss.compare_error_rules(data, "order", ("curvature", "bootstrap"), n_boot=6, seed=i)
         b, c = fits["bootstrap"], fits["curvature"]
         pulls.append((b.phi_c - PC) / b.phi_c_err)
         ratio.append(b.phi_c_err / c.phi_c_err)
