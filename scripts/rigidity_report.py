@@ -77,7 +77,8 @@ def _pool(entries):
     w = w / w.sum()
     row = dict(rows[0])
     row["seed"] = "+".join(str(r["seed"]) for r in rows)
-    for col in ("n_snapshots", "n_independent", "cpu_seconds"):
+    row["n_snapshots"] = str(int(sum(_f(r["n_snapshots"]) for r in rows)))
+    for col in ("n_independent", "cpu_seconds"):
         row[col] = str(sum(_f(r[col]) for r in rows))
     for col in rows[0]:
         if col.endswith("_err") and col[:-4] in rows[0]:
@@ -233,7 +234,7 @@ def write_table(results, curves, fits):
                 continue
             out.append(
                 f"| {key} | {_f(r['phi']):.4f} | {r['outcome']} | {_f(r['strain_from']):.1f}-{_f(r['strain_to']):.1f} | "
-                f"{int(r['n_snapshots'])} ({_f(r['n_independent']):.0f}) | {_pm(r['f_rig'], r['f_rig_err'], 4)} | "
+                f"{int(_f(r['n_snapshots']))} ({_f(r['n_independent']):.0f}) | {_pm(r['f_rig'], r['f_rig_err'], 4)} | "
                 f"{_pm(r['f_rig_incl'], r['f_rig_incl_err'], 4)} | {_pm(r['chi'], r['chi_err'], 2)} | {_f(r['chi_eq13']):.1f} | "
                 f"{_pm(r['z'], r['z_err'], 3)} | {_pm(r['sliding_fraction'], r['sliding_fraction_err'], 3)} | "
                 f"{_pm(r['largest_cluster'], r['largest_cluster_err'], 3)} | {_f(r['eta_r']):.0f} ± {_f(r['eta_r_err']):.0f} | "
