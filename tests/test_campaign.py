@@ -133,7 +133,7 @@ def test_runs_of_other_seeds_at_one_phi_are_pooled():
     ra = dict(base, seed="0", n_snapshots="100", f_rig=str(a.mean()))
     rb = dict(base, seed="1", n_snapshots="300", f_rig=str(b.mean()), f_rig_err="0.02")
     row, ser = rigidity_report._pool([(ra, {"f_rig": a}), (rb, {"f_rig": b})])
-    assert row["seed"] == "0+1" and float(row["n_snapshots"]) == 400 and float(row["cpu_seconds"]) == 200
+    assert row["seed"] == "0+1" and row["n_snapshots"] == "400" and float(row["cpu_seconds"]) == 200  # an integer count
     assert float(row["f_rig"]) == pytest.approx(0.25 * a.mean() + 0.75 * b.mean())
     assert float(row["f_rig_err"]) == pytest.approx(np.hypot(0.25 * 0.01, 0.75 * 0.02))
     pooled = np.concatenate([a, b])
