@@ -40,8 +40,21 @@ def _f(x):
         return float("nan")
 
 
+FAST = (2e-3, 1e-4)  # the campaigns' first step setting (disp_max, cg_rtol): not named in curve keys
+
+
+def _setting(row) -> tuple[float, float]:
+    d, c = _f(row.get("disp_max", "")), _f(row.get("cg_rtol", ""))
+    return (FAST[0] if math.isnan(d) else d, FAST[1] if math.isnan(c) else c)
+
+
 def curve_key(row) -> str:
-    return f"{row['sizes']}|sigma={_f(row['sigma']):g}|kn={_f(row['kn']):g}|n={int(row['n'])}|rs={_f(row['radius_scale']):.4f}"
+    """One curve per scene and step setting: points of another setting are never pooled with these."""
+    key = f"{row['sizes']}|sigma={_f(row['sigma']):g}|kn={_f(row['kn']):g}|n={int(row['n'])}|rs={_f(row['radius_scale']):.4f}"
+    d, c = _setting(row)
+    if not (math.isclose(d, FAST[0]) and math.isclose(c, FAST[1])):
+        key += f"|disp={d:g}|cg={c:g}"
+    return key
 
 
 def load(results: Path):
@@ -314,31 +327,40 @@ SETTING_COLUMNS = (("f_rig", "f_rig"), ("chi", "χ"), ("z", "Z"), ("sliding_frac
 
 
 def settings_table(reference: Path, check: Path) -> str:
-    """The step-setting check (``examples/rigidity_settings_check.toml``): every point of ``check`` beside the
-    campaign's point of the same scene (``reference``, the fast setting), with z-scores in combined standard
-    errors (the two runs share the initial packing; after the discarded strain unit they are independent
+    """The step-setting check (``examples/rigidity_settings_check.toml``): every setting of a scene found in
+    ``check`` or ``reference`` (the campaign), coarsest step first, with z-scores in combined standard errors
+    against the finest setting of that scene (smallest disp_max, then smallest cg_rtol: the best available
+    truth; the runs share the initial packing, and after the discarded strain unit they are independent
     trajectories). Written to ``check/table.md``."""
-    ref = {(r["sizes"], r["sigma"], r["kn"], r["n"], r["phi"], r["seed"], r["radius_scale"]): r
-           for r in csv.DictReader(open(reference / "points.csv"))}
-    head = ["φ", "disp_max", "cg_rtol", "n_indep."] + [lab for _, lab in SETTING_COLUMNS] + ["steps / strain",
-                                                                                            "CPU s / strain"]
+    def scene(r):
+        return (r["sizes"], r["sigma"], r["kn"], r["n"], r["phi"], r["seed"], r["radius_scale"])
+
+    checked = list(csv.DictReader(open(check / "points.csv")))
+    wanted = {scene(r) for r in checked}
+    rows = defaultdict(dict)
+    for r in list(csv.DictReader(open(reference / "points.csv"))) + checked:
+        if scene(r) in wanted and r.get("outcome", "done") == "done":
+            rows[scene(r)][_setting(r)] = r
+    head = ["φ", "seed", "disp_max", "cg_rtol", "n_indep."] + [lab for _, lab in SETTING_COLUMNS] + [
+        "steps / strain", "CPU s / strain"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    zs = []
-    for r in csv.DictReader(open(check / "points.csv")):
-        key = (r["sizes"], r["sigma"], r["kn"], r["n"], r["phi"], r["seed"], r["radius_scale"])
-        if key not in ref:
+    for key in sorted(rows, key=lambda k: (_f(k[4]), int(k[5]))):
+        settings = sorted(rows[key], key=lambda s: (-s[0], -s[1]))
+        if len(settings) < 2:
             continue
-        pair = (ref[key], r)
-        for q in pair:
+        finest = rows[key][settings[-1]]
+        for st in settings:
+            q = rows[key][st]
             strain = _f(q["strain_to"])
-            cells = [f"{_f(q['phi']):g}", f"{_f(q['disp_max']):g}", f"{_f(q['cg_rtol']):g}", f"{_f(q['n_independent']):.0f}"]
+            cells = [f"{_f(q['phi']):g}", q["seed"], f"{st[0]:g}", f"{st[1]:g}", f"{_f(q['n_independent']):.0f}"]
             cells += [_pm(_f(q[c]), _f(q[c + "_err"]), 4 if c != "eta_r" else 0) for c, _ in SETTING_COLUMNS]
             cells += [f"{_f(q['steps_per_strain']):.0f}", f"{_f(q['cpu_seconds']) / strain:.0f}"]
             out.append("| " + " | ".join(cells) + " |")
-        a, b = pair
-        z = [(_f(b[c]) - _f(a[c])) / math.hypot(_f(a[c + "_err"]), _f(b[c + "_err"])) for c, _ in SETTING_COLUMNS]
-        zs.append(z)
-        out.append("| z (check − campaign) | | | | " + " | ".join(f"{v:+.1f}" for v in z) + " | | |")
+            if q is not finest:
+                z = [(_f(q[c]) - _f(finest[c])) / math.hypot(_f(q[c + "_err"]), _f(finest[c + "_err"]))
+                     for c, _ in SETTING_COLUMNS]
+                out.append(f"| z (this − {settings[-1][0]:g}/{settings[-1][1]:g}) | | | | | "
+                           + " | ".join(f"{v:+.1f}" for v in z) + " | | |")
     text = "\n".join(out) + "\n"
     (check / "table.md").write_text(text)
     return text

@@ -140,3 +140,37 @@ def test_runs_of_other_seeds_at_one_phi_are_pooled():
     assert ser["f_rig"].size == 400 and float(row["chi"]) == pytest.approx(1000 * np.var(pooled))
     assert float(row["chi"]) > 1000 * max(np.var(a), np.var(b))  # the between-seed spread is part of χ
     assert rigidity_report._pool([(ra, {"f_rig": a})])[0] is ra
+
+
+def test_another_step_setting_is_another_curve_and_the_settings_table_compares_to_the_finest(tmp_path):
+    import rigidity_report
+
+    base = dict(sizes="normal-0.2", sigma="100", kn="2000", n="1000", phi="0.805", seed="0", radius_scale="0.6608")
+    assert rigidity_report.curve_key(base) == "normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"  # older rows: no setting
+    assert rigidity_report.curve_key(dict(base, disp_max="0.002", cg_rtol="0.0001")) == rigidity_report.curve_key(base)
+    assert rigidity_report.curve_key(dict(base, disp_max="0.001", cg_rtol="0.001")).endswith("|disp=0.001|cg=0.001")
+
+    cols = [c for c, _ in rigidity_report.SETTING_COLUMNS]
+
+    def row(disp, cg, value, err):
+        r = dict(base, disp_max=disp, cg_rtol=cg, outcome="done", n_independent="50", strain_to="4",
+                 steps_per_strain="1000", cpu_seconds="400")
+        r.update({c: str(value) for c in cols})
+        r.update({c + "_err": str(err) for c in cols})
+        return r
+
+    for name, rows in (("ref", [row("0.002", "0.0001", 1.0, 0.1), row("0.001", "0.001", 2.0, 0.1)]),
+                       ("chk", [row("0.001", "0.0001", 1.5, 0.1), row("0.0005", "0.001", 2.0, 0.3)])):
+        (tmp_path / name).mkdir()
+        with open(tmp_path / name / "points.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    text = rigidity_report.settings_table(tmp_path / "ref", tmp_path / "chk")
+    lines = [ln for ln in text.splitlines() if ln.startswith("| 0.805")]
+    assert [ln.split(" | ")[2:4] for ln in lines] == [["0.002", "0.0001"], ["0.001", "0.001"], ["0.001", "0.0001"],
+                                                     ["0.0005", "0.001"]]  # coarsest first, all four settings
+    z = [ln for ln in text.splitlines() if ln.startswith("| z (this − 0.0005/0.001)")]
+    assert len(z) == 3
+    assert z[0].split(" | ")[5].strip() == f"{(1.0 - 2.0) / np.hypot(0.1, 0.3):+.1f}"
+    assert z[1].split(" | ")[5].strip() == "+0.0"
