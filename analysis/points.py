@@ -16,6 +16,10 @@ Per snapshot (steady state: strain ≥ ``transient``):
   ``xi2_num_top``, ``xi2_den_top`` the largest cluster's share of them (0 when it wraps), so that the
   second-moment correlation length (``analysis.clusters``) can be recomputed from the committed series
   with or without the largest cluster.
+* ``pairs`` (``PointSeries.pairs``): the histogram of pair distances between rigid particles (boundary
+  rule) in bins of ``PAIR_BIN`` up to min(L/2, ``PAIR_RMAX``), with its ideal-gas normalisation, from
+  which the paper's g(r) and its ξ follow (:func:`xi_from_pairs`; the campaign commits it as
+  ``pairs/<member>.csv``, :func:`write_pairs_csv`).
 
 Per point: means with errors from Sokal's τ_int (``analysis.critical``), χ = N Var(m) with a
 moving-block bootstrap error, Eq. 13 as written, η_r from the rheology (8 strain blocks), the
@@ -37,9 +41,11 @@ from jaxsusp.lees_edwards import Box
 from .clusters import ClusterGeometry, cluster_correlation_length, cluster_geometry
 from .critical import autocorrelation_time, order_parameter
 from .snapshots import STATE_NONSLIDING, STATE_SLIDING, analyze_snapshot
+from .structure import PairHistogram, SeriesCorrelationLength, correlation_length_from_histogram, pair_histogram
 from .trajectory import iter_snapshots, read_rheology
 
-__all__ = ["LFDEM_RELABEL", "SERIES_COLUMNS", "PointSeries", "point_series", "point_row", "steady_eta", "xi_from_series"]
+__all__ = ["LFDEM_RELABEL", "PAIR_BIN", "PAIR_RMAX", "SERIES_COLUMNS", "PointSeries", "point_pairs", "point_series",
+           "point_row", "read_pairs_csv", "steady_eta", "write_pairs_csv", "xi_from_pairs", "xi_from_series"]
 
 LFDEM_RELABEL = 1.0 - 0.063 / 0.180  # ≈ 0.65: fraction of sliding contacts LF-DEM writes as non-sliding
 
@@ -49,9 +55,26 @@ SERIES_COLUMNS = (
 )  # fmt: skip
 
 
+PAIR_BIN = 0.5  # bin width of the rigid-pair histogram (length unit of the positions)
+PAIR_RMAX = 40.0  # its largest distance (or L/2, the minimum-image limit, if smaller)
+XI_GR_R_LO = 4.0  # the tail of g(r) − 1 starts here, in rms radii (two diameters: past the contact shells)
+
+
 class PointSeries(NamedTuple):
     n_particles: int
     columns: dict  # name -> (S,) array, SERIES_COLUMNS
+    pairs: PairHistogram | None = None  # rigid-pair histogram per snapshot (rows as columns["strain"])
+    a_rms: float = float("nan")  # rms radius of the particles (length unit of the positions)
+
+
+def _pair_edges(box: Box) -> np.ndarray:
+    r_max = min(PAIR_RMAX, 0.5 * min(box.lx, box.ly))
+    return np.arange(0.0, math.floor(r_max / PAIR_BIN + 1e-9) * PAIR_BIN + 0.5 * PAIR_BIN, PAIR_BIN)
+
+
+def _stack_pairs(hists: list) -> PairHistogram:
+    return PairHistogram(hists[0].edges, *(np.concatenate([getattr(h, f) for h in hists]) for f in
+                                          ("counts", "norm", "n_subset", "density", "n_snapshots")))
 
 
 def _relabel(states: np.ndarray, rate: float, rng) -> np.ndarray:
@@ -66,9 +89,12 @@ def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL,
     """Per-snapshot rigidity series of a trajectory over strain ≥ ``transient``."""
     cols = {k: [] for k in SERIES_COLUMNS}
     n = None
+    hists, a_rms = [], float("nan")
     for k, snap in enumerate(iter_snapshots(path, min_strain=transient)):
         n = snap.radii.shape[0]
+        a_rms = float(np.sqrt(np.mean(np.asarray(snap.radii, float) ** 2)))
         r = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)
+        hists.append(_rigid_pairs(snap, r))
         rng = np.random.default_rng([seed, k])
         r_lf = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, _relabel(snap.states, relabel_rate, rng))
         r_ns = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, _relabel(snap.states, 1.0, rng))
@@ -86,7 +112,67 @@ def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL,
             cols[key].append(v)
     if n is None:
         raise ValueError(f"{path}: no snapshot at strain >= {transient}")
-    return PointSeries(n, {k: np.asarray(v, dtype=float) for k, v in cols.items()})
+    return PointSeries(n, {k: np.asarray(v, dtype=float) for k, v in cols.items()}, _stack_pairs(hists), a_rms)
+
+
+def _rigid_pairs(snap, r) -> PairHistogram:
+    box = Box(*snap.box)
+    return pair_histogram(snap.positions, box, subset=np.asarray(r.n_i) == 1, edges=_pair_edges(box))
+
+
+def point_pairs(path, transient: float) -> tuple[np.ndarray, PairHistogram, float]:
+    """(strain, rigid-pair histogram, a_rms) of a trajectory over strain ≥ ``transient`` — the ``pairs`` of
+    :func:`point_series` alone (one pebble game per snapshot), for run files analysed before it existed."""
+    strain, hists, a_rms = [], [], float("nan")
+    for snap in iter_snapshots(path, min_strain=transient):
+        a_rms = float(np.sqrt(np.mean(np.asarray(snap.radii, float) ** 2)))
+        hists.append(_rigid_pairs(snap, analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)))
+        strain.append(snap.strain)
+    if not hists:
+        raise ValueError(f"{path}: no snapshot at strain >= {transient}")
+    return np.asarray(strain, float), _stack_pairs(hists), a_rms
+
+
+def _bin_name(lo: float, hi: float) -> str:
+    return f"bin_{lo:g}_{hi:g}"
+
+
+def write_pairs_csv(path, strain, hist: PairHistogram, a_rms: float) -> None:
+    """One row per snapshot: ``strain, a_rms, norm, n_rigid, density`` and the pair count of each bin
+    (columns ``bin_<lo>_<hi>``); the committed form of :attr:`PointSeries.pairs`."""
+    import csv
+
+    e = hist.edges
+    head = ["strain", "a_rms", "norm", "n_rigid", "density"] + [_bin_name(e[k], e[k + 1]) for k in range(e.size - 1)]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(head)
+        for k in range(hist.counts.shape[0]):
+            w.writerow([f"{float(strain[k]):.6g}", f"{a_rms:.8g}", f"{hist.norm[k]:.10g}", int(hist.n_subset[k]),
+                        f"{hist.density[k]:.10g}"] + [int(c) for c in hist.counts[k]])
+
+
+def read_pairs_csv(path) -> tuple[np.ndarray, PairHistogram, float]:
+    """(strain, histogram, a_rms) from :func:`write_pairs_csv`'s file."""
+    import csv
+
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    head, data = rows[0], np.array(rows[1:], dtype=float)
+    if head[:5] != ["strain", "a_rms", "norm", "n_rigid", "density"] or data.ndim != 2 or data.shape[0] < 1:
+        raise ValueError(f"{path}: not a pairs file of write_pairs_csv")
+    bins = [tuple(float(v) for v in h.split("_")[1:]) for h in head[5:]]
+    edges = np.array([b[0] for b in bins] + [bins[-1][1]])
+    hist = PairHistogram(edges, data[:, 5:], data[:, 2], data[:, 3], data[:, 4], np.ones(data.shape[0]))
+    return data[:, 0], hist, float(data[0, 1])
+
+
+def xi_from_pairs(hist: PairHistogram, a_rms: float) -> SeriesCorrelationLength:
+    """The paper's correlation length (g(r) of rigid particles normalised by their density, exponential fit
+    of the tail of g − 1, ξ where g − 1 = 0.01) with the tail from ``XI_GR_R_LO`` rms radii to the last bin
+    before g − 1 reaches 0 (:func:`analysis.structure.tail_window`); errors: influence series with τ_int,
+    and the paper's propagation."""
+    return correlation_length_from_histogram(hist, r_lo=XI_GR_R_LO * a_rms)
 
 
 def _xi2_terms(snap, rigidity) -> tuple[float, float, float, float]:

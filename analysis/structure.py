@@ -34,15 +34,22 @@ from scipy.optimize import curve_fit
 
 from jaxsusp.lees_edwards import Box
 
-from .critical import _as_1d, _check_int, _check_positive
+from .critical import _as_1d, _check_int, _check_positive, autocorrelation_time
 
 __all__ = [
+    "SeriesCorrelationLength",
     "CorrelationLength",
     "PairCorrelation",
+    "PairHistogram",
     "VelocityCorrelation",
+    "block_histogram",
     "correlation_length",
+    "correlation_length_from_histogram",
     "pair_correlation",
+    "pair_correlation_from_histogram",
     "pair_distances",
+    "pair_histogram",
+    "tail_window",
     "velocity_correlation",
 ]
 
@@ -178,6 +185,110 @@ class PairCorrelation(NamedTuple):
     n_snapshots: int
 
 
+class PairHistogram(NamedTuple):
+    """Unordered pairs of a subset per distance bin, one row per snapshot (or per block of snapshots).
+
+    ``counts``: (S, B) pairs in [edges[k], edges[k + 1]); ``norm``: (S,) ½ n (n − 1)/A summed over the
+    row's snapshots, so that the ideal-gas expectation of a bin is ``norm · π (r2² − r1²)``;
+    ``n_subset``: (S,) subset particles and ``density``: (S,) their n/A, both summed over a row's
+    snapshots; ``n_snapshots``: (S,) snapshots per row. Rows add: the histogram of a block is the sum of its snapshots' rows.
+    """
+
+    edges: np.ndarray
+    counts: np.ndarray
+    norm: np.ndarray
+    n_subset: np.ndarray
+    density: np.ndarray
+    n_snapshots: np.ndarray
+
+
+def pair_histogram(
+    positions,
+    box: Box | Sequence[Box],
+    *,
+    subset=None,
+    edges=None,
+    r_max: float | None = None,
+    n_bins: int = 100,
+    chunk_pairs: int = DEFAULT_CHUNK_PAIRS,
+) -> PairHistogram:
+    """Per-snapshot pair histogram of the particles selected by ``subset`` ((N,) or (S, N) bool).
+
+    ``edges``: explicit increasing bin edges from 0 (e.g. a fixed bin width shared by systems of other
+    sizes), else ``n_bins`` uniform bins on [0, r_max), r_max <= min(lx, ly)/2 (default). A snapshot with
+    fewer than 2 subset particles gives a zero row (it carries no pairs and no expectation).
+    """
+    pos = _as_snapshots(positions)
+    boxes = _as_boxes(box, pos.shape[0])
+    sub = _as_subsets(subset, pos.shape[:2])
+    if edges is None:
+        edges = _bins(boxes, r_max, n_bins)
+    else:
+        edges = np.asarray(edges, dtype=np.float64)
+        lim = min(min(b.lx, b.ly) for b in boxes) / 2.0
+        if edges.ndim != 1 or edges.shape[0] < 2 or edges[0] != 0.0 or np.any(np.diff(edges) <= 0):
+            raise ValueError("edges must be an increasing 1-D array starting at 0 with at least 2 entries")
+        if edges[-1] > lim * (1 + 1e-12):
+            raise ValueError(f"edges must end at <= min(lx, ly)/2 = {lim:.6g} (minimum image), got {edges[-1]}")
+        if not np.allclose(np.diff(edges), edges[1] - edges[0]):
+            raise ValueError("edges must be uniform (equal bin widths)")
+    counts = np.zeros((pos.shape[0], edges.shape[0] - 1))
+    norm = np.zeros(pos.shape[0])
+    ns = np.zeros(pos.shape[0])
+    dens = np.zeros(pos.shape[0])
+    for k, (p, b, m) in enumerate(zip(pos, boxes, sub)):
+        pts = p[m]
+        n = pts.shape[0]
+        ns[k] = n
+        dens[k] = n / (b.lx * b.ly)
+        if n < 2:
+            continue
+        counts[k], _ = _histograms(pts, b, edges, chunk_pairs=chunk_pairs)
+        norm[k] = 0.5 * n * (n - 1) / (b.lx * b.ly)
+    return PairHistogram(edges, counts, norm, ns, dens, np.ones(pos.shape[0]))
+
+
+def block_histogram(hist: PairHistogram, n_blocks: int) -> PairHistogram:
+    """Sums of ``n_blocks`` runs of consecutive rows (as equal as possible): correlated snapshots become
+    blocks that can be treated as independent once a block is longer than the correlation time."""
+    s = hist.counts.shape[0]
+    n_blocks = _check_int("n_blocks", n_blocks, 1)
+    if n_blocks > s:
+        raise ValueError(f"n_blocks must be <= the number of rows ({s}), got {n_blocks}")
+    cuts = np.linspace(0, s, n_blocks + 1).round().astype(int)
+
+    def add(a):
+        return np.add.reduceat(a, cuts[:-1], axis=0)
+
+    return PairHistogram(hist.edges, add(hist.counts), add(hist.norm), add(hist.n_subset), add(hist.density),
+                         add(hist.n_snapshots))
+
+
+def pair_correlation_from_histogram(hist: PairHistogram) -> PairCorrelation:
+    """g(r) as a ratio of sums over the rows of ``hist``, error a jackknife over its rows (rows without
+    pairs left out; Poisson counting error when one row remains). Rows are snapshots or blocks
+    (:func:`block_histogram`): over correlated snapshots, pass blocks."""
+    keep = hist.norm > 0
+    if not np.any(keep):
+        raise ValueError("subset must select at least 2 particles in at least one snapshot")
+    edges = hist.edges
+    shell = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    H = hist.counts[keep]
+    E = hist.norm[keep][:, None] * shell[None, :]
+    g = H.sum(0) / E.sum(0)
+    s = H.shape[0]
+    if s > 1:
+        g_jk = (H.sum(0)[None] - H) / (E.sum(0)[None] - E)
+        g_err = np.sqrt((s - 1) / s * np.sum((g_jk - g_jk.mean(0)) ** 2, axis=0))
+    else:
+        g_err = np.sqrt(H[0]) / E[0]
+    r = 0.5 * (edges[1:] + edges[:-1])
+    n_snap = float(np.sum(hist.n_snapshots[keep]))
+    n_mean = float(np.sum(hist.n_subset[keep]) / n_snap)
+    dens = float(np.sum(hist.density[keep]) / n_snap)
+    return PairCorrelation(r, edges, g, g_err, H.sum(0), n_mean, dens, int(n_snap))
+
+
 def pair_correlation(
     positions,
     box: Box | Sequence[Box],
@@ -191,39 +302,12 @@ def pair_correlation(
 
     ``positions``: (N, 2) or (S, N, 2); ``box``: one Box or one per snapshot (the strain
     changes along a run). Bins are uniform on [0, r_max), r_max <= min(lx, ly)/2 (default).
-    Snapshots with fewer than 2 subset particles are skipped.
+    Snapshots with fewer than 2 subset particles are skipped. The error is a jackknife over
+    snapshots: for correlated snapshots use :func:`pair_histogram`, :func:`block_histogram` and
+    :func:`pair_correlation_from_histogram`.
     """
-    pos = _as_snapshots(positions)
-    boxes = _as_boxes(box, pos.shape[0])
-    sub = _as_subsets(subset, pos.shape[:2])
-    edges = _bins(boxes, r_max, n_bins)
-    shell = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
-    H, E, ns, dens = [], [], [], []
-    for p, b, m in zip(pos, boxes, sub):
-        pts = p[m]
-        n = pts.shape[0]
-        if n < 2:
-            continue
-        area = b.lx * b.ly
-        h, _ = _histograms(pts, b, edges, chunk_pairs=chunk_pairs)
-        H.append(h)
-        E.append(0.5 * n * (n - 1) / area * shell)
-        ns.append(n)
-        dens.append(n / area)
-    if not H:
-        raise ValueError("subset must select at least 2 particles in at least one snapshot")
-    H, E = np.array(H), np.array(E)
-    g = H.sum(0) / E.sum(0)
-    s = H.shape[0]
-    if s > 1:
-        g_jk = (H.sum(0)[None] - H) / (E.sum(0)[None] - E)
-        g_err = np.sqrt((s - 1) / s * np.sum((g_jk - g_jk.mean(0)) ** 2, axis=0))
-    else:
-        g_err = np.sqrt(H[0]) / E[0]
-    r = 0.5 * (edges[1:] + edges[:-1])
-    return PairCorrelation(
-        r, edges, g, g_err, H.sum(0), float(np.mean(ns)), float(np.mean(dens)), s
-    )
+    hist = pair_histogram(positions, box, subset=subset, r_max=r_max, n_bins=n_bins, chunk_pairs=chunk_pairs)
+    return pair_correlation_from_histogram(hist)
 
 
 # --------------------------------------------------------------------------------------
@@ -256,13 +340,15 @@ def correlation_length(
     g_err=None,
     window: tuple[float, float] | None = None,
     level: float = 0.01,
+    absolute: bool = True,
 ) -> CorrelationLength:
     """ξ from the tail of g(r) (paper Sec. IV B): fit g − 1 = A e^{B r}, ξ = ln(level/A)/B.
 
     ``window`` = (r_lo, r_hi) of the tail (default: from the maximum of g to the last r;
     choose it explicitly for real data). The fit is nonlinear least squares on g − 1
-    (weighted by ``g_err`` if given, then taken as absolute errors), so points where
-    g − 1 <= 0 by noise are kept. σ_ξ² = ∇ξᵀ C ∇ξ with C the covariance of (A, B).
+    (weighted by ``g_err`` if given, then taken as absolute errors unless ``absolute=False``:
+    relative weights, the covariance scaled by the residuals), so points where g − 1 <= 0 by
+    noise are kept. σ_ξ² = ∇ξᵀ C ∇ξ with C the covariance of (A, B).
     """
     r = _as_1d("r", r, min_len=3)
     g = _as_1d("g", g)
@@ -296,7 +382,7 @@ def correlation_length(
             y,
             p0=[math.exp(lnA0), B0],
             sigma=None if e is None else e[sel],
-            absolute_sigma=e is not None,
+            absolute_sigma=e is not None and absolute,
             maxfev=20000,
         )
     except RuntimeError as exc:
@@ -312,6 +398,86 @@ def correlation_length(
     return CorrelationLength(
         xi, xi_err, A, B, pcov, -1.0 / B, float(np.sqrt(pcov[1, 1])) / B**2, (lo, hi), n, level
     )
+
+
+class SeriesCorrelationLength(NamedTuple):
+    """ξ of :func:`correlation_length` on the pooled g(r) of a per-snapshot histogram, with two errors.
+
+    ``xi_err``: from the influence series — the leave-one-snapshot-out pseudo-values
+    θ_s = S ξ − (S − 1) ξ_(−s), refitted in the same window with the same weights — whose mean has the
+    error √(2 τ_int var/S) of a correlated series (Sokal's τ_int, ``tau_int``): correlated snapshots and
+    correlated bins are both in it. ``xi_err_fit``: the paper's propagation from the fit covariance
+    (Poisson-weighted, scaled by the residuals; it treats the bins as independent, so it is the
+    smaller one when whole snapshots fluctuate). ``n_failed``: replicas whose fit failed (then
+    ``xi_err`` is NaN)."""
+
+    xi: float
+    xi_err: float
+    xi_err_fit: float
+    tau_int: float
+    fit: CorrelationLength
+    g: PairCorrelation
+    n_snapshots: int
+    n_failed: int
+
+
+def tail_window(g: PairCorrelation, r_lo: float, *, min_points: int = 3) -> tuple[float, float]:
+    """The tail of g − 1 that the exponential describes: from ``r_lo`` (past the contact shells) to the
+    last bin before g − 1 first reaches 0 (beyond it a finite box's fixed pair count makes g − 1
+    negative: Σ pairs = n (n − 1)/2 whatever the clustering)."""
+    r_lo = _check_positive("r_lo", r_lo)
+    idx = np.flatnonzero(g.r >= r_lo)
+    if idx.size == 0:
+        raise ValueError(f"r_lo = {r_lo} is beyond the last bin ({g.r[-1]:.4g})")
+    neg = idx[g.g[idx] - 1.0 <= 0.0]
+    last = (neg[0] - 1) if neg.size else idx[-1]
+    if last - idx[0] + 1 < min_points:
+        raise ValueError(f"g(r) - 1 reaches 0 within {min_points} bins of r_lo = {r_lo}: no tail to fit")
+    return float(g.r[idx[0]]), float(g.r[last])
+
+
+def correlation_length_from_histogram(
+    hist: PairHistogram,
+    *,
+    r_lo: float,
+    window: tuple[float, float] | None = None,
+    level: float = 0.01,
+) -> SeriesCorrelationLength:
+    """The paper's ξ (g − 1 = A e^{B r} on the tail, ξ where it equals ``level``) from a per-snapshot
+    histogram (rows in time order): the window from :func:`tail_window` on the pooled g(r) unless given,
+    the error from the influence series with its τ_int (:class:`SeriesCorrelationLength`)."""
+    keep = hist.norm > 0
+    if keep.sum() < 2:
+        raise ValueError("the histogram must have at least 2 snapshots with pairs")
+    h = PairHistogram(hist.edges, hist.counts[keep], hist.norm[keep], hist.n_subset[keep], hist.density[keep],
+                      hist.n_snapshots[keep])
+    g = pair_correlation_from_histogram(h)
+    if window is None:
+        window = tail_window(g, r_lo)
+    shell = np.pi * (h.edges[1:] ** 2 - h.edges[:-1] ** 2)
+    H, N = h.counts.sum(0), h.norm.sum()
+    # weights: the pooled Poisson error, not a jackknife g_err: weights estimated from the same snapshots
+    # would be noise that the replicas (which share them) cannot see
+    w = np.sqrt(np.maximum(H, 1.0)) / (N * shell)
+    sel = (g.r >= window[0]) & (g.r <= window[1])
+    r, ww = g.r[sel], w[sel]
+    fit = correlation_length(r, g.g[sel], g_err=ww, window=window, level=level, absolute=False)
+    s = h.counts.shape[0]
+    theta, failed = np.empty(s), 0
+    for k in range(s):
+        gk = (H[sel] - h.counts[k, sel]) / ((N - h.norm[k]) * shell[sel])
+        try:
+            theta[k] = correlation_length(r, gk, g_err=ww, window=window, level=level, absolute=False).xi
+        except ValueError:
+            failed += 1
+            theta[k] = np.nan
+    if failed:
+        err, tau = float("nan"), float("nan")
+    else:
+        pseudo = s * fit.xi - (s - 1) * theta
+        ac = autocorrelation_time(pseudo)
+        err, tau = float(ac.err_mean), float(ac.tau_int)
+    return SeriesCorrelationLength(fit.xi, err, fit.xi_err, tau, fit, g, s, failed)
 
 
 # --------------------------------------------------------------------------------------

@@ -3,11 +3,13 @@
     python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--skip SUBSTR ...] [--commit] [--max-hours H]
     python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
     python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files and status
+    python scripts/rigidity_campaign.py pairs CAMPAIGN.toml [--commit]  # rigid-pair histograms of older points
 
 Run files (HDF5 with checkpoints) live outside the work tree, in ``[campaign] runs`` (default
 ``~/jaxsusp-runs/<name>``); a rerun resumes every point from its checkpoint, and extending
 ``strain`` in the config extends the finished points. Each finished point writes
-``results/<name>/series/<member>.csv`` and its row of ``results/<name>/points.csv`` (columns:
+``results/<name>/series/<member>.csv``, its rigid-pair histogram ``results/<name>/pairs/<member>.csv``
+(for g(r) and the paper's ξ) and its row of ``results/<name>/points.csv`` (columns:
 docs/conventions.md, "Campaign data") and, with ``--commit``, commits just those files. A point that
 shear-jams is recorded with ``outcome = jammed`` and the campaign goes on. For a one-core run:
 ``taskset -c 0 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``.
@@ -37,7 +39,7 @@ from jaxsusp import Scene, run, sizes as jsizes
 from jaxsusp.config import load_toml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from analysis.points import SERIES_COLUMNS, point_row, point_series  # noqa: E402
+from analysis.points import SERIES_COLUMNS, point_pairs, point_row, point_series, write_pairs_csv  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 KEY_COLUMNS = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale"]
@@ -178,6 +180,8 @@ def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
         _write_csv(res_dir / "series" / f"{name}.csv", SERIES_COLUMNS,
                    [{k: (int(cols[k][i]) if k.startswith("n_") or k == "largest_cluster" else float(cols[k][i]))
                      for k in SERIES_COLUMNS} for i in range(cols["strain"].shape[0])])
+        (res_dir / "pairs").mkdir(parents=True, exist_ok=True)
+        write_pairs_csv(res_dir / "pairs" / f"{name}.csv", cols["strain"], ser.pairs, ser.a_rms)
         if ser.columns["strain"].shape[0] >= 2:
             row.update(point_row(ser, h5, st["transient"]))
     else:
@@ -190,8 +194,8 @@ def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
     return row
 
 
-def commit(st, message: str):
-    rel = os.path.relpath(st["results"], ROOT)
+def commit(st, message: str, path: Path | None = None):
+    rel = os.path.relpath(st["results"] if path is None else path, ROOT)
     for attempt in range(10):
         a = subprocess.run(["git", "-C", str(ROOT), "add", "--", rel], capture_output=True, text=True)
         c = subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", message, "--", rel],
@@ -255,6 +259,33 @@ def cmd_analyse(cfg, args):
         print(f"# analysed {h5.name}", flush=True)
 
 
+def cmd_pairs(cfg, args):
+    """Write the rigid-pair histogram of every finished point that lacks one (points analysed before
+    ``pairs/`` existed); the series and points.csv are left as they are."""
+    st = settings(cfg)
+    import h5py
+
+    for sc in expand(cfg):
+        name = member_name(sc)
+        h5, out = st["runs"] / f"{name}.h5", st["results"] / "pairs" / f"{name}.csv"
+        if not h5.exists() or out.exists():
+            continue
+        with h5py.File(h5, "r") as f:
+            if str(f["checkpoint"].attrs.get("outcome", "done")) != "done":
+                continue
+        if not (st["results"] / "series" / f"{name}.csv").exists():
+            continue  # not finished (or not recorded) yet
+        try:
+            strain, hist, a_rms = point_pairs(h5, st["transient"])
+        except ValueError:
+            continue
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_pairs_csv(out, strain, hist, a_rms)
+        print(f"# pairs of {name}: {strain.size} snapshots", flush=True)
+        if args.commit:
+            commit(st, f"{st['name']}: rigid-pair histogram of {name}", out)
+
+
 def cmd_list(cfg, args):
     st = settings(cfg)
     for sc in expand(cfg):
@@ -271,11 +302,12 @@ def main(argv=None):
                 ("--commit", {"action": "store_true"}),
                 ("--max-hours", {"type": float, "default": 0.0})],
         "analyse": [("config", {})],
+        "pairs": [("config", {}), ("--commit", {"action": "store_true"})],
         "list": [("config", {})],
     })  # fmt: skip
     args = ap.parse_args(argv)
     cfg = load_toml(args.config)
-    {"run": cmd_run, "analyse": cmd_analyse, "list": cmd_list}[args.command](cfg, args)
+    {"run": cmd_run, "analyse": cmd_analyse, "pairs": cmd_pairs, "list": cmd_list}[args.command](cfg, args)
 
 
 if __name__ == "__main__":

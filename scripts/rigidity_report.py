@@ -28,6 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from analysis.critical import fit_beta, fit_gamma, fit_phi_c, log_chi_parabola  # noqa: E402
+from analysis.points import read_pairs_csv, xi_from_pairs, xi_from_series  # noqa: E402
 
 
 HALF_WIDTHS = (0.0075, 0.0105)
@@ -105,6 +106,7 @@ def _pool(entries):
         if m_col in ser and chi_col in row:
             row[chi_col] = str(float(n * np.var(ser[m_col])))
     row["pooled_seeds"] = str(len(rows))
+    row["_rows"] = rows
     return row, ser
 
 
@@ -182,6 +184,48 @@ def _gamma(pts, fit):
     return out
 
 
+def _pairs_of(results: Path, row):
+    """The rigid-pair histograms of a (possibly pooled) point: one per seed whose pairs file exists."""
+    out = []
+    for r in row.get("_rows", [row]):
+        f = results / "pairs" / Path(r.get("series", "")).name
+        if r.get("series") and f.exists():
+            out.append(read_pairs_csv(f))
+    return out
+
+
+def _xi(results: Path, pts):
+    """Per point of a curve: the second-moment ξ of finite rigid clusters (committed series sums, block
+    jackknife) and the paper's g(r) ξ (committed pair histograms, seeds concatenated; influence-series
+    error with τ_int, and the paper's propagated error). Lengths in the positions' unit (rms radius
+    for a = rms)."""
+    out = {}
+    for r, s in pts:
+        if s is None:
+            continue
+        e = {}
+        if "xi2_num" in s:
+            x = xi_from_series(s)
+            e["xi_cluster"], e["xi_cluster_err"] = x.xi, x.xi_err
+        hs = _pairs_of(results, r)
+        if hs:
+            from analysis.structure import PairHistogram
+
+            h = PairHistogram(hs[0][1].edges, *(np.concatenate([getattr(q[1], f) for q in hs]) for f in
+                                                ("counts", "norm", "n_subset", "density", "n_snapshots")))
+            try:
+                x = xi_from_pairs(h, hs[0][2])
+                e.update(xi_gr=x.xi, xi_gr_err=x.xi_err, xi_gr_err_fit=x.xi_err_fit, xi_gr_window=list(x.fit.window),
+                         xi_gr_decay=x.fit.decay_length)
+            except ValueError as err:
+                e["xi_gr_status"] = str(err)
+            e["_g"] = h
+            e["a_rms"] = hs[0][2]
+        if e:
+            out[f"{_f(r['phi']):.4f}"] = e
+    return out
+
+
 def _twin_of(key):
     sizes = key.split("|", 1)[0]
     return None if sizes.startswith("bidisperse-") else key.replace(sizes, "bidisperse-" + sizes, 1)
@@ -200,6 +244,7 @@ def report(results: Path):
             "phi_c": fit, "phi_c_lfdem_labels": fit_lf, "beta": _beta(pts, fit),
             "gamma_below": _gamma(pts, fit),
             "cpu_hours": sum(_f(r["cpu_seconds"]) for r, _ in pts) / 3600.0,
+            "xi": _xi(results, pts),
             "chi_max_rel_err": max((_f(r["chi_err"]) / _f(r["chi"]) for r, s in pts if s is not None and _f(r["chi"]) > 0),
                                    default=float("nan")),
         }
@@ -227,7 +272,9 @@ def report(results: Path):
             comp["delta_phi_c"] = pa["phi_c"] - pb["phi_c"]
             comp["delta_phi_c_sigma"] = comp["delta_phi_c"] / s if s > 0 else float("nan")
         fits[key]["poly_vs_twin"] = comp
-    (results / "fits.json").write_text(json.dumps(fits, indent=1, default=float))
+    public = {k: dict(v, xi={p: {c: x for c, x in e.items() if not c.startswith("_")} for p, e in v["xi"].items()})
+              for k, v in fits.items()}
+    (results / "fits.json").write_text(json.dumps(public, indent=1, default=float))
     write_table(results, curves, fits)
     figures(results, curves, fits)
     return fits
@@ -272,6 +319,19 @@ def write_table(results, curves, fits):
                 out.append(f"| {k.split('|')[0]} | {phi} | {z['f_rig']:+.2f} | {z['chi']:+.2f} |")
             if "delta_phi_c" in c:
                 out.append(f"| {k.split('|')[0]} | Δφ_c = {c['delta_phi_c']:+.4f} | {c['delta_phi_c_sigma']:+.2f} σ | |")
+    xs = [(k, f["xi"]) for k, f in fits.items() if f.get("xi")]
+    if xs:
+        out += ["", "| curve | φ | ξ, finite rigid clusters (2nd moment) | ξ, g(r) tail at g − 1 = 0.01 (± τ_int / "
+                "± propagated) | tail window | decay length |", "|---|---|---|---|---|---|"]
+        for k, xi in xs:
+            for phi, e in sorted(xi.items()):
+                xc = _pm(e["xi_cluster"], e["xi_cluster_err"], 2) if "xi_cluster" in e else "–"
+                if "xi_gr" in e:
+                    xg = f"{e['xi_gr']:.2f} ± {e['xi_gr_err']:.2f} / ± {e['xi_gr_err_fit']:.2f}"
+                    win, dec = f"{e['xi_gr_window'][0]:.2f}-{e['xi_gr_window'][1]:.2f}", f"{e['xi_gr_decay']:.2f}"
+                else:
+                    xg, win, dec = e.get("xi_gr_status", "no pairs file"), "", ""
+                out.append(f"| {k} | {phi} | {xc} | {xg} | {win} | {dec} |")
     (results / "table.md").write_text("\n".join(out) + "\n")
     print("\n".join(out))
 
@@ -319,7 +379,51 @@ def figures(results, curves, fits):
     a3[1].set_yscale("log")
     fig3.tight_layout()
     fig3.savefig(results / "master.png", dpi=120)
+    _xi_figures(results, curves, fits, plt)
     plt.close("all")
+
+
+def _xi_figures(results, curves, fits, plt):
+    """``xi.png``: both correlation lengths against φ per curve (Fig. 8 style); ``g_r.png``: g − 1 of rigid
+    particles with the fitted exponential tails, for the curves that have pair histograms (Fig. 7 style)."""
+    from analysis.structure import pair_correlation_from_histogram
+
+    have = [(k, f["xi"]) for k, f in fits.items() if any("xi_gr" in e or "xi_cluster" in e for e in f["xi"].values())]
+    if not have:
+        return
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for n, (k, xi) in enumerate(have):
+        phis = sorted(xi)
+        for a, col, lab in ((ax[0], "xi_cluster", "clusters, 2nd moment"), (ax[1], "xi_gr", "g(r) tail, g − 1 = 0.01")):
+            sel = [p for p in phis if col in xi[p] and math.isfinite(_f(xi[p][col]))]
+            if sel:
+                a.errorbar([float(p) for p in sel], [xi[p][col] for p in sel], [xi[p][col + "_err"] for p in sel],
+                           fmt="o-", color=f"C{n}", ms=4, label=k.split("|")[0] + ("" if "|n=1000" in k else
+                                                                            " " + k.split("|")[3]))
+            a.set_title(f"ξ ({lab})", fontsize=9)
+    for a in ax:
+        a.set_xlabel("φ"), a.set_ylabel("ξ (rms radii)"), a.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(results / "xi.png", dpi=120)
+    key = next((k for k, xi in have if k.startswith("normal-0.2|") and any("_g" in e for e in xi.values())), None)
+    if key is None:
+        return
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    xi = fits[key]["xi"]
+    for n, phi in enumerate(sorted(p for p in xi if "_g" in xi[p])):
+        e = xi[phi]
+        g = pair_correlation_from_histogram(e["_g"])
+        ok = g.g > 1
+        ax.semilogy(g.r[ok], g.g[ok] - 1, ".", color=f"C{n % 10}", ms=3, label=f"φ = {float(phi):.4f}")
+        if "xi_gr" in e:
+            fit = xi_from_pairs(e["_g"], e["a_rms"]).fit
+            x = np.linspace(fit.window[0], max(fit.window[1], fit.xi), 50)
+            ax.semilogy(x, fit.A * np.exp(fit.B * x), "-", color=f"C{n % 10}", lw=1)
+    ax.axhline(0.01, color="k", ls=":", lw=0.8)
+    ax.set_xlabel("r (rms radii)"), ax.set_ylabel("g(r) − 1, rigid particles"), ax.set_ylim(1e-3, 1e2)
+    ax.set_title(key, fontsize=7), ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(results / "g_r.png", dpi=120)
 
 
 SETTING_COLUMNS = (("f_rig", "f_rig"), ("chi", "χ"), ("z", "Z"), ("sliding_fraction", "sliding"),

@@ -46,6 +46,33 @@ def test_point_series_and_row(tmp_path):
     assert sum(g.size.size for g in geoms) > 0  # the scene has rigid clusters
     assert row["xi_cluster"] == pytest.approx(direct.xi, rel=1e-9)
     assert row["xi_cluster_err"] == pytest.approx(direct.xi_err, rel=1e-9)
+    # the rigid-pair histogram: brute-force distances of one snapshot's boundary-rule rigid particles,
+    # the same from point_pairs alone, and a lossless round trip through the committed CSV
+    from analysis.points import PAIR_BIN, point_pairs, read_pairs_csv, write_pairs_csv
+
+    h = ser.pairs
+    assert h.counts.shape == (c["strain"].size, h.edges.size - 1) and np.allclose(np.diff(h.edges), PAIR_BIN)
+    k = int(np.argmax(h.n_subset))
+    snap = list(iter_snapshots(out, min_strain=0.1))[k]
+    rig = np.asarray(analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states).n_i) == 1
+    assert h.n_subset[k] == rig.sum() >= 2
+    box = Box(*snap.box)
+    pts = snap.positions[rig]
+    d = []
+    for i in range(len(pts)):
+        for j in range(i + 1, len(pts)):
+            dr = pts[j] - pts[i]
+            d.append(min(np.hypot(dr[0] + a * box.lx + b * box.strain * box.ly, dr[1] + b * box.ly)
+                         for a in (-2, -1, 0, 1, 2) for b in (-1, 0, 1)))
+    np.testing.assert_array_equal(h.counts[k], np.histogram(d, bins=h.edges)[0])
+    assert h.norm[k] == pytest.approx(0.5 * rig.sum() * (rig.sum() - 1) / (box.lx * box.ly))
+    strain, h2, a2 = point_pairs(out, 0.1)
+    np.testing.assert_array_equal(h2.counts, h.counts) and np.testing.assert_allclose(strain, c["strain"])
+    write_pairs_csv(tmp_path / "pairs.csv", strain, h, ser.a_rms)
+    s3, h3, a3 = read_pairs_csv(tmp_path / "pairs.csv")
+    np.testing.assert_array_equal(h3.counts, h.counts) and np.testing.assert_allclose(h3.edges, h.edges)
+    np.testing.assert_allclose(h3.norm, h.norm, rtol=1e-9) and np.testing.assert_allclose(s3, strain, rtol=1e-6)
+    assert a3 == pytest.approx(np.sqrt(np.mean(snap.radii**2)), rel=1e-7)
 
 
 def test_config_expansion_orders_points_and_takes_the_longest_strain():

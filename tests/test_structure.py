@@ -185,3 +185,85 @@ def test_structure_validation():
         stc.pair_correlation(np.stack([pos, pos]), [box])
     with pytest.raises(ValueError, match="component"):
         stc.velocity_correlation(pos, pos, box, component=2)
+
+
+def test_histogram_route_equals_pair_correlation_and_blocks_add():
+    rng = np.random.default_rng(5)
+    L, n, s = 25.0, 300, 6
+    pos = rng.uniform(0, L, (s, n, 2))
+    boxes = [Box(L, L, g) for g in np.linspace(0.0, 1.3, s)]
+    sub = rng.random((s, n)) < 0.4
+    sub[2] = False  # a snapshot without pairs: a zero row, left out of g and of its jackknife
+    sub[2, 7] = True
+    gr = stc.pair_correlation(pos, boxes, subset=sub, n_bins=20)
+    h = stc.pair_histogram(pos, boxes, subset=sub, n_bins=20)
+    assert h.counts.shape == (s, 20) and h.norm[2] == 0 and h.n_subset[2] == 1
+    g2 = stc.pair_correlation_from_histogram(h)
+    np.testing.assert_allclose(g2.g, gr.g)
+    np.testing.assert_allclose(g2.g_err, gr.g_err)
+    assert g2.n_snapshots == gr.n_snapshots == s - 1
+    # the brute-force count of one bin of one snapshot
+    d = _brute_distances(pos[0][sub[0]], boxes[0])
+    edges = h.edges
+    assert h.counts[0, 3] == sum(1 for v in d.values() if edges[3] <= v < edges[4])
+    b = stc.block_histogram(h, 3)
+    np.testing.assert_allclose(b.counts.sum(0), h.counts.sum(0))
+    np.testing.assert_allclose(b.norm, [h.norm[0:2].sum(), h.norm[2:4].sum(), h.norm[4:6].sum()])
+    assert list(b.n_snapshots) == [2, 2, 2]
+    np.testing.assert_allclose(stc.pair_correlation_from_histogram(b).g, gr.g)  # pooled g unchanged by blocking
+    # explicit edges of a fixed width (shared by systems of other sizes)
+    e = np.arange(0, 12.01, 0.5)
+    assert stc.pair_histogram(pos, boxes, edges=e).counts.shape == (s, 24)
+    with pytest.raises(ValueError, match="minimum image"):
+        stc.pair_histogram(pos, boxes, edges=np.arange(0, 14.0, 0.5))
+    with pytest.raises(ValueError, match="increasing"):
+        stc.pair_histogram(pos, boxes, edges=[1.0, 2.0])
+    with pytest.raises(ValueError, match="n_blocks"):
+        stc.block_histogram(h, 7)
+
+
+def _synthetic_histograms(rng, s=200, tau=8.0, A=0.8, B=-0.3, norm=40.0, edges=np.arange(0, 24.01, 0.5)):
+    """Per-snapshot pair counts with g − 1 = f_s A e^{B r}: Poisson counts around an amplitude f_s that
+    is an AR(1) process of mean 1 (correlation time ``tau`` snapshots), so the snapshots are correlated."""
+    shell = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    r = 0.5 * (edges[1:] + edges[:-1])
+    rho = math.exp(-1.0 / tau)
+    f = np.empty(s)
+    f[0] = 1 + 0.3 * rng.standard_normal()
+    for k in range(1, s):
+        f[k] = 1 + rho * (f[k - 1] - 1) + 0.3 * math.sqrt(1 - rho**2) * rng.standard_normal()
+    lam = norm * shell[None, :] * (1 + np.maximum(f, 0)[:, None] * A * np.exp(B * r)[None, :])
+    counts = rng.poisson(lam).astype(float)
+    return stc.PairHistogram(edges, counts, np.full(s, norm), np.full(s, 60.0), np.full(s, 0.1), np.ones(s))
+
+
+def test_series_correlation_length_error_covers_on_synthetic_snapshots_of_known_xi():
+    """Coverage of the ξ error (68 % nominal) on data of known ξ: independent snapshots, and correlated
+    ones (τ = 3 snapshots, as the campaign's series), where ignoring τ_int under-covers."""
+    A, B = 0.8, -0.3
+    xi_true = math.log(0.01 / A) / B
+    rng = np.random.default_rng(11)
+    for tau, lo in ((0.01, 0.5), (3.0, 0.45)):
+        hit, hit_naive, n_trials = 0, 0, 60
+        for _ in range(n_trials):
+            h = _synthetic_histograms(rng, s=150, tau=tau, A=A, B=B)
+            res = stc.correlation_length_from_histogram(h, r_lo=1.0, window=(1.0, 14.0))
+            assert res.n_failed == 0 and res.xi_err_fit > 0 and res.n_snapshots == 150
+            hit += abs(res.xi - xi_true) <= res.xi_err
+            hit_naive += abs(res.xi - xi_true) <= res.xi_err / math.sqrt(2 * res.tau_int)
+        cov, cov_naive = hit / n_trials, hit_naive / n_trials
+        assert lo <= cov <= 0.86, (tau, cov)  # 68 % within ±3 binomial σ (σ = 0.06); Sokal's τ_int on 150
+        if tau > 1:  # snapshots is itself biased low at τ = 3 (a mean's error covers ≈ 63 %: measured)
+            assert cov_naive < cov - 0.1, (cov_naive, cov)
+
+
+def test_tail_window_stops_where_g_minus_one_reaches_zero():
+    edges = np.arange(0, 20.01, 1.0)
+    r = 0.5 * (edges[1:] + edges[:-1])
+    g = 1 + np.exp(-0.4 * r) - 0.02  # a finite box: the tail crosses 0 at r = ln(50)/0.4 = 9.78
+    pc = stc.PairCorrelation(r, edges, g, np.full_like(r, 0.01), np.ones_like(r), 10.0, 0.1, 5)
+    assert stc.tail_window(pc, 2.0) == (2.5, 9.5)
+    with pytest.raises(ValueError, match="no tail"):
+        stc.tail_window(pc, 8.6)
+    with pytest.raises(ValueError, match="beyond the last bin"):
+        stc.tail_window(pc, 30.0)
