@@ -58,6 +58,7 @@ SERIES_COLUMNS = (
 PAIR_BIN = 0.5  # bin width of the rigid-pair histogram (length unit of the positions)
 PAIR_RMAX = 40.0  # its largest distance (or L/2, the minimum-image limit, if smaller)
 XI_GR_R_LO = 4.0  # the tail of g(r) − 1 starts here, in rms radii (two diameters: past the contact shells)
+XI_GR_MIN_TAIL = 4.0  # and spans at least this many rms radii (two diameters), else "no tail"
 
 
 class PointSeries(NamedTuple):
@@ -120,17 +121,22 @@ def _rigid_pairs(snap, r) -> PairHistogram:
     return pair_histogram(snap.positions, box, subset=np.asarray(r.n_i) == 1, edges=_pair_edges(box))
 
 
-def point_pairs(path, transient: float) -> tuple[np.ndarray, PairHistogram, float]:
-    """(strain, rigid-pair histogram, a_rms) of a trajectory over strain ≥ ``transient`` — the ``pairs`` of
-    :func:`point_series` alone (one pebble game per snapshot), for run files analysed before it existed."""
+def point_pairs(path, transient: float) -> tuple[np.ndarray, PairHistogram, float, dict]:
+    """(strain, rigid-pair histogram, a_rms, xi2 sums) of a trajectory over strain ≥ ``transient``: the
+    ``pairs`` of :func:`point_series` and its ``xi2_*`` columns alone (one pebble game per snapshot), for
+    run files recorded before they existed."""
     strain, hists, a_rms = [], [], float("nan")
+    xi2 = {k: [] for k in ("xi2_num", "xi2_den", "xi2_num_top", "xi2_den_top")}
     for snap in iter_snapshots(path, min_strain=transient):
         a_rms = float(np.sqrt(np.mean(np.asarray(snap.radii, float) ** 2)))
-        hists.append(_rigid_pairs(snap, analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)))
+        r = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)
+        hists.append(_rigid_pairs(snap, r))
+        for key, v in zip(xi2, _xi2_terms(snap, r.rigidity)):
+            xi2[key].append(v)
         strain.append(snap.strain)
     if not hists:
         raise ValueError(f"{path}: no snapshot at strain >= {transient}")
-    return np.asarray(strain, float), _stack_pairs(hists), a_rms
+    return np.asarray(strain, float), _stack_pairs(hists), a_rms, {k: np.asarray(v, float) for k, v in xi2.items()}
 
 
 def _bin_name(lo: float, hi: float) -> str:
@@ -170,9 +176,17 @@ def read_pairs_csv(path) -> tuple[np.ndarray, PairHistogram, float]:
 def xi_from_pairs(hist: PairHistogram, a_rms: float) -> SeriesCorrelationLength:
     """The paper's correlation length (g(r) of rigid particles normalised by their density, exponential fit
     of the tail of g − 1, ξ where g − 1 = 0.01) with the tail from ``XI_GR_R_LO`` rms radii to the last bin
-    before g − 1 reaches 0 (:func:`analysis.structure.tail_window`); errors: influence series with τ_int,
+    before g − 1, averaged over one diameter, reaches 0 (:func:`analysis.structure.tail_window`), at least
+    ``XI_GR_MIN_TAIL`` rms radii long (else ValueError "no tail"); errors: influence series with τ_int,
     and the paper's propagation."""
-    return correlation_length_from_histogram(hist, r_lo=XI_GR_R_LO * a_rms)
+    from .structure import pair_correlation_from_histogram, tail_window
+
+    r_lo = XI_GR_R_LO * a_rms
+    width = hist.edges[1] - hist.edges[0]
+    # a tail of at least two diameters (above φ_c the rigid set is nearly uniform: no tail, say so)
+    window = tail_window(pair_correlation_from_histogram(hist), r_lo, smooth=2.0 * a_rms,
+                         min_points=int(math.ceil(XI_GR_MIN_TAIL * a_rms / width)))
+    return correlation_length_from_histogram(hist, r_lo=r_lo, window=window)
 
 
 def _xi2_terms(snap, rigidity) -> tuple[float, float, float, float]:

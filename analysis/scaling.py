@@ -89,8 +89,8 @@ QUANTITIES = ("order", "susceptibility", "correlation_length")
 _SIGN = {"order": 1.0, "susceptibility": -1.0, "correlation_length": -1.0}
 _PARAMS = ("phi_c", "nu", "ratio")
 ERROR_RULES = ("curvature", "smin+1", "bootstrap")
-#: chosen by the coverage study (scripts/calibrate_collapse.py; module docstring): closest to 68 %
-#: on synthetic data, though under-covering (φ_c 52 ± 5 %, ν 61 ± 4 %)
+#: chosen by the coverage study (scripts/calibrate_collapse.py; module docstring): the one rule that
+#: covers on both test systems (φ_c 73 ± 6 % synthetic, 81 ± 10 % site percolation, of 68 %)
 DEFAULT_ERROR_RULE = "bootstrap"
 
 #: exact 2D site-percolation values (square lattice), for tests and demonstrations

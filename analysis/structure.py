@@ -421,18 +421,24 @@ class SeriesCorrelationLength(NamedTuple):
     n_failed: int
 
 
-def tail_window(g: PairCorrelation, r_lo: float, *, min_points: int = 3) -> tuple[float, float]:
+def tail_window(g: PairCorrelation, r_lo: float, *, smooth: float = 0.0, min_points: int = 3) -> tuple[float, float]:
     """The tail of g − 1 that the exponential describes: from ``r_lo`` (past the contact shells) to the
     last bin before g − 1 first reaches 0 (beyond it a finite box's fixed pair count makes g − 1
-    negative: Σ pairs = n (n − 1)/2 whatever the clustering)."""
+    negative: Σ pairs = n (n − 1)/2 whatever the clustering). With ``smooth`` > 0 the zero is sought in
+    the running mean of g − 1 over a window of that width (e.g. one diameter: the packing's shell
+    oscillations are not the end of the tail)."""
     r_lo = _check_positive("r_lo", r_lo)
     idx = np.flatnonzero(g.r >= r_lo)
     if idx.size == 0:
         raise ValueError(f"r_lo = {r_lo} is beyond the last bin ({g.r[-1]:.4g})")
-    neg = idx[g.g[idx] - 1.0 <= 0.0]
+    y = g.g - 1.0
+    if smooth > 0:
+        w = max(1, int(round(smooth / (g.edges[1] - g.edges[0]))))
+        y = np.convolve(y, np.ones(w) / w, mode="same")
+    neg = idx[y[idx] <= 0.0]
     last = (neg[0] - 1) if neg.size else idx[-1]
     if last - idx[0] + 1 < min_points:
-        raise ValueError(f"g(r) - 1 reaches 0 within {min_points} bins of r_lo = {r_lo}: no tail to fit")
+        raise ValueError(f"g(r) - 1 reaches 0 within {min_points} bins of r_lo = {r_lo:.4g}: no tail to fit")
     return float(g.r[idx[0]]), float(g.r[last])
 
 
@@ -442,6 +448,7 @@ def correlation_length_from_histogram(
     r_lo: float,
     window: tuple[float, float] | None = None,
     level: float = 0.01,
+    smooth: float = 0.0,
 ) -> SeriesCorrelationLength:
     """The paper's ξ (g − 1 = A e^{B r} on the tail, ξ where it equals ``level``) from a per-snapshot
     histogram (rows in time order): the window from :func:`tail_window` on the pooled g(r) unless given,
@@ -453,7 +460,7 @@ def correlation_length_from_histogram(
                       hist.n_snapshots[keep])
     g = pair_correlation_from_histogram(h)
     if window is None:
-        window = tail_window(g, r_lo)
+        window = tail_window(g, r_lo, smooth=smooth)
     shell = np.pi * (h.edges[1:] ** 2 - h.edges[:-1] ** 2)
     H, N = h.counts.sum(0), h.norm.sum()
     # weights: the pooled Poisson error, not a jackknife g_err: weights estimated from the same snapshots

@@ -3,7 +3,7 @@
     python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--skip SUBSTR ...] [--commit] [--max-hours H]
     python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
     python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files and status
-    python scripts/rigidity_campaign.py pairs CAMPAIGN.toml [--commit]  # rigid-pair histograms of older points
+    python scripts/rigidity_campaign.py backfill CAMPAIGN.toml [--commit]  # pairs/ and xi2 sums of older points
 
 Run files (HDF5 with checkpoints) live outside the work tree, in ``[campaign] runs`` (default
 ``~/jaxsusp-runs/<name>``); a rerun resumes every point from its checkpoint, and extending
@@ -259,31 +259,47 @@ def cmd_analyse(cfg, args):
         print(f"# analysed {h5.name}", flush=True)
 
 
-def cmd_pairs(cfg, args):
-    """Write the rigid-pair histogram of every finished point that lacks one (points analysed before
-    ``pairs/`` existed); the series and points.csv are left as they are."""
+def cmd_backfill(cfg, args):
+    """For every finished point recorded before they existed: write its rigid-pair histogram
+    (``pairs/<member>.csv``) and add the ``xi2_*`` columns to its series (the other columns and
+    points.csv are left as they are; the report recomputes both correlation lengths from these files)."""
     st = settings(cfg)
+    import csv
+
     import h5py
 
     for sc in expand(cfg):
         name = member_name(sc)
         h5, out = st["runs"] / f"{name}.h5", st["results"] / "pairs" / f"{name}.csv"
-        if not h5.exists() or out.exists():
+        series = st["results"] / "series" / f"{name}.csv"
+        if not h5.exists() or not series.exists():
+            continue  # not finished (or not recorded) yet
+        with open(series, newline="") as f:
+            rows = list(csv.DictReader(f))
+        missing_xi2 = bool(rows) and "xi2_num" not in rows[0]
+        if out.exists() and not missing_xi2:
             continue
         with h5py.File(h5, "r") as f:
             if str(f["checkpoint"].attrs.get("outcome", "done")) != "done":
                 continue
-        if not (st["results"] / "series" / f"{name}.csv").exists():
-            continue  # not finished (or not recorded) yet
         try:
-            strain, hist, a_rms = point_pairs(h5, st["transient"])
+            strain, hist, a_rms, xi2 = point_pairs(h5, st["transient"])
         except ValueError:
             continue
+        if strain.size != len(rows) or not np.allclose(strain, [float(r["strain"]) for r in rows], atol=1e-6):
+            print(f"# {name}: the run file's snapshots differ from its series (extended?): left alone", flush=True)
+            continue
         out.parent.mkdir(parents=True, exist_ok=True)
-        write_pairs_csv(out, strain, hist, a_rms)
-        print(f"# pairs of {name}: {strain.size} snapshots", flush=True)
+        if not out.exists():
+            write_pairs_csv(out, strain, hist, a_rms)
+        if missing_xi2:
+            head = list(rows[0]) + list(xi2)
+            for k, r in enumerate(rows):
+                r.update({c: float(xi2[c][k]) for c in xi2})
+            _write_csv(series, head, rows)
+        print(f"# backfilled {name}: {strain.size} snapshots", flush=True)
         if args.commit:
-            commit(st, f"{st['name']}: rigid-pair histogram of {name}", out)
+            commit(st, f"{st['name']}: rigid-pair histogram and xi2 sums of {name}")
 
 
 def cmd_list(cfg, args):
@@ -302,12 +318,12 @@ def main(argv=None):
                 ("--commit", {"action": "store_true"}),
                 ("--max-hours", {"type": float, "default": 0.0})],
         "analyse": [("config", {})],
-        "pairs": [("config", {}), ("--commit", {"action": "store_true"})],
+        "backfill": [("config", {}), ("--commit", {"action": "store_true"})],
         "list": [("config", {})],
     })  # fmt: skip
     args = ap.parse_args(argv)
     cfg = load_toml(args.config)
-    {"run": cmd_run, "analyse": cmd_analyse, "pairs": cmd_pairs, "list": cmd_list}[args.command](cfg, args)
+    {"run": cmd_run, "analyse": cmd_analyse, "backfill": cmd_backfill, "list": cmd_list}[args.command](cfg, args)
 
 
 if __name__ == "__main__":

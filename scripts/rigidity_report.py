@@ -226,6 +226,16 @@ def _xi(results: Path, pts):
     return out
 
 
+def label(key: str) -> str:
+    """A curve's short name for legends: its sizes, and what differs from the campaign's reference scene
+    (σ = 100, k_n = 2000, N = 1000, a = rms radius, step 2e-3 / 1e-4)."""
+    parts = key.split("|")
+    extra = [p for p in parts[1:] if p.startswith(("sigma=", "kn=", "n=")) and p not in ("sigma=100", "kn=2000", "n=1000")]
+    extra += ["a = 1" if p == "rs=1.0000" else p.replace("disp=", "disp ").replace("cg=", "rtol ") for p in parts[1:]
+              if p == "rs=1.0000" or p.startswith(("disp=", "cg="))]
+    return parts[0] + (f" ({', '.join(extra)})" if extra else "")
+
+
 def _twin_of(key):
     sizes = key.split("|", 1)[0]
     return None if sizes.startswith("bidisperse-") else key.replace(sizes, "bidisperse-" + sizes, 1)
@@ -349,7 +359,7 @@ def figures(results, curves, fits):
         if not ok:
             continue
         c = f"C{k}"
-        lab = key.split("|")[0]
+        lab = label(key)
         phi = np.array([_f(r["phi"]) for r, _ in ok])
         for col, ls, suffix in (("f_rig", "-", ""), ("f_rig_lfdem", "--", " (LF-DEM-style labels)")):
             f = np.array([_f(r[col]) for r, _ in ok])
@@ -398,11 +408,12 @@ def _xi_figures(results, curves, fits, plt):
             sel = [p for p in phis if col in xi[p] and math.isfinite(_f(xi[p][col]))]
             if sel:
                 a.errorbar([float(p) for p in sel], [xi[p][col] for p in sel], [xi[p][col + "_err"] for p in sel],
-                           fmt="o-", color=f"C{n}", ms=4, label=k.split("|")[0] + ("" if "|n=1000" in k else
-                                                                            " " + k.split("|")[3]))
+                           fmt="o-", color=f"C{n}", ms=4, label=label(k))
             a.set_title(f"ξ ({lab})", fontsize=9)
     for a in ax:
-        a.set_xlabel("φ"), a.set_ylabel("ξ (rms radii)"), a.legend(fontsize=6)
+        a.set_xlabel("φ"), a.set_ylabel("ξ (rms radii)")
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(results / "xi.png", dpi=120)
     key = next((k for k, xi in have if k.startswith("normal-0.2|") and any("_g" in e for e in xi.values())), None)
@@ -410,7 +421,7 @@ def _xi_figures(results, curves, fits, plt):
         return
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     xi = fits[key]["xi"]
-    for n, phi in enumerate(sorted(p for p in xi if "_g" in xi[p])):
+    for n, phi in enumerate(sorted(p for p in xi if "_g" in xi[p] and "xi_gr" in xi[p])):
         e = xi[phi]
         g = pair_correlation_from_histogram(e["_g"])
         ok = g.g > 1

@@ -66,8 +66,10 @@ def test_point_series_and_row(tmp_path):
                          for a in (-2, -1, 0, 1, 2) for b in (-1, 0, 1)))
     np.testing.assert_array_equal(h.counts[k], np.histogram(d, bins=h.edges)[0])
     assert h.norm[k] == pytest.approx(0.5 * rig.sum() * (rig.sum() - 1) / (box.lx * box.ly))
-    strain, h2, a2 = point_pairs(out, 0.1)
+    strain, h2, a2, xi2 = point_pairs(out, 0.1)
     np.testing.assert_array_equal(h2.counts, h.counts) and np.testing.assert_allclose(strain, c["strain"])
+    for key, v in xi2.items():
+        np.testing.assert_array_equal(v, c[key])
     write_pairs_csv(tmp_path / "pairs.csv", strain, h, ser.a_rms)
     s3, h3, a3 = read_pairs_csv(tmp_path / "pairs.csv")
     np.testing.assert_array_equal(h3.counts, h.counts) and np.testing.assert_allclose(h3.edges, h.edges)
@@ -123,8 +125,24 @@ def test_report_from_committed_style_files(tmp_path):
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+    # one point with a rigid-pair histogram of known ξ (g − 1 = 0.8 e^{−0.3 r}, Poisson counts, a_rms = 1)
+    from analysis.points import write_pairs_csv
+    from analysis.structure import PairHistogram
+
+    edges = np.arange(0, 30.01, 0.5)
+    shell = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    rc = 0.5 * (edges[1:] + edges[:-1])
+    counts = rng.poisson(40.0 * shell * (1 + 0.8 * np.exp(-0.3 * rc)), size=(400, rc.size)).astype(float)
+    (tmp_path / "pairs").mkdir()
+    write_pairs_csv(tmp_path / "pairs" / Path(rows[2]["series"]).name, np.arange(400) * 0.02,
+                    PairHistogram(edges, counts, np.full(400, 40.0), np.full(400, 60.0), np.full(400, 0.1),
+                                  np.ones(400)), 1.0)
     fits = rigidity_report.report(tmp_path)
     f = fits["normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"]
+    xi = f["xi"]["0.8000"]
+    assert abs(xi["xi_gr"] - np.log(0.01 / 0.8) / -0.3) < 4 * xi["xi_gr_err"] and xi["xi_gr_window"][0] == 4.25
+    assert "xi_gr" not in f["xi"].get("0.7800", {}) and (tmp_path / "xi.png").exists()
+    assert "ξ, g(r) tail" in (tmp_path / "table.md").read_text()
     assert f["phi_c"]["status"] == "ok" and abs(f["phi_c"]["phi_c"] - 0.80) < 0.004
     assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
     assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
@@ -176,6 +194,9 @@ def test_another_step_setting_is_another_curve_and_the_settings_table_compares_t
     assert rigidity_report.curve_key(base) == "normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"  # older rows: no setting
     assert rigidity_report.curve_key(dict(base, disp_max="0.002", cg_rtol="0.0001")) == rigidity_report.curve_key(base)
     assert rigidity_report.curve_key(dict(base, disp_max="0.001", cg_rtol="0.001")).endswith("|disp=0.001|cg=0.001")
+    assert rigidity_report.label(rigidity_report.curve_key(dict(base, disp_max="0.001", cg_rtol="0.001"))) == \
+        "normal-0.2 (disp 0.001, rtol 0.001)"  # the legends tell the settings apart
+    assert rigidity_report.label(rigidity_report.curve_key(base)) == "normal-0.2"
 
     cols = [c for c, _ in rigidity_report.SETTING_COLUMNS]
 

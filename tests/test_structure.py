@@ -265,5 +265,12 @@ def test_tail_window_stops_where_g_minus_one_reaches_zero():
     assert stc.tail_window(pc, 2.0) == (2.5, 9.5)
     with pytest.raises(ValueError, match="no tail"):
         stc.tail_window(pc, 8.6)
+    # shell oscillations: a dip below 0 at r = 4.5 ends the raw tail, not the one smoothed over 3 bins
+    g2 = g.copy()
+    g2[4] = 0.99
+    pc2 = pc._replace(g=g2)
+    with pytest.raises(ValueError, match="no tail"):
+        stc.tail_window(pc2, 2.0)
+    assert stc.tail_window(pc2, 2.0, smooth=3.0) == (2.5, 9.5)
     with pytest.raises(ValueError, match="beyond the last bin"):
         stc.tail_window(pc, 30.0)
