@@ -46,6 +46,35 @@ def test_point_series_and_row(tmp_path):
     assert sum(g.size.size for g in geoms) > 0  # the scene has rigid clusters
     assert row["xi_cluster"] == pytest.approx(direct.xi, rel=1e-9)
     assert row["xi_cluster_err"] == pytest.approx(direct.xi_err, rel=1e-9)
+    # the rigid-pair histogram: brute-force distances of one snapshot's boundary-rule rigid particles,
+    # the same from point_pairs alone, and a lossless round trip through the committed CSV
+    from analysis.points import PAIR_BIN, point_pairs, read_pairs_csv, write_pairs_csv
+
+    h = ser.pairs
+    assert h.counts.shape == (c["strain"].size, h.edges.size - 1) and np.allclose(np.diff(h.edges), PAIR_BIN)
+    k = int(np.argmax(h.n_subset))
+    snap = list(iter_snapshots(out, min_strain=0.1))[k]
+    rig = np.asarray(analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states).n_i) == 1
+    assert h.n_subset[k] == rig.sum() >= 2
+    box = Box(*snap.box)
+    pts = snap.positions[rig]
+    d = []
+    for i in range(len(pts)):
+        for j in range(i + 1, len(pts)):
+            dr = pts[j] - pts[i]
+            d.append(min(np.hypot(dr[0] + a * box.lx + b * box.strain * box.ly, dr[1] + b * box.ly)
+                         for a in (-2, -1, 0, 1, 2) for b in (-1, 0, 1)))
+    np.testing.assert_array_equal(h.counts[k], np.histogram(d, bins=h.edges)[0])
+    assert h.norm[k] == pytest.approx(0.5 * rig.sum() * (rig.sum() - 1) / (box.lx * box.ly))
+    strain, h2, a2, xi2 = point_pairs(out, 0.1)
+    np.testing.assert_array_equal(h2.counts, h.counts) and np.testing.assert_allclose(strain, c["strain"])
+    for key, v in xi2.items():
+        np.testing.assert_array_equal(v, c[key])
+    write_pairs_csv(tmp_path / "pairs.csv", strain, h, ser.a_rms)
+    s3, h3, a3 = read_pairs_csv(tmp_path / "pairs.csv")
+    np.testing.assert_array_equal(h3.counts, h.counts) and np.testing.assert_allclose(h3.edges, h.edges)
+    np.testing.assert_allclose(h3.norm, h.norm, rtol=1e-9) and np.testing.assert_allclose(s3, strain, rtol=1e-6)
+    assert a3 == pytest.approx(np.sqrt(np.mean(snap.radii**2)), rel=1e-7)
 
 
 def test_config_expansion_orders_points_and_takes_the_longest_strain():
@@ -96,8 +125,24 @@ def test_report_from_committed_style_files(tmp_path):
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+    # one point with a rigid-pair histogram of known ξ (g − 1 = 0.8 e^{−0.3 r}, Poisson counts, a_rms = 1)
+    from analysis.points import write_pairs_csv
+    from analysis.structure import PairHistogram
+
+    edges = np.arange(0, 30.01, 0.5)
+    shell = np.pi * (edges[1:] ** 2 - edges[:-1] ** 2)
+    rc = 0.5 * (edges[1:] + edges[:-1])
+    counts = rng.poisson(40.0 * shell * (1 + 0.8 * np.exp(-0.3 * rc)), size=(400, rc.size)).astype(float)
+    (tmp_path / "pairs").mkdir()
+    write_pairs_csv(tmp_path / "pairs" / Path(rows[2]["series"]).name, np.arange(400) * 0.02,
+                    PairHistogram(edges, counts, np.full(400, 40.0), np.full(400, 60.0), np.full(400, 0.1),
+                                  np.ones(400)), 1.0)
     fits = rigidity_report.report(tmp_path)
     f = fits["normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"]
+    xi = f["xi"]["0.8000"]
+    assert abs(xi["xi_gr"] - np.log(0.01 / 0.8) / -0.3) < 4 * xi["xi_gr_err"] and xi["xi_gr_window"][0] == 4.25
+    assert "xi_gr" not in f["xi"].get("0.7800", {}) and (tmp_path / "xi.png").exists()
+    assert "ξ, g(r) tail" in (tmp_path / "table.md").read_text()
     assert f["phi_c"]["status"] == "ok" and abs(f["phi_c"]["phi_c"] - 0.80) < 0.004
     assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
     assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
@@ -140,3 +185,40 @@ def test_runs_of_other_seeds_at_one_phi_are_pooled():
     assert ser["f_rig"].size == 400 and float(row["chi"]) == pytest.approx(1000 * np.var(pooled))
     assert float(row["chi"]) > 1000 * max(np.var(a), np.var(b))  # the between-seed spread is part of χ
     assert rigidity_report._pool([(ra, {"f_rig": a})])[0] is ra
+
+
+def test_another_step_setting_is_another_curve_and_the_settings_table_compares_to_the_finest(tmp_path):
+    import rigidity_report
+
+    base = dict(sizes="normal-0.2", sigma="100", kn="2000", n="1000", phi="0.805", seed="0", radius_scale="0.6608")
+    assert rigidity_report.curve_key(base) == "normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"  # older rows: no setting
+    assert rigidity_report.curve_key(dict(base, disp_max="0.002", cg_rtol="0.0001")) == rigidity_report.curve_key(base)
+    assert rigidity_report.curve_key(dict(base, disp_max="0.001", cg_rtol="0.001")).endswith("|disp=0.001|cg=0.001")
+    assert rigidity_report.label(rigidity_report.curve_key(dict(base, disp_max="0.001", cg_rtol="0.001"))) == \
+        "normal-0.2 (disp 0.001, rtol 0.001)"  # the legends tell the settings apart
+    assert rigidity_report.label(rigidity_report.curve_key(base)) == "normal-0.2"
+
+    cols = [c for c, _ in rigidity_report.SETTING_COLUMNS]
+
+    def row(disp, cg, value, err):
+        r = dict(base, disp_max=disp, cg_rtol=cg, outcome="done", n_independent="50", strain_to="4",
+                 steps_per_strain="1000", cpu_seconds="400")
+        r.update({c: str(value) for c in cols})
+        r.update({c + "_err": str(err) for c in cols})
+        return r
+
+    for name, rows in (("ref", [row("0.002", "0.0001", 1.0, 0.1), row("0.001", "0.001", 2.0, 0.1)]),
+                       ("chk", [row("0.001", "0.0001", 1.5, 0.1), row("0.0005", "0.001", 2.0, 0.3)])):
+        (tmp_path / name).mkdir()
+        with open(tmp_path / name / "points.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    text = rigidity_report.settings_table(tmp_path / "ref", tmp_path / "chk")
+    lines = [ln for ln in text.splitlines() if ln.startswith("| 0.805")]
+    assert [ln.split(" | ")[2:4] for ln in lines] == [["0.002", "0.0001"], ["0.001", "0.001"], ["0.001", "0.0001"],
+                                                     ["0.0005", "0.001"]]  # coarsest first, all four settings
+    z = [ln for ln in text.splitlines() if ln.startswith("| z (this − 0.0005/0.001)")]
+    assert len(z) == 3
+    assert z[0].split(" | ")[5].strip() == f"{(1.0 - 2.0) / np.hypot(0.1, 0.3):+.1f}"
+    assert z[1].split(" | ")[5].strip() == "+0.0"
