@@ -56,6 +56,15 @@ def settings_table(cfg: dict, name: str, allowed: set, default_out: str) -> dict
 
 
 
+def script_parser(doc: str | None, arguments: list) -> argparse.ArgumentParser:
+    """An argparse parser without sub-commands: ``arguments`` as in :func:`command_parser`."""
+    ap = argparse.ArgumentParser(description=(doc or "").strip().splitlines()[0] if doc else None,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=doc)
+    for flag, kw in arguments:
+        ap.add_argument(flag, **kw)
+    return ap
+
+
 def command_parser(doc: str | None, commands: dict) -> argparse.ArgumentParser:
     """An argparse parser with one sub-command per key of ``commands``.
 

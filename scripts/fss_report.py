@@ -1,0 +1,235 @@
+"""Finite-size scaling of the rigidity transition from the committed campaign files alone (issue 16).
+
+    python scripts/fss_report.py [RESULTS] [--out results/fss] [--family KEY]
+
+RESULTS (default results/rigidity) holds the campaign's points.csv, series/ and pairs/. The FSS family
+(default: normal α = 0.133, σ = 100, k_n = 2000, a = rms radius, the campaigns' first step setting) is
+every curve whose key equals ``--family`` once its ``|n=<N>`` is removed. Per size: φ_c(N) by the rigidity
+report's method (parabola in log χ, bootstrap over snapshots and window). Then:
+
+* φ_c∞ and ν from φ_c(L) = φ_c∞ + A L^(−1/ν), with L = √N (the paper's choice) and with L = the box side at
+  φ_c, √(π N ⟨a²⟩/φ_c) (ν is free from 3 sizes on; with 2, ν is held at 4/3 and at 1);
+* collapses (``analysis.scaling.fit_collapse``, Houdayer-Hartmann S, bootstrap errors of global refits)
+  of f_rig (β/ν), χ (γ/ν) and ξ/L (ν; ξ from the g(r) tail and from finite rigid clusters), with free
+  exponents, and with the exponents fixed at 2D percolation (ν = 4/3, β/ν = 5/48, γ/ν = 43/24) and at 2D
+  Ising (1, 1/8, 7/4), φ_c∞ free: S of each, and which class the data prefer (ΔS = S_Ising − S_perc;
+  𝒩 S is a χ² over the 𝒩 collapse terms, so 𝒩 ΔS is the likelihood-ratio statistic).
+
+Writes ``fits.json``, ``table.md``, ``phi_c_L.png`` and ``collapse_<quantity>.png`` under ``--out``. With
+fewer than 2 sizes it writes what it has and says what is missing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "scripts"))
+import rigidity_report as rr  # noqa: E402
+
+from analysis.scaling import extrapolate_phi_c, fit_collapse  # noqa: E402
+
+FAMILY = "normal-0.2|sigma=100|kn=2000|rs=0.6608"
+CLASSES = {
+    "2D percolation": {"nu": 4.0 / 3.0, "order": 5.0 / 48.0, "susceptibility": 43.0 / 24.0},
+    "2D Ising": {"nu": 1.0, "order": 1.0 / 8.0, "susceptibility": 7.0 / 4.0},
+}
+PAPER = {"phi_c_inf": 0.7946, "nu": 1.33, "beta_over_nu": 0.14 / 1.33, "gamma_over_nu": 2.4 / 1.33}
+#: the collapses: (name, scaling quantity, points.csv / ξ column, its error)
+COLLAPSES = (
+    ("f_rig", "order", "f_rig", "f_rig_err"),
+    ("chi", "susceptibility", "chi", "chi_err"),
+    ("xi_gr", "correlation_length", "xi_gr", "xi_gr_err"),
+    ("xi_cluster", "correlation_length", "xi_cluster", "xi_cluster_err"),
+)
+
+
+def family_of(key: str) -> str:
+    return "|".join(p for p in key.split("|") if not p.startswith("n="))
+
+
+def sizes_of(results: Path, family: str = FAMILY) -> dict:
+    """{N: (points, φ_c fit, ξ per φ)} of the family's curves (points pooled over seeds per φ)."""
+    out = {}
+    for key, pts in rr.load(results).items():
+        if family_of(key) != family:
+            continue
+        n = int(pts[0][0]["n"])
+        fit = rr._phi_c(pts, "f_rig", n)
+        out[n] = (pts, fit, rr._xi(results, pts))
+    return dict(sorted(out.items()))
+
+
+def collapse_data(sizes: dict, column: str, err_column: str) -> dict:
+    """{L = √N: (φ, value, error)} over the finished points with a finite, positive error."""
+    data = {}
+    for n, (pts, _, xi) in sizes.items():
+        phi, v, e = [], [], []
+        for r, s in pts:
+            if s is None:
+                continue
+            src = xi.get(f"{rr._f(r['phi']):.4f}", {}) if column.startswith("xi") else r
+            val, err = rr._f(src.get(column)), rr._f(src.get(err_column))
+            if math.isfinite(val) and math.isfinite(err) and err > 0:
+                phi.append(rr._f(r["phi"]))
+                v.append(val)
+                e.append(err)
+        if len(phi) >= 3:
+            data[math.sqrt(n)] = (np.array(phi), np.array(v), np.array(e))
+    return data
+
+
+def _fit_entry(fit) -> dict:
+    return {"phi_c": fit.phi_c, "phi_c_err": fit.phi_c_err, "nu": fit.nu, "nu_err": fit.nu_err,
+            "ratio": fit.ratio, "ratio_err": fit.ratio_err, "S": fit.quality, "n_terms": fit.n_terms,
+            "fixed": list(fit.fixed), "error_rule": fit.error_rule, "success": bool(fit.success)}
+
+
+def collapses(sizes: dict, n_boot: int = 50) -> dict:
+    out = {}
+    for name, quantity, col, ecol in COLLAPSES:
+        data = collapse_data(sizes, col, ecol)
+        if len(data) < 2:
+            out[name] = {"status": f"{len(data)} sizes with >= 3 points: a collapse needs 2"}
+            continue
+        entry = {"status": "ok", "sizes_L": sorted(data), "free": _fit_entry(fit_collapse(data, quantity,
+                                                                                          n_boot=n_boot))}
+        for cls, ex in CLASSES.items():
+            fix = {"nu": ex["nu"]} if quantity == "correlation_length" else {"nu": ex["nu"], "ratio": ex[quantity]}
+            entry[cls] = _fit_entry(fit_collapse(data, quantity, fix=fix, n_boot=n_boot))
+        sp, si = entry["2D percolation"]["S"], entry["2D Ising"]["S"]
+        entry["delta_S_ising_minus_percolation"] = si - sp
+        entry["prefers"] = "2D percolation" if sp < si else "2D Ising"
+        out[name] = entry
+    return out
+
+
+def extrapolations(sizes: dict) -> dict:
+    ok = [(n, f) for n, (_, f, _) in sizes.items() if f.get("status") == "ok"]
+    out = {"phi_c_N": {str(n): {"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"], "window": f["window"]}
+                       for n, f in ok}}
+    if len(ok) < 2:
+        out["status"] = f"{len(ok)} sizes with a phi_c: the extrapolation needs 2 (nu fixed) or 3 (nu free)"
+        return out
+    n = np.array([k for k, _ in ok], float)
+    pc = np.array([f["phi_c"] for _, f in ok])
+    pe = np.array([f["phi_c_err"] for _, f in ok])
+    lengths = {"sqrt_N": np.sqrt(n), "box_side": np.sqrt(np.pi * n / pc)}  # a = rms radius: <a²> = 1
+    for name, L in lengths.items():
+        fits = {}
+        runs = [("free", None)] if len(ok) >= 3 else []
+        runs += [("nu=4/3", 4.0 / 3.0), ("nu=1", 1.0)]
+        for label, nu in runs:
+            try:
+                e = extrapolate_phi_c(L, pc, pe, nu=nu, nu0=1.2)
+            except ValueError as err:
+                fits[label] = {"status": str(err)}
+                continue
+            fits[label] = {"status": "ok", "phi_c_inf": e.phi_c_inf, "phi_c_inf_err": e.phi_c_inf_err,
+                           "amplitude": e.c, "amplitude_err": e.c_err, "nu": e.nu,
+                           "nu_err": e.nu_err, "chi2_red": e.chi2_red}
+        out[name] = fits
+    out["status"] = "ok"
+    return out
+
+
+def write_table(out: Path, ext: dict, col: dict) -> str:
+    lines = ["| N | φ_c(N) | window |", "|---|---|---|"]
+    for n, f in ext["phi_c_N"].items():
+        lines.append(f"| {n} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['window'][0]:.4f}-{f['window'][1]:.4f} |")
+    if ext.get("status") != "ok":
+        lines += ["", f"φ_c∞: {ext.get('status')}"]
+    else:
+        lines += ["", "| L | fit | φ_c∞ | ν | χ²/dof |", "|---|---|---|---|---|"]
+        for name in ("sqrt_N", "box_side"):
+            for label, e in ext[name].items():
+                if e.get("status") == "ok":
+                    lines.append(f"| {name} | {label} | {e['phi_c_inf']:.4f} ± {e['phi_c_inf_err']:.4f} | "
+                                 f"{e['nu']:.2f} ± {e['nu_err']:.2f} | {e['chi2_red']:.2f} |")
+                else:
+                    lines.append(f"| {name} | {label} | {e.get('status')} | | |")
+    lines += ["", f"(paper: φ_c∞ ≈ {PAPER['phi_c_inf']}, ν ≈ {PAPER['nu']}, β/ν ≈ {PAPER['beta_over_nu']:.3f}, "
+              f"γ/ν ≈ {PAPER['gamma_over_nu']:.3f}, chosen by eye)", "",
+              "| collapse | exponents | φ_c∞ | ν | ratio (β/ν, γ/ν, or 1) | S (𝒩 terms) |", "|---|---|---|---|---|---|"]
+    for name, c in col.items():
+        if c.get("status") != "ok":
+            lines.append(f"| {name} | {c.get('status')} | | | | |")
+            continue
+        for which in ("free", "2D percolation", "2D Ising"):
+            f = c[which]
+            lines.append(f"| {name} | {which} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['nu']:.2f} ± "
+                         f"{f['nu_err']:.2f} | {f['ratio']:.3f} ± {f['ratio_err']:.3f} | {f['S']:.2f} ({f['n_terms']}) |")
+        lines.append(f"| {name} | prefers **{c['prefers']}** | S_Ising − S_perc = "
+                     f"{c['delta_S_ising_minus_percolation']:+.2f} | | | |")
+    text = "\n".join(lines) + "\n"
+    (out / "table.md").write_text(text)
+    return text
+
+
+def figures(out: Path, sizes: dict, ext: dict, col: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from analysis.figures import plot_fss_collapse
+    from analysis.scaling import CollapseFit
+
+    if ext["phi_c_N"]:
+        fig, ax = plt.subplots(figsize=(5, 4))
+        n = np.array([float(k) for k in ext["phi_c_N"]])
+        pc = np.array([v["phi_c"] for v in ext["phi_c_N"].values()])
+        pe = np.array([v["phi_c_err"] for v in ext["phi_c_N"].values()])
+        ax.errorbar(n ** -0.5, pc, pe, fmt="o", color="k", label="φ_c(N)")
+        e = ext.get("sqrt_N", {}).get("free") or ext.get("sqrt_N", {}).get("nu=4/3")
+        if e and e.get("status") == "ok":
+            x = np.linspace(0, n.min() ** -0.5 * 1.1, 50)
+            with np.errstate(divide="ignore"):
+                ax.plot(x, e["phi_c_inf"] + e["amplitude"] * x ** (1.0 / e["nu"]), "-",
+                        label=f"φ_c∞ = {e['phi_c_inf']:.4f}, ν = {e['nu']:.2f}")
+        ax.set_xlabel("1/√N"), ax.set_ylabel("φ_c"), ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "phi_c_L.png", dpi=120)
+        plt.close(fig)
+    for name, quantity, c_, e_ in COLLAPSES:
+        c = col.get(name, {})
+        if c.get("status") != "ok":
+            continue
+        f = c["free"]
+        fit = CollapseFit(f["phi_c"], f["phi_c_err"], f["nu"], f["nu_err"], f["ratio"], f["ratio_err"], f["S"],
+                          f["n_terms"], np.zeros((3, 3)), f["error_rule"], quantity, tuple(f["fixed"]), f["success"])
+        fig = plot_fss_collapse(collapse_data(sizes, c_, e_), quantity, fit)
+        fig.savefig(out / f"collapse_{name}.png", dpi=120)
+        plt.close(fig)
+
+
+def main(argv=None):
+    from jaxsusp.config import script_parser
+
+    args = script_parser(__doc__, [
+        ("results", {"nargs": "?", "default": str(ROOT / "results" / "rigidity")}),
+        ("--out", {"default": str(ROOT / "results" / "fss")}),
+        ("--family", {"default": FAMILY}),
+        ("--n-boot", {"type": int, "default": 50}),
+    ]).parse_args(argv)  # fmt: skip
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    sizes = sizes_of(Path(args.results), args.family)
+    ext, col = extrapolations(sizes), collapses(sizes, n_boot=args.n_boot)
+    (out / "fits.json").write_text(json.dumps({"family": args.family, "sizes": sorted(sizes),
+                                               "extrapolation": ext, "collapses": col, "paper": PAPER},
+                                              indent=1, default=float))
+    print(write_table(out, ext, col))
+    figures(out, sizes, ext, col)
+    print(f"wrote {out}/fits.json, table.md and figures ({len(sizes)} sizes: {sorted(sizes)})")
+    return ext, col
+
+
+if __name__ == "__main__":
+    main()

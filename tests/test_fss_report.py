@@ -1,0 +1,79 @@
+"""scripts/fss_report.py on campaign-style files of known scaling: three sizes generated from the exact
+finite-size forms of 2D percolation (φ_c∞ = 0.80, ν = 4/3, β/ν = 5/48, γ/ν = 43/24, with a χ peak that
+shifts as L^(−1/ν)): φ_c(N), the extrapolation, the collapses and the percolation-vs-Ising verdict."""
+
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+PHI_C, NU, BN, GN = 0.80, 4.0 / 3.0, 5.0 / 48.0, 43.0 / 24.0
+X0, WX = -0.2, 0.15  # the χ peak sits at x = (φ − φ_c∞) L^(1/ν) = X0: φ_c(L) = φ_c∞ + X0 L^(−1/ν)
+
+
+def _write_family(root: Path, rng, sizes=(500, 1000, 2000), n_samples=300):
+    (root / "series").mkdir(parents=True)
+    rows = []
+    for n in sizes:
+        L = math.sqrt(n)
+        for phi in np.arange(0.755, 0.8201, 0.005):
+            x = (phi - PHI_C) * L ** (1 / NU)
+            f = L**-BN * 1.2 / (1 + math.exp(-1.5 * x))
+            chi = L**GN * 0.004 * math.exp(-0.5 * ((x - X0) / WX) ** 2)
+            m = f + math.sqrt(chi / n) * rng.standard_normal(n_samples)
+            name = f"normal-0.2_sigma100_kn2000_n{n}_phi{phi:.4f}_seed0_rs0.6608"
+            with open(root / "series" / f"{name}.csv", "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(["strain", "f_rig", "f_rig_lfdem"])
+                w.writerows([[1 + 0.02 * k, v, v] for k, v in enumerate(m)])
+            c = n * np.var(m)
+            rows.append(dict(sizes="normal-0.2", sigma=100, kn=2000, n=n, phi=round(phi, 4), seed=0,
+                             radius_scale=0.6608, outcome="done", series=f"series/{name}.csv", f_rig=m.mean(),
+                             f_rig_err=m.std() / math.sqrt(n_samples), chi=c, chi_err=c * math.sqrt(2 / n_samples),
+                             n_snapshots=n_samples, n_independent=n_samples, cpu_seconds=1.0))
+    with open(root / "points.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
+    import fss_report
+
+    _write_family(tmp_path / "rig", np.random.default_rng(3))
+    ext, col = fss_report.main([str(tmp_path / "rig"), "--out", str(tmp_path / "fss"), "--n-boot", "4"])
+    # φ_c(N): the χ maximum of each size, where the exact form puts it
+    for n, f in ext["phi_c_N"].items():
+        truth = PHI_C + X0 * math.sqrt(float(n)) ** (-1 / NU)
+        assert abs(f["phi_c"] - truth) < max(4 * f["phi_c_err"], 0.002), (n, f, truth)
+    e = ext["sqrt_N"]["nu=4/3"]
+    assert e["status"] == "ok" and abs(e["phi_c_inf"] - PHI_C) < max(4 * e["phi_c_inf_err"], 0.003)
+    assert "free" in ext["sqrt_N"] and "box_side" in ext
+    # collapses: the free fit finds the exponents, and the true class collapses better than Ising
+    chi = col["chi"]
+    assert chi["status"] == "ok" and abs(chi["free"]["ratio"] - GN) < 0.25 and abs(chi["free"]["nu"] - NU) < 0.35
+    assert chi["prefers"] == "2D percolation" and chi["delta_S_ising_minus_percolation"] > 0
+    assert col["f_rig"]["status"] == "ok" and abs(col["f_rig"]["2D percolation"]["phi_c"] - PHI_C) < 0.01
+    assert col["xi_gr"]["status"].startswith("0 sizes")  # no pairs files here: said, not faked
+    out = json.loads((tmp_path / "fss" / "fits.json").read_text())
+    assert out["sizes"] == [500, 1000, 2000]
+    assert (tmp_path / "fss" / "collapse_chi.png").exists() and (tmp_path / "fss" / "phi_c_L.png").exists()
+    assert "prefers" in (tmp_path / "fss" / "table.md").read_text()
+
+
+def test_fss_report_with_one_size_says_what_is_missing(tmp_path):
+    import fss_report
+
+    _write_family(tmp_path / "rig", np.random.default_rng(4), sizes=(1000,), n_samples=50)
+    ext, col = fss_report.main([str(tmp_path / "rig"), "--out", str(tmp_path / "fss"), "--n-boot", "2"])
+    assert "needs 2" in ext["status"] and all("needs 2" in c["status"] for c in col.values())
+    assert (tmp_path / "fss" / "table.md").exists()
+    with pytest.raises(SystemExit):
+        fss_report.main(["--n-boot", "x"])
