@@ -45,6 +45,7 @@ __all__ = [
     "block_histogram",
     "correlation_length",
     "correlation_length_from_histogram",
+    "kdtree_pairs",
     "pair_correlation",
     "pair_correlation_from_histogram",
     "pair_distances",
@@ -147,6 +148,28 @@ def pair_distances(points, box: Box, *, chunk_pairs: int = DEFAULT_CHUNK_PAIRS):
         upper = jj > ii
         ib, jb = np.broadcast_arrays(ii, jj)
         yield ib[upper], jb[upper], d[upper]
+
+
+def kdtree_pairs(positions, radii, box: Box, h_cut: float, skin: float) -> set[tuple[int, int]]:
+    """Every pair i < j with r_ij < (a_i + a_j)(1 + h_cut/2) + skin in the Lees-Edwards ``box``, by scipy's
+    KD-tree over the 5 × 3 images of the sliding-brick lattice: an oracle for neighbour lists that shares
+    nothing with jaxsusp's cell list (exact while the cutoff is below min(lx, ly)/2)."""
+    from scipy.spatial import cKDTree
+
+    pos, rad = np.asarray(positions, dtype=np.float64), np.asarray(radii, dtype=np.float64)
+    n = len(pos)
+    s = (float(box.strain) * float(box.ly)) % float(box.lx)
+    shifts = np.array([(kx * float(box.lx) + ky * s, ky * float(box.ly)) for ky in (-1, 0, 1) for kx in (-2, -1, 0, 1, 2)])
+    images = (pos[None] + shifts[:, None]).reshape(-1, 2)
+    owner = np.tile(np.arange(n), len(shifts))
+    out = set()
+    for i, hits in enumerate(cKDTree(images).query_ball_point(pos, 2 * rad.max() * (1 + h_cut / 2) + skin)):
+        hits = np.asarray(hits, dtype=int)
+        j = owner[hits]
+        r = np.linalg.norm(images[hits] - pos[i], axis=-1)
+        keep = (j > i) & (r < (rad[i] + rad[j]) * (1 + h_cut / 2) + skin)
+        out.update((i, int(jj)) for jj in j[keep])
+    return out
 
 
 def _histograms(points, box, edges, values=None, chunk_pairs=DEFAULT_CHUNK_PAIRS):

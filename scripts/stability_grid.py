@@ -47,6 +47,8 @@ from jaxsusp import Scene, run
 from jaxsusp import sizes as jsizes
 from jaxsusp.config import command_parser
 
+from analysis.structure import kdtree_pairs
+
 ROOT = Path(__file__).resolve().parents[1]
 PHIS = [0.40, 0.60, 0.70, 0.76, 0.80, 0.82, 0.84, 0.86]
 SIGMAS = [1.0, 10.0, 100.0, 1000.0]
@@ -260,26 +262,6 @@ def cmd_list(args):
         print(c["cell"])
 
 
-def _kdtree_pairs(pos, rad, box, h_cut: float, skin: float) -> set:
-    """Every pair i < j with r_ij < (a_i + a_j)(1 + h_cut/2) + skin, by a KD-tree over the 5 × 3 Lees-Edwards
-    images (independent of jaxsusp's cell list)."""
-    from scipy.spatial import cKDTree
-
-    n = len(pos)
-    s = (float(box.strain) * float(box.ly)) % float(box.lx)
-    shifts = np.array([(kx * float(box.lx) + ky * s, ky * float(box.ly)) for ky in (-1, 0, 1) for kx in (-2, -1, 0, 1, 2)])
-    images = (pos[None] + shifts[:, None]).reshape(-1, 2)
-    owner = np.tile(np.arange(n), len(shifts))
-    out = set()
-    for i, hits in enumerate(cKDTree(images).query_ball_point(pos, 2 * rad.max() * (1 + h_cut / 2) + skin)):
-        hits = np.asarray(hits, dtype=int)
-        j = owner[hits]
-        r = np.linalg.norm(images[hits] - pos[i], axis=-1)
-        keep = (j > i) & (r < (rad[i] + rad[j]) * (1 + h_cut / 2) + skin)
-        out.update((i, int(jj)) for jj in j[keep])
-    return out
-
-
 def cmd_big(args):
     import h5py
     import jax.numpy as jnp
@@ -310,8 +292,8 @@ def cmd_big(args):
     m = np.asarray(state.nlist.mask)
     have = set(zip(np.asarray(state.nlist.i)[m].tolist(), np.asarray(state.nlist.j)[m].tolist()))
     pos, rad = np.asarray(state.positions), np.asarray(state.radii)
-    need = _kdtree_pairs(pos, rad, state.box, spec.h_cut, 0.0)  # within the cutoff now: must all be listed
-    ref = _kdtree_pairs(np.asarray(state.nlist.reference), rad,
+    need = kdtree_pairs(pos, rad, state.box, spec.h_cut, 0.0)  # within the cutoff now: must all be listed
+    ref = kdtree_pairs(np.asarray(state.nlist.reference), rad,
                         state.box._replace(strain=state.nlist.reference_strain), spec.h_cut, spec.skin)
     out = {
         "scene": json.loads(sc.to_json()), "strain": float(strain[-1]), "steps": int(strain.size),

@@ -7,6 +7,8 @@ import jax.numpy as jnp
 from jaxsusp import neighbours as nb
 from jaxsusp import sizes
 from jaxsusp.lees_edwards import Box, box_for_phi, minimum_image, wrap
+
+from analysis.structure import kdtree_pairs
 from jaxsusp.packing import random_packing
 
 STRAINS = [0.0, 0.3, 0.5, 0.99, 7.3]
@@ -25,27 +27,6 @@ def brute_pairs(pos, rad, box, h_cut, skin):
         rc = (rad[i] + rad[i + 1 :]) * (1 + h_cut / 2) + skin
         for j in np.nonzero(r < rc)[0]:
             out.add((i, i + 1 + int(j)))
-    return out
-
-
-def kdtree_pairs(pos, rad, box, h_cut, skin):
-    """Same set as brute_pairs via scipy's KD-tree over the 5 x 3 replicated images (fast oracle)."""
-    from scipy.spatial import cKDTree
-
-    n = len(pos)
-    s = (box.strain * box.ly) % box.lx
-    shifts = np.array([(kx * box.lx + ky * s, ky * box.ly) for ky in (-1, 0, 1) for kx in (-2, -1, 0, 1, 2)])
-    images = (pos[None, :, :] + shifts[:, None, :]).reshape(-1, 2)
-    owner = np.tile(np.arange(n), len(shifts))
-    rmax = 2 * rad.max() * (1 + h_cut / 2) + skin
-    tree = cKDTree(images)
-    out = set()
-    for i, hits in enumerate(tree.query_ball_point(pos, rmax)):
-        hits = np.asarray(hits, dtype=int)
-        j = owner[hits]
-        r = np.linalg.norm(images[hits] - pos[i], axis=-1)
-        keep = (j > i) & (r < (rad[i] + rad[j]) * (1 + h_cut / 2) + skin)
-        out.update((i, int(jj)) for jj in j[keep])
     return out
 
 
