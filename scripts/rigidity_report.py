@@ -236,6 +236,27 @@ def label(key: str) -> str:
     return parts[0] + (f" ({', '.join(extra)})" if extra else "")
 
 
+PAPER_MP = {"lognormal-0.448|sigma=100": (0.8231, 0.0012, 2.03, 0.04)}  # Fig. 3b: φ_J, its error, b, its error
+
+
+def _maron_pierce(pts):
+    """η_r = (1 − φ/φ_J)^(−b) (A = 1, weighted by the η_r errors; Gauss-Newton errors scaled by χ²/dof when
+    it exceeds 1) over the curve's finished points."""
+    ok = [(r, s) for r, s in pts if s is not None and _f(r.get("eta_r")) > 0 and _f(r.get("eta_r_err")) > 0]
+    if len(ok) < 4:
+        return {"status": f"{len(ok)} points with eta_r: too few"}
+    from analysis.rheology import fit_maron_pierce
+
+    phi = np.array([_f(r["phi"]) for r, _ in ok])
+    eta = np.array([_f(r["eta_r"]) for r, _ in ok])
+    err = np.array([_f(r["eta_r_err"]) for r, _ in ok])
+    f = fit_maron_pierce(phi, eta, err)
+    inflate = math.sqrt(max(float(f.chi2_red), 1.0))
+    return {"status": "ok", "phi_J": float(f.phi_J), "phi_J_err": float(f.phi_J_err) * inflate, "b": float(f.b),
+            "b_err": float(f.b_err) * inflate, "chi2_red": float(f.chi2_red), "n_points": len(ok),
+            "phi_range": [float(phi.min()), float(phi.max())]}
+
+
 def _twin_of(key):
     sizes = key.split("|", 1)[0]
     return None if sizes.startswith("bidisperse-") else key.replace(sizes, "bidisperse-" + sizes, 1)
@@ -255,6 +276,7 @@ def report(results: Path):
             "gamma_below": _gamma(pts, fit),
             "cpu_hours": sum(_f(r["cpu_seconds"]) for r, _ in pts) / 3600.0,
             "xi": _xi(results, pts),
+            "maron_pierce": _maron_pierce(pts),
             "chi_max_rel_err": max((_f(r["chi_err"]) / _f(r["chi"]) for r, s in pts if s is not None and _f(r["chi"]) > 0),
                                    default=float("nan")),
         }
@@ -329,6 +351,16 @@ def write_table(results, curves, fits):
                 out.append(f"| {k.split('|')[0]} | {phi} | {z['f_rig']:+.2f} | {z['chi']:+.2f} |")
             if "delta_phi_c" in c:
                 out.append(f"| {k.split('|')[0]} | Δφ_c = {c['delta_phi_c']:+.4f} | {c['delta_phi_c_sigma']:+.2f} σ | |")
+    out += ["", "| curve | Maron-Pierce φ_J (A = 1) | b | χ²/dof | points (φ range) | paper (Fig. 3) |", "|---|---|---|---|---|---|"]
+    for k, f in fits.items():
+        mp = f.get("maron_pierce", {})
+        pap = PAPER_MP.get("|".join(k.split("|")[:2]))
+        ptxt = f"{pap[0]} ± {pap[1]}, b = {pap[2]} ± {pap[3]}" if pap else ""
+        if mp.get("status") == "ok":
+            out.append(f"| {k} | {mp['phi_J']:.4f} ± {mp['phi_J_err']:.4f} | {mp['b']:.2f} ± {mp['b_err']:.2f} | "
+                       f"{mp['chi2_red']:.1f} | {mp['n_points']} ({mp['phi_range'][0]:.3f}-{mp['phi_range'][1]:.4f}) | {ptxt} |")
+        else:
+            out.append(f"| {k} | {mp.get('status')} | | | | {ptxt} |")
     xs = [(k, f["xi"]) for k, f in fits.items() if f.get("xi")]
     if xs:
         out += ["", "| curve | φ | ξ, finite rigid clusters (2nd moment) | ξ, g(r) tail at g − 1 = 0.01 (± τ_int / "

@@ -120,7 +120,8 @@ def test_report_from_committed_style_files(tmp_path):
                          f_rig_lfdem_err=0.01, cpu_seconds=3600, strain_from=1, strain_to=9, n_snapshots=400,
                          n_independent=400, f_rig_incl=m.mean(), f_rig_incl_err=0.01, chi_eq13=1, z=3, z_err=0.01,
                          sliding_fraction=0.2, sliding_fraction_err=0.01, largest_cluster=0.3,
-                         largest_cluster_err=0.01, eta_r=500, eta_r_err=10))
+                         largest_cluster_err=0.01, eta_r=(1 - phi / 0.83) ** -2.0,
+                         eta_r_err=0.02 * (1 - phi / 0.83) ** -2.0))
     with open(tmp_path / "points.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -143,6 +144,8 @@ def test_report_from_committed_style_files(tmp_path):
     assert abs(xi["xi_gr"] - np.log(0.01 / 0.8) / -0.3) < 4 * xi["xi_gr_err"] and xi["xi_gr_window"][0] == 4.25
     assert "xi_gr" not in f["xi"].get("0.7800", {}) and (tmp_path / "xi.png").exists()
     assert "ξ, g(r) tail" in (tmp_path / "table.md").read_text()
+    mp = f["maron_pierce"]  # the rheology of the same points: η_r = (1 − φ/0.83)^−2 exactly
+    assert mp["status"] == "ok" and mp["phi_J"] == pytest.approx(0.83, abs=1e-4) and mp["b"] == pytest.approx(2.0, abs=1e-2)
     assert f["phi_c"]["status"] == "ok" and abs(f["phi_c"]["phi_c"] - 0.80) < 0.004
     assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
     assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
