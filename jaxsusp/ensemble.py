@@ -28,6 +28,8 @@ dropped from the batch when at most half of it is still running.
 
 from __future__ import annotations
 
+import json
+
 import math
 import sys
 import time
@@ -53,7 +55,7 @@ from .dynamics import (
     _refresh,
     stack_records,
 )
-from .runner import (RunResult, _check_jam, _check_overlap_max, _JamWatch, _outcome, _grow_for_overflow, _init_member, _OverlapWatch, _overlap_hint, _snapshot, _summarise,
+from .runner import (RunResult, _recovery_log, _check_jam, _check_overlap_max, _JamWatch, _outcome, _grow_for_overflow, _init_member, _OverlapWatch, _overlap_hint, _snapshot, _summarise,
                      _write_atomic, run)
 from .scene import Scene
 
@@ -182,6 +184,7 @@ class _Member:
     failed: str | None = None
     written: bool = False
     jammed: float | None = None  # strain at which the member shear-jammed
+    growth: list | None = None  # pair-list capacity growths (shared capacity: the same events for all members)
 
 
 def _stack(trees):
@@ -339,6 +342,8 @@ def run_ensemble(
                     ref = f["checkpoint"].attrs.get("jam_ref_rate")
             jams.append(_JamWatch(jam_ratio if sc.sigma is not None else 0.0, jam_strain, ref))
 
+        for mem in members:  # capacity growths logged so far (a resumed file keeps its history)
+            mem.growth = _recovery_log(mem.path, "capacity_growth") if resume else []
         # fresh files: initial snapshot + checkpoint (as run() does)
         for mem, st, pr in zip(members, states, params):
             if not mem.path.exists():
@@ -372,8 +377,13 @@ def run_ensemble(
                 if tries > 4:
                     raise RuntimeError(f"ensemble: unrecoverable errors {[repr(ErrorCode(int(e))) for e in errs]}")
                 if np.any(errs & int(ErrorCode.PAIR_OVERFLOW)):
+                    cap = spec.capacity
                     spec, start = _grow_for_overflow(spec, start, batched=True)
                     model = replace(model, spec=spec)
+                    for b, k in enumerate(batch):  # the chunk is redone from its start: no pair dropped
+                        members[k].growth.append({"step": int(np.asarray(start.step)[b]),
+                                                  "strain": float(np.asarray(start.box.strain)[b]),
+                                                  "capacity_from": cap, "capacity_to": spec.capacity})
                 cg_bad = (errs & int(ErrorCode.CG_NOT_CONVERGED)) > 0
                 if np.any(cg_bad):
                     scale = jnp.asarray(np.where(cg_bad, 0.5, 1.0), dtype)
@@ -402,7 +412,7 @@ def run_ensemble(
                     # the last good state and the rows before it stay readable, marked failed
                     _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, _take(start, b), spec,
                                   {"next_snapshot": mem.next_snap, "outcome": "failed", "failure": mem.failed,
-                                   "jam_ref_rate": jams[k].ref})
+                                   "jam_ref_rate": jams[k].ref, "capacity_growth": json.dumps(mem.growth)})
                     mem.rows, mem.snaps = [], []
                     warnings.warn(f"ensemble member {k} ({mem.path}): {mem.failed}; it is stopped (outcome 'failed' "
                                   "in its file), the others go on", RuntimeWarning, stacklevel=2)
@@ -424,7 +434,8 @@ def run_ensemble(
                     while mem.next_snap <= s_now:
                         mem.next_snap += snapshot_interval
                 if write_all or ended:
-                    meta = {"next_snapshot": mem.next_snap, "jam_ref_rate": jams[k].ref}
+                    meta = {"next_snapshot": mem.next_snap, "jam_ref_rate": jams[k].ref,
+                            "capacity_growth": json.dumps(mem.growth)}
                     if mem.jammed is not None:
                         meta.update(outcome="jammed", jammed_strain=mem.jammed)
                     _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, st, spec, meta)

@@ -1,5 +1,7 @@
 """Ensembles: vmapped and sharded members reproduce single runs; freezing, compaction, overflow, resume."""
 
+import json
+
 import os
 import subprocess
 import sys
@@ -103,20 +105,26 @@ def test_ensemble_overflow_is_recovered_for_all_members(tmp_path, monkeypatch):
 
     real = nb.allocate
 
-    def tiny(*a, **k):
+    def exact(*a, **k):  # a list with no headroom: the first rebuild that finds one more pair overflows
         spec, nl = real(*a, **k)
-        spec = spec.__class__(**{**spec.__dict__, "capacity": 256})
-        return nb.rebuild(spec, nl.reference, jnp.asarray(a[1]), a[2])
+        spec = spec.__class__(**{**spec.__dict__, "capacity": int(nl.count)})
+        return spec, nb.build(spec, nl.reference, jnp.asarray(a[1]), a[2])
 
-    monkeypatch.setattr(runner.nb, "allocate", tiny)
-    base = dict(n=100, phi=0.8, sigma=100.0)
+    monkeypatch.setattr(runner.nb, "allocate", exact)
+    base = dict(n=100, phi=0.8, sigma=100.0, skin=0.05)  # small skin: frequent rebuilds
     scenes = [Scene(**base, seed=1), Scene(**{**base, "seed": 1, "sigma": 20.0})]
-    res = run_ensemble(scenes, 0.005, [tmp_path / "a.h5", tmp_path / "b.h5"], chunk=20, checkpoint_interval=0.0)
+    res = run_ensemble(scenes, 0.05, [tmp_path / "a.h5", tmp_path / "b.h5"], chunk=20, checkpoint_interval=0.0)
+    caps = []
     for r in res:
         with h5py.File(r.path) as f:
             assert f["rheology/strain"].shape[0] == r.n_steps
             assert np.all(f["rheology/errors"][()] & int(ErrorCode.PAIR_OVERFLOW) == 0)
-            assert f["checkpoint/.stretch"].shape[0] > 256
+            growth = json.loads(f["checkpoint"].attrs["capacity_growth"])  # logged, as run() logs it
+            # the chunk overflowed, was grown and redone: each growth to a larger list, ending at the file's list
+            assert growth and all(g["capacity_to"] > g["capacity_from"] and g["strain"] >= 0 for g in growth)
+            assert growth[-1]["capacity_to"] == f["checkpoint/.stretch"].shape[0]
+            caps.append([(g["capacity_from"], g["capacity_to"]) for g in growth])
+    assert caps[0] == caps[1]  # one capacity for all members: the same events in every file
 
 
 @pytest.mark.parametrize(
