@@ -378,30 +378,42 @@ def write_table(results, curves, fits):
     print("\n".join(out))
 
 
+MIN_FIGURE_POINTS = 4  # curves with fewer finished points (setting checks, partial passes) stay out of figures
+
+
+def _scene_of(key: str) -> str:
+    """The poly-twin pair a curve belongs to (its key with the twin's ``bidisperse-`` prefix removed)."""
+    return key.replace("bidisperse-", "", 1)
+
+
 def figures(results, curves, fits):
+    """``f_rig_chi.png`` (Figs. 4-5 style): one column per scene, poly and twin overlaid, f_rig above (LF-DEM-
+    style labels dashed; inset: log-log f_rig against φ − φ_c above φ_c) and χ with its fitted parabola and φ_c
+    below; ``master.png`` (Fig. 6 style): every curve against φ − φ_c."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    shown = [k for k, pts in curves.items() if sum(s is not None for _, s in pts) >= MIN_FIGURE_POINTS]
+    scenes = list(dict.fromkeys(_scene_of(k) for k in shown))
+    ncol = max(len(scenes), 1)
+    fig, axes = plt.subplots(2, ncol, figsize=(4.6 * ncol, 7.6), squeeze=False)
     fig3, a3 = plt.subplots(1, 2, figsize=(11, 4.2))
-    for k, (key, pts) in enumerate(curves.items()):
-        ok = [(r, s) for r, s in pts if s is not None]
-        if not ok:
-            continue
-        c = f"C{k}"
-        lab = label(key)
+    for k, key in enumerate(shown):
+        ok = [(r, s) for r, s in curves[key] if s is not None]
+        col = scenes.index(_scene_of(key))
+        a1, a2 = axes[0, col], axes[1, col]
+        c = "C1" if key.startswith("bidisperse-") else "C0"
+        lab = "twin (bidisperse)" if key.startswith("bidisperse-") else "polydisperse"
         phi = np.array([_f(r["phi"]) for r, _ in ok])
-        for col, ls, suffix in (("f_rig", "-", ""), ("f_rig_lfdem", "--", " (LF-DEM-style labels)")):
-            f = np.array([_f(r[col]) for r, _ in ok])
-            fe = np.array([_f(r[col + "_err"]) for r, _ in ok])
-            a1.errorbar(phi, f, fe, fmt="o" + ls, color=c, mfc="white" if ls == "--" else c, label=lab + suffix, ms=4)
+        for colname, ls, suffix in (("f_rig", "-", ""), ("f_rig_lfdem", "--", ", LF-DEM-style labels")):
+            f = np.array([_f(r[colname]) for r, _ in ok])
+            fe = np.array([_f(r[colname + "_err"]) for r, _ in ok])
+            a1.errorbar(phi, f, fe, fmt="o" + ls, color=c, mfc="white" if ls == "--" else c, label=lab + suffix, ms=3.5)
         chi = np.array([_f(r["chi"]) for r, _ in ok])
         ce = np.array([_f(r["chi_err"]) for r, _ in ok])
-        a2.errorbar(phi, chi, ce, fmt="o", color=c, label=lab, ms=4)
-        a2.errorbar(phi, [_f(r["chi_lfdem"]) for r, _ in ok], [_f(r["chi_lfdem_err"]) for r, _ in ok], fmt="o--",
-                    color=c, mfc="white", ms=4, label=lab + " (LF-DEM-style labels)")
+        a2.errorbar(phi, chi, ce, fmt="o", color=c, label=lab, ms=3.5)
         p = fits[key]["phi_c"]
         if p.get("status") == "ok":
             class _CP:  # the parabola from the stored coefficients
@@ -409,15 +421,35 @@ def figures(results, curves, fits):
             x = np.linspace(p["window"][0], p["window"][1], 50)
             a2.plot(x, np.exp(log_chi_parabola(_CP, x)), "-", color=c)
             a2.axvline(p["phi_c"], color=c, ls=":")
+            a2.text(0.02, 0.95 - 0.07 * key.startswith("bidisperse-"), f"φ_c = {p['phi_c']:.4f} ± {p['phi_c_err']:.4f}",
+                    color=c, transform=a2.transAxes, fontsize=7, va="top")
+            above = phi > p["phi_c"]
+            if above.sum() >= 2:
+                from matplotlib.ticker import LogLocator, NullFormatter
+
+                ins = a1.inset_axes([0.2, 0.5, 0.34, 0.34]) if not hasattr(a1, "_ins") else a1._ins
+                a1._ins = ins
+                f = np.array([_f(r["f_rig"]) for r, _ in ok])
+                ins.loglog(phi[above] - p["phi_c"], f[above], "o", color=c, ms=3)
+                ins.set_xlabel("φ − φ_c", fontsize=6, labelpad=1), ins.set_ylabel("f_rig", fontsize=6, labelpad=1)
+                for axis in (ins.xaxis, ins.yaxis):
+                    axis.set_major_locator(LogLocator(base=10, numticks=3))
+                    axis.set_minor_formatter(NullFormatter())
+                ins.tick_params(labelsize=5)
             a3[0].errorbar(phi - p["phi_c"], [_f(r["f_rig"]) for r, _ in ok], [_f(r["f_rig_err"]) for r, _ in ok],
-                           fmt="o", color=c, label=lab, ms=4)
-            a3[1].errorbar(phi - p["phi_c"], chi, ce, fmt="o", color=c, label=lab, ms=4)
-    a1.set_xlabel("φ"), a1.set_ylabel("f_rig (boundary rule)"), a1.legend(fontsize=7)
-    a2.set_xlabel("φ"), a2.set_ylabel("χ = N Var(m)"), a2.set_yscale("log"), a2.legend(fontsize=7)
+                           fmt="o", color=f"C{k}", label=label(key), ms=4)
+            a3[1].errorbar(phi - p["phi_c"], chi, ce, fmt="o", color=f"C{k}", label=label(key), ms=4)
+    for col, scene in enumerate(scenes):
+        a1, a2 = axes[0, col], axes[1, col]
+        a1.set_title(label(scene), fontsize=8)
+        a1.set_xlabel("φ"), a1.set_ylabel("f_rig (boundary rule)"), a1.legend(fontsize=6, loc="lower right")
+        a2.set_xlabel("φ"), a2.set_ylabel("χ = N Var(m)"), a2.set_yscale("log"), a2.legend(fontsize=6, loc="lower right")
     fig.tight_layout()
-    fig.savefig(results / "f_rig_chi.png", dpi=120)
+    fig.savefig(results / "f_rig_chi.png", dpi=110)
     for ax, name in zip(a3, ("f_rig", "χ")):
-        ax.set_xlabel("φ − φ_c"), ax.set_ylabel(name), ax.legend(fontsize=7)
+        ax.set_xlabel("φ − φ_c"), ax.set_ylabel(name)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6)
     a3[1].set_yscale("log")
     fig3.tight_layout()
     fig3.savefig(results / "master.png", dpi=120)
