@@ -22,14 +22,14 @@ print(PERCOLATION_2D)"""),
 ("code", """import time
 t = time.perf_counter()
 order = site_percolation_dataset(sizes, p, n_samples, quantity="order", seed=1)
-fit = fit_collapse(order, "order", error_rule="curvature")
+fit = fit_collapse(order, "order", n_boot=20)  # default error: bootstrap of global refits (calibrated)
 print(f"order parameter: p_c = {fit.phi_c:.4f} ± {fit.phi_c_err:.4f}  (exact 0.5927)")
 print(f"                 nu  = {fit.nu:.3f} ± {fit.nu_err:.3f}      (exact 1.333)")
 print(f"                 beta/nu = {fit.ratio:.3f} ± {fit.ratio_err:.3f} (exact 0.104)")
 print(f"                 S = {fit.quality:.2f}; {time.perf_counter() - t:.0f} s")"""),
 ("code", """t = time.perf_counter()
 chi = site_percolation_dataset(sizes, p, n_samples, quantity="susceptibility", seed=2)
-fit_chi = fit_collapse(chi, "susceptibility", error_rule="curvature")
+fit_chi = fit_collapse(chi, "susceptibility", n_boot=20)
 print(f"susceptibility: p_c = {fit_chi.phi_c:.4f} ± {fit_chi.phi_c_err:.4f}, nu = {fit_chi.nu:.3f} ± {fit_chi.nu_err:.3f}, "
       f"gamma/nu = {fit_chi.ratio:.3f} ± {fit_chi.ratio_err:.3f} (exact 1.792); S = {fit_chi.quality:.2f}; "
       f"{time.perf_counter() - t:.0f} s")"""),
@@ -40,7 +40,9 @@ fig = plot_fss_collapse(order, "order", fit, path="fss_percolation_order.png")
 print("figure written: fss_percolation_order.png")"""),
 ("markdown", """Reading: the finite sizes bias β/ν upwards at these L (corrections to scaling); ν and p_c are
 recovered within about one error bar. In the paper's range of sizes (L = √1000 … √8000) φ_c and β/ν are
-strongly correlated, so fixing ν or using the bootstrap error rule is advisable there."""),
+strongly correlated. The errors are the default rule's (a bootstrap of global refits, scaled by
+max(S_min, 1)): on site percolation its 68 % interval for p_c covered the exact value in 81 ± 10 % of data
+sets, the curvature rule's in 31 % (RESULTS.md, "Coverage of the collapse-fit errors")."""),
 ]
 nb = {"cells": [], "metadata": {"kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
       "language_info": {"name": "python", "version": "3.11"}}, "nbformat": 4, "nbformat_minor": 5}
