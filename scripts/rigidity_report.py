@@ -81,8 +81,9 @@ _CHI_OF = {"chi": "f_rig", "chi_lfdem": "f_rig_lfdem", "chi_nosliding": "f_rig_n
 def _pool(entries):
     """One (row, series) per φ: runs of other seeds at the same φ are pooled. The series are concatenated
     (χ = N Var(m) over every snapshot of every seed: the ensemble's fluctuation, between-seed spread
-    included); each value with an error becomes the snapshot-weighted mean with the errors combined
-    as independent, and χ is recomputed from the pooled series (its error combined the same way)."""
+    included); each value with an error becomes the snapshot-weighted mean, its error the larger of the
+    runs' errors combined as independent and the between-run scatter s/√k, and χ is recomputed from the
+    pooled series (its error the same rule)."""
     done = [(r, s) for r, s in entries if s is not None]
     if len(entries) == 1 or len(done) < 2:
         return done[0] if done else entries[0]
@@ -94,11 +95,15 @@ def _pool(entries):
     row["n_snapshots"] = str(int(sum(_f(r["n_snapshots"]) for r in rows)))
     for col in ("n_independent", "cpu_seconds"):
         row[col] = str(sum(_f(r[col]) for r in rows))
+    k = len(rows)
     for col in rows[0]:
         if col.endswith("_err") and col[:-4] in rows[0]:
             v = np.array([_f(r[col[:-4]]) for r in rows])
             e = np.array([_f(r[col]) for r in rows])
-            row[col[:-4]], row[col] = str(float(np.sum(w * v))), str(float(np.sqrt(np.sum((w * e) ** 2))))
+            # the larger of the runs' own errors combined and the scatter between the runs: near φ_c a run's
+            # τ_int error under-states the scatter of independent runs (≈ 1.6 ×, BENCHMARKS.md)
+            between = float(np.std(v, ddof=1) / math.sqrt(k))
+            row[col[:-4]], row[col] = str(float(np.sum(w * v))), str(max(float(np.sqrt(np.sum((w * e) ** 2))), between))
     common = set.intersection(*(set(s) for _, s in done))  # series written before a column existed lack it
     ser = {k: np.concatenate([s[k] for _, s in done]) for k in done[0][1] if k in common}
     n = int(_f(row["n"]))

@@ -183,7 +183,13 @@ def test_runs_of_other_seeds_at_one_phi_are_pooled():
     row, ser = rigidity_report._pool([(ra, {"f_rig": a}), (rb, {"f_rig": b})])
     assert row["seed"] == "0+1" and row["n_snapshots"] == "400" and float(row["cpu_seconds"]) == 200  # an integer count
     assert float(row["f_rig"]) == pytest.approx(0.25 * a.mean() + 0.75 * b.mean())
-    assert float(row["f_rig_err"]) == pytest.approx(np.hypot(0.25 * 0.01, 0.75 * 0.02))
+    # the larger of the combined errors and the between-seed scatter (here the scatter: means 0.3 and 0.4)
+    assert float(row["f_rig_err"]) == pytest.approx(max(np.hypot(0.25 * 0.01, 0.75 * 0.02),
+                                                        np.std([a.mean(), b.mean()], ddof=1) / np.sqrt(2)))
+    assert float(row["f_rig_err"]) > np.hypot(0.25 * 0.01, 0.75 * 0.02)
+    rc = dict(rb, f_rig=str(a.mean() + 1e-4))  # two agreeing seeds: the combined errors stand
+    assert float(rigidity_report._pool([(ra, {"f_rig": a}), (rc, {"f_rig": b})])[0]["f_rig_err"]) == \
+        pytest.approx(np.hypot(0.25 * 0.01, 0.75 * 0.02))
     pooled = np.concatenate([a, b])
     assert ser["f_rig"].size == 400 and float(row["chi"]) == pytest.approx(1000 * np.var(pooled))
     assert float(row["chi"]) > 1000 * max(np.var(a), np.var(b))  # the between-seed spread is part of χ
