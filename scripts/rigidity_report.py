@@ -262,6 +262,34 @@ def _maron_pierce(pts):
             "phi_range": [float(phi.min()), float(phi.max())]}
 
 
+def transient_check(curves) -> dict:
+    """Is discarding strain < 1 enough? For every finished point, the first and second halves of its steady
+    window compared in f_rig and Z (τ_int errors of each half): z = (first − second)/combined error. A
+    transient left in the window shows as z of one sign (e.g. Z still rising: z < 0 everywhere)."""
+    from analysis.critical import autocorrelation_time
+
+    zs = {"f_rig": [], "z": []}
+    for pts in curves.values():
+        for r, s in pts:
+            if s is None or "n_contacts" not in s or s["strain"].size < 20:
+                continue
+            n = int(_f(r["n"]))
+            mid = s["strain"].size // 2
+            for name, x in (("f_rig", s["f_rig"]), ("z", 2.0 * s["n_contacts"] / n)):
+                a, b = x[:mid], x[mid:]
+                ea, eb = autocorrelation_time(a).err_mean, autocorrelation_time(b).err_mean
+                if ea > 0 and eb > 0:
+                    zs[name].append((a.mean() - b.mean()) / math.hypot(ea, eb))
+    out = {}
+    for name, z in zs.items():
+        z = np.array(z)
+        if z.size:
+            out[name] = {"n_points": int(z.size), "mean_z": float(z.mean()), "mean_z_err": float(1 / math.sqrt(z.size)),
+                         "rms_z": float(np.sqrt(np.mean(z**2))), "frac_abs_z_gt_2": float(np.mean(np.abs(z) > 2)),
+                         "max_abs_z": float(np.abs(z).max())}
+    return out
+
+
 def _twin_of(key):
     sizes = key.split("|", 1)[0]
     return None if sizes.startswith("bidisperse-") else key.replace(sizes, "bidisperse-" + sizes, 1)
@@ -311,8 +339,9 @@ def report(results: Path):
         fits[key]["poly_vs_twin"] = comp
     public = {k: dict(v, xi={p: {c: x for c, x in e.items() if not c.startswith("_")} for p, e in v["xi"].items()})
               for k, v in fits.items()}
+    tc = public["transient_check"] = transient_check(curves)
     (results / "fits.json").write_text(json.dumps(public, indent=1, default=float))
-    write_table(results, curves, fits)
+    write_table(results, curves, fits, tc)
     figures(results, curves, fits)
     return fits
 
@@ -321,7 +350,7 @@ def _pm(v, e, d=3):
     return f"{_f(v):.{d}f} ± {_f(e):.{d}f}"
 
 
-def write_table(results, curves, fits):
+def write_table(results, curves, fits, tc=None):
     out = ["| curve | φ | outcome | strain | snapshots (indep.) | f_rig | f_rig (all) | χ | χ (Eq. 13) | Z | sliding | "
            "largest cluster | η_r | f_rig, LF-DEM labels | CPU h |", "|" + "---|" * 15]
     for key, pts in curves.items():
@@ -366,6 +395,12 @@ def write_table(results, curves, fits):
                        f"{mp['chi2_red']:.1f} | {mp['n_points']} ({mp['phi_range'][0]:.3f}-{mp['phi_range'][1]:.4f}) | {ptxt} |")
         else:
             out.append(f"| {k} | {mp.get('status')} | | | | {ptxt} |")
+    if tc:
+        out += ["", "| transient check (first vs second half of each steady window) | points | mean z | rms z | "
+                "|z| > 2 | max |z| |", "|---|---|---|---|---|---|"]
+        for name, t in tc.items():
+            out.append(f"| {'f_rig' if name == 'f_rig' else 'Z'} | {t['n_points']} | {t['mean_z']:+.2f} ± {t['mean_z_err']:.2f} | "
+                       f"{t['rms_z']:.2f} | {100 * t['frac_abs_z_gt_2']:.0f} % | {t['max_abs_z']:.1f} |")
     xs = [(k, f["xi"]) for k, f in fits.items() if f.get("xi")]
     if xs:
         out += ["", "| curve | φ | ξ, finite rigid clusters (2nd moment) | ξ, g(r) tail at g − 1 = 0.01 (± τ_int / "

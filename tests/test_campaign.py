@@ -231,3 +231,20 @@ def test_another_step_setting_is_another_curve_and_the_settings_table_compares_t
     assert len(z) == 3
     assert z[0].split(" | ")[5].strip() == f"{(1.0 - 2.0) / np.hypot(0.1, 0.3):+.1f}"
     assert z[1].split(" | ")[5].strip() == "+0.0"
+
+
+def test_transient_check_sees_a_drift_and_not_noise():
+    import rigidity_report
+
+    rng = np.random.default_rng(7)
+    row = {"n": "1000"}
+
+    def series(drift):
+        s = np.linspace(1, 4, 151)
+        return {"strain": s, "f_rig": 0.3 + 0.02 * rng.standard_normal(151),
+                "n_contacts": 1500 + drift * (s - 1) + 5 * rng.standard_normal(151)}
+
+    flat = rigidity_report.transient_check({"c": [(row, series(0.0)) for _ in range(30)]})
+    assert abs(flat["z"]["mean_z"]) < 4 * flat["z"]["mean_z_err"] and abs(flat["f_rig"]["mean_z"]) < 0.8
+    rising = rigidity_report.transient_check({"c": [(row, series(20.0)) for _ in range(30)]})
+    assert rising["z"]["mean_z"] < -3 and rising["z"]["frac_abs_z_gt_2"] > 0.9  # Z still rising: z < 0 everywhere
