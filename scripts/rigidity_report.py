@@ -101,7 +101,7 @@ def _pool(entries):
             v = np.array([_f(r[col[:-4]]) for r in rows])
             e = np.array([_f(r[col]) for r in rows])
             # the larger of the runs' own errors combined and the scatter between the runs: near φ_c a run's
-            # τ_int error under-states the scatter of independent runs (≈ 1.6 ×, BENCHMARKS.md)
+            # τ_int error under-states the scatter of independent runs (≈ 1.5-2 ×, BENCHMARKS.md)
             between = float(np.std(v, ddof=1) / math.sqrt(k))
             row[col[:-4]], row[col] = str(float(np.sum(w * v))), str(max(float(np.sqrt(np.sum((w * e) ** 2))), between))
     common = set.intersection(*(set(s) for _, s in done))  # series written before a column existed lack it
