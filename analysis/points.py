@@ -154,7 +154,7 @@ def write_pairs_csv(path, strain, hist: PairHistogram, a_rms: float) -> None:
         w = csv.writer(f)
         w.writerow(head)
         for k in range(hist.counts.shape[0]):
-            w.writerow([f"{float(strain[k]):.6g}", f"{a_rms:.8g}", f"{hist.norm[k]:.10g}", int(hist.n_subset[k]),
+            w.writerow([f"{float(strain[k]):.8g}", f"{a_rms:.8g}", f"{hist.norm[k]:.10g}", int(hist.n_subset[k]),
                         f"{hist.density[k]:.10g}"] + [int(c) for c in hist.counts[k]])
 
 
@@ -165,7 +165,8 @@ def read_pairs_csv(path) -> tuple[np.ndarray, PairHistogram, float]:
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
     head, data = rows[0], np.array(rows[1:], dtype=float)
-    if head[:5] != ["strain", "a_rms", "norm", "n_rigid", "density"] or data.ndim != 2 or data.shape[0] < 1:
+    if (head[:5] != ["strain", "a_rms", "norm", "n_rigid", "density"] or len(head) < 6 or data.ndim != 2
+            or data.shape[0] < 1):
         raise ValueError(f"{path}: not a pairs file of write_pairs_csv")
     bins = [tuple(float(v) for v in h.split("_")[1:]) for h in head[5:]]
     edges = np.array([b[0] for b in bins] + [bins[-1][1]])
@@ -185,7 +186,7 @@ def xi_from_pairs(hist: PairHistogram, a_rms: float) -> SeriesCorrelationLength:
     width = hist.edges[1] - hist.edges[0]
     # a tail of at least two diameters (above φ_c the rigid set is nearly uniform: no tail, say so)
     window = tail_window(pair_correlation_from_histogram(hist), r_lo, smooth=2.0 * a_rms,
-                         min_points=int(math.ceil(XI_GR_MIN_TAIL * a_rms / width)))
+                         min_points=int(math.ceil(XI_GR_MIN_TAIL * a_rms / width)) + 1)  # bin centres spanning it
     return correlation_length_from_histogram(hist, r_lo=r_lo, window=window)
 
 

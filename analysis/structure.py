@@ -431,8 +431,8 @@ class SeriesCorrelationLength(NamedTuple):
     error √(2 τ_int var/S) of a correlated series (Sokal's τ_int, ``tau_int``): correlated snapshots and
     correlated bins are both in it. ``xi_err_fit``: the paper's propagation from the fit covariance
     (Poisson-weighted, scaled by the residuals; it treats the bins as independent, so it is the
-    smaller one when whole snapshots fluctuate). ``n_failed``: replicas whose fit failed (then
-    ``xi_err`` is NaN)."""
+    smaller one when whole snapshots fluctuate). ``n_failed``: replicas whose fit failed (left out of
+    the series; ``xi_err`` is NaN when they are more than 5 % of the snapshots)."""
 
     xi: float
     xi_err: float
@@ -457,7 +457,8 @@ def tail_window(g: PairCorrelation, r_lo: float, *, smooth: float = 0.0, min_poi
     y = g.g - 1.0
     if smooth > 0:
         w = max(1, int(round(smooth / (g.edges[1] - g.edges[0]))))
-        y = np.convolve(y, np.ones(w) / w, mode="same")
+        w += 1 - w % 2  # odd: centred on the bin
+        y = np.convolve(np.pad(y, w // 2, mode="edge"), np.ones(w) / w, mode="valid")
     neg = idx[y[idx] <= 0.0]
     last = (neg[0] - 1) if neg.size else idx[-1]
     if last - idx[0] + 1 < min_points:
@@ -501,10 +502,10 @@ def correlation_length_from_histogram(
         except ValueError:
             failed += 1
             theta[k] = np.nan
-    if failed:
+    if failed > 0.05 * s or s - failed < 2:  # more than a few replicas without a fit: no honest error
         err, tau = float("nan"), float("nan")
-    else:
-        pseudo = s * fit.xi - (s - 1) * theta
+    else:  # a few failed replicas are left out of the influence series (counted in n_failed)
+        pseudo = s * fit.xi - (s - 1) * theta[np.isfinite(theta)]
         ac = autocorrelation_time(pseudo)
         err, tau = float(ac.err_mean), float(ac.tau_int)
     return SeriesCorrelationLength(fit.xi, err, fit.xi_err, tau, fit, g, s, failed)

@@ -381,6 +381,8 @@ def run_ensemble(
                     spec, start = _grow_for_overflow(spec, start, batched=True)
                     model = replace(model, spec=spec)
                     for b, k in enumerate(batch):  # the chunk is redone from its start: no pair dropped
+                        if not active[b]:
+                            continue
                         members[k].growth.append({"step": int(np.asarray(start.step)[b]),
                                                   "strain": float(np.asarray(start.box.strain)[b]),
                                                   "capacity_from": cap, "capacity_to": spec.capacity})

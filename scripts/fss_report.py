@@ -3,7 +3,7 @@
     python scripts/fss_report.py [RESULTS] [--out results/fss] [--family KEY]
 
 RESULTS (default results/rigidity) holds the campaign's points.csv, series/ and pairs/. The FSS family
-(default: normal α = 0.133, σ = 100, k_n = 2000, a = rms radius, the campaigns' first step setting) is
+(default: the `normal-0.2` preset, α = 0.133, σ = 100, k_n = 2000, a = rms radius, the campaigns' first step setting) is
 every curve whose key equals ``--family`` once its ``|n=<N>`` is removed. Per size: φ_c(N) by the rigidity
 report's method (parabola in log χ, bootstrap over snapshots and window). Then:
 
@@ -110,6 +110,11 @@ def collapses(sizes: dict, n_boot: int = 50) -> dict:
     return out
 
 
+def _a_rms(xi: dict) -> float:
+    """The rms radius of a size's particles, from its pair files (1.0, the a = rms-radius unit, without them)."""
+    return next((float(e["a_rms"]) for e in xi.values() if "a_rms" in e), 1.0)
+
+
 def extrapolations(sizes: dict) -> dict:
     ok = [(n, f) for n, (_, f, _) in sizes.items() if f.get("status") == "ok"]
     out = {"phi_c_N": {str(n): {"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"], "window": f["window"]}
@@ -120,7 +125,8 @@ def extrapolations(sizes: dict) -> dict:
     n = np.array([k for k, _ in ok], float)
     pc = np.array([f["phi_c"] for _, f in ok])
     pe = np.array([f["phi_c_err"] for _, f in ok])
-    lengths = {"sqrt_N": np.sqrt(n), "box_side": np.sqrt(np.pi * n / pc)}  # a = rms radius: <a²> = 1
+    a2 = np.array([_a_rms(sizes[int(k)][2]) ** 2 for k in n])  # ⟨a²⟩ in the positions' unit (1 for a = rms radius)
+    lengths = {"sqrt_N": np.sqrt(n), "box_side": np.sqrt(np.pi * n * a2 / pc)}
     for name, L in lengths.items():
         fits = {}
         runs = [("free", None)] if len(ok) >= 3 else []
@@ -187,8 +193,8 @@ def figures(out: Path, sizes: dict, ext: dict, col: dict) -> None:
         pc = np.array([v["phi_c"] for v in ext["phi_c_N"].values()])
         pe = np.array([v["phi_c_err"] for v in ext["phi_c_N"].values()])
         ax.errorbar(n ** -0.5, pc, pe, fmt="o", color="k", label="φ_c(N)")
-        e = ext.get("sqrt_N", {}).get("free") or ext.get("sqrt_N", {}).get("nu=4/3")
-        if e and e.get("status") == "ok":
+        e = next((v for v in ext.get("sqrt_N", {}).values() if v.get("status") == "ok"), None)
+        if e:
             x = np.linspace(0, n.min() ** -0.5 * 1.1, 50)
             with np.errstate(divide="ignore"):
                 ax.plot(x, e["phi_c_inf"] + e["amplitude"] * x ** (1.0 / e["nu"]), "-",

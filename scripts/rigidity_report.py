@@ -82,8 +82,9 @@ def _pool(entries):
     """One (row, series) per φ: runs of other seeds at the same φ are pooled. The series are concatenated
     (χ = N Var(m) over every snapshot of every seed: the ensemble's fluctuation, between-seed spread
     included); each value with an error becomes the snapshot-weighted mean, its error the larger of the
-    runs' errors combined as independent and the between-run scatter s/√k, and χ is recomputed from the
-    pooled series (its error the same rule)."""
+    runs' errors combined as independent and the between-run scatter s/√k (unweighted; with k = 2 it has
+    one degree of freedom, so the max() errs on the large side — deliberately, near φ_c), and χ is
+    recomputed from the pooled series (its error the same rule)."""
     done = [(r, s) for r, s in entries if s is not None]
     if len(entries) == 1 or len(done) < 2:
         return done[0] if done else entries[0]
@@ -112,6 +113,7 @@ def _pool(entries):
             row[chi_col] = str(float(n * np.var(ser[m_col])))
     row["pooled_seeds"] = str(len(rows))
     row["_rows"] = rows
+    row["_series_list"] = [s for _, s in done]  # each run's own series (the transient check splits each one)
     return row, ser
 
 
@@ -213,6 +215,10 @@ def _xi(results: Path, pts):
             x = xi_from_series(s)
             e["xi_cluster"], e["xi_cluster_err"] = x.xi, x.xi_err
         hs = _pairs_of(results, r)
+        if hs and not all(np.array_equal(q[1].edges, hs[0][1].edges) and math.isclose(q[2], hs[0][2], rel_tol=1e-9)
+                          for q in hs):
+            e["xi_gr_status"] = "seeds' pair histograms differ in bins or radius unit: not pooled"
+            hs = []
         if hs:
             from analysis.structure import PairHistogram
 
@@ -221,7 +227,7 @@ def _xi(results: Path, pts):
             try:
                 x = xi_from_pairs(h, hs[0][2])
                 e.update(xi_gr=x.xi, xi_gr_err=x.xi_err, xi_gr_err_fit=x.xi_err_fit, xi_gr_window=list(x.fit.window),
-                         xi_gr_decay=x.fit.decay_length)
+                         xi_gr_decay=x.fit.decay_length, xi_gr_failed_replicas=x.n_failed, _fit=x.fit)
             except ValueError as err:
                 e["xi_gr_status"] = str(err)
             e["_g"] = h
@@ -269,22 +275,22 @@ def transient_check(curves) -> dict:
     from analysis.critical import autocorrelation_time
 
     zs = {"f_rig": [], "z": []}
-    for pts in curves.values():
-        for r, s in pts:
-            if s is None or "n_contacts" not in s or s["strain"].size < 20:
-                continue
-            n = int(_f(r["n"]))
-            mid = s["strain"].size // 2
-            for name, x in (("f_rig", s["f_rig"]), ("z", 2.0 * s["n_contacts"] / n)):
-                a, b = x[:mid], x[mid:]
-                ea, eb = autocorrelation_time(a).err_mean, autocorrelation_time(b).err_mean
-                if ea > 0 and eb > 0:
-                    zs[name].append((a.mean() - b.mean()) / math.hypot(ea, eb))
+    runs = [(r, s1) for pts in curves.values() for r, s in pts if s is not None for s1 in r.get("_series_list", [s])]
+    for r, s in runs:  # every run on its own (a pooled point's series is seed after seed)
+        if "n_contacts" not in s or s["strain"].size < 20:
+            continue
+        n = int(_f(r["n"]))
+        mid = s["strain"].size // 2
+        for name, x in (("f_rig", s["f_rig"]), ("z", 2.0 * s["n_contacts"] / n)):
+            a, b = x[:mid], x[mid:]
+            ea, eb = autocorrelation_time(a).err_mean, autocorrelation_time(b).err_mean
+            if ea > 0 and eb > 0:
+                zs[name].append((a.mean() - b.mean()) / math.hypot(ea, eb))
     out = {}
     for name, z in zs.items():
         z = np.array(z)
         if z.size:
-            out[name] = {"n_points": int(z.size), "mean_z": float(z.mean()), "mean_z_err": float(1 / math.sqrt(z.size)),
+            out[name] = {"n_runs": int(z.size), "mean_z": float(z.mean()), "mean_z_err": float(1 / math.sqrt(z.size)),
                          "rms_z": float(np.sqrt(np.mean(z**2))), "frac_abs_z_gt_2": float(np.mean(np.abs(z) > 2)),
                          "max_abs_z": float(np.abs(z).max())}
     return out
@@ -396,10 +402,10 @@ def write_table(results, curves, fits, tc=None):
         else:
             out.append(f"| {k} | {mp.get('status')} | | | | {ptxt} |")
     if tc:
-        out += ["", "| transient check (first vs second half of each steady window) | points | mean z | rms z | "
+        out += ["", "| transient check (first vs second half of each run's steady window) | runs | mean z | rms z | "
                 "|z| > 2 | max |z| |", "|---|---|---|---|---|---|"]
         for name, t in tc.items():
-            out.append(f"| {'f_rig' if name == 'f_rig' else 'Z'} | {t['n_points']} | {t['mean_z']:+.2f} ± {t['mean_z_err']:.2f} | "
+            out.append(f"| {'f_rig' if name == 'f_rig' else 'Z'} | {t['n_runs']} | {t['mean_z']:+.2f} ± {t['mean_z_err']:.2f} | "
                        f"{t['rms_z']:.2f} | {100 * t['frac_abs_z_gt_2']:.0f} % | {t['max_abs_z']:.1f} |")
     xs = [(k, f["xi"]) for k, f in fits.items() if f.get("xi")]
     if xs:
@@ -531,7 +537,7 @@ def _xi_figures(results, curves, fits, plt):
         ok = g.g > 1
         ax.semilogy(g.r[ok], g.g[ok] - 1, ".", color=f"C{n % 10}", ms=3, label=f"φ = {float(phi):.4f}")
         if "xi_gr" in e:
-            fit = xi_from_pairs(e["_g"], e["a_rms"]).fit
+            fit = e["_fit"]
             x = np.linspace(fit.window[0], max(fit.window[1], fit.xi), 50)
             ax.semilogy(x, fit.A * np.exp(fit.B * x), "-", color=f"C{n % 10}", lw=1)
     ax.axhline(0.01, color="k", ls=":", lw=0.8)

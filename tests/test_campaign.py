@@ -67,13 +67,16 @@ def test_point_series_and_row(tmp_path):
     np.testing.assert_array_equal(h.counts[k], np.histogram(d, bins=h.edges)[0])
     assert h.norm[k] == pytest.approx(0.5 * rig.sum() * (rig.sum() - 1) / (box.lx * box.ly))
     strain, h2, a2, xi2 = point_pairs(out, 0.1)
-    np.testing.assert_array_equal(h2.counts, h.counts) and np.testing.assert_allclose(strain, c["strain"])
+    np.testing.assert_array_equal(h2.counts, h.counts)
+    np.testing.assert_allclose(strain, c["strain"])
     for key, v in xi2.items():
         np.testing.assert_array_equal(v, c[key])
     write_pairs_csv(tmp_path / "pairs.csv", strain, h, ser.a_rms)
     s3, h3, a3 = read_pairs_csv(tmp_path / "pairs.csv")
-    np.testing.assert_array_equal(h3.counts, h.counts) and np.testing.assert_allclose(h3.edges, h.edges)
-    np.testing.assert_allclose(h3.norm, h.norm, rtol=1e-9) and np.testing.assert_allclose(s3, strain, rtol=1e-6)
+    np.testing.assert_array_equal(h3.counts, h.counts)
+    np.testing.assert_allclose(h3.edges, h.edges)
+    np.testing.assert_allclose(h3.norm, h.norm, rtol=1e-9)
+    np.testing.assert_allclose(s3, strain, rtol=1e-7)  # as the series files (8 significant digits)
     assert a3 == pytest.approx(np.sqrt(np.mean(snap.radii**2)), rel=1e-7)
 
 
@@ -246,5 +249,13 @@ def test_transient_check_sees_a_drift_and_not_noise():
 
     flat = rigidity_report.transient_check({"c": [(row, series(0.0)) for _ in range(30)]})
     assert abs(flat["z"]["mean_z"]) < 4 * flat["z"]["mean_z_err"] and abs(flat["f_rig"]["mean_z"]) < 0.8
+    # a pooled point (two seeds whose levels differ) is checked run by run, not seed against seed
+    pooled = [(dict(row, _series_list=[series(0.0), dict(series(0.0), f_rig=0.6 + 0.02 * rng.standard_normal(151))]),
+               None) for _ in range(15)]
+    for r, _ in pooled:
+        r["_series_list"][1]["n_contacts"] = r["_series_list"][1]["n_contacts"] + 200
+    pooled = [(r, {"strain": np.r_[s0["strain"], s0["strain"]]}) for r, _ in pooled for s0 in [r["_series_list"][0]]]
+    pc = rigidity_report.transient_check({"c": pooled})
+    assert pc["f_rig"]["n_runs"] == 30 and abs(pc["f_rig"]["mean_z"]) < 0.8 and pc["z"]["max_abs_z"] < 5
     rising = rigidity_report.transient_check({"c": [(row, series(20.0)) for _ in range(30)]})
     assert rising["z"]["mean_z"] < -3 and rising["z"]["frac_abs_z_gt_2"] > 0.9  # Z still rising: z < 0 everywhere
