@@ -13,7 +13,8 @@ report's method (parabola in log χ, bootstrap over snapshots and window). Then:
   of f_rig (β/ν), χ (γ/ν) and ξ/L (ν; ξ from the g(r) tail and from finite rigid clusters), with free
   exponents, and with the exponents fixed at 2D percolation (ν = 4/3, β/ν = 5/48, γ/ν = 43/24) and at 2D
   Ising (1, 1/8, 7/4), φ_c∞ free: S of each, and which class the data prefer (ΔS = S_Ising − S_perc;
-  𝒩 S is a χ² over the 𝒩 collapse terms, so 𝒩 ΔS is the likelihood-ratio statistic).
+  𝒩 S is a χ² over the 𝒩 collapse terms, so 𝒩 ΔS is the likelihood-ratio statistic: below 1, neither).
+  A fit that ends at the edge of its φ window or of a bound is flagged in the table (the fitter's warning).
 
 Writes ``fits.json``, ``table.md``, ``phi_c_L.png`` and ``collapse_<quantity>.png`` under ``--out``. With
 fewer than 2 sizes it writes what it has and says what is missing.
@@ -24,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -98,14 +100,20 @@ def collapses(sizes: dict, n_boot: int = 50) -> dict:
         if len(data) < 2:
             out[name] = {"status": f"{len(data)} sizes with >= 3 points: a collapse needs 2"}
             continue
-        entry = {"status": "ok", "sizes_L": sorted(data), "free": _fit_entry(fit_collapse(data, quantity,
-                                                                                          n_boot=n_boot))}
-        for cls, ex in CLASSES.items():
-            fix = {"nu": ex["nu"]} if quantity == "correlation_length" else {"nu": ex["nu"], "ratio": ex[quantity]}
-            entry[cls] = _fit_entry(fit_collapse(data, quantity, fix=fix, n_boot=n_boot))
-        sp, si = entry["2D percolation"]["S"], entry["2D Ising"]["S"]
-        entry["delta_S_ising_minus_percolation"] = si - sp
-        entry["prefers"] = "2D percolation" if sp < si else "2D Ising"
+        entry = {"status": "ok", "sizes_L": sorted(data)}
+        for which, fix in [("free", None)] + [
+                (cls, {"nu": ex["nu"]} if quantity == "correlation_length" else {"nu": ex["nu"], "ratio": ex[quantity]})
+                for cls, ex in CLASSES.items()]:
+            with warnings.catch_warnings(record=True) as caught:  # the fitter's edge warnings go into the entry
+                warnings.simplefilter("always")
+                entry[which] = _fit_entry(fit_collapse(data, quantity, fix=fix, n_boot=n_boot))
+            entry[which]["warnings"] = [str(w.message) for w in caught]
+        sp, si = entry["2D percolation"], entry["2D Ising"]
+        entry["delta_S_ising_minus_percolation"] = si["S"] - sp["S"]
+        # 𝒩 S is a χ² over the collapse terms: 𝒩 ΔS < 1 is no preference at all
+        lr = entry["delta_S_ising_minus_percolation"] * min(sp["n_terms"], si["n_terms"])
+        entry["likelihood_ratio_stat"] = lr
+        entry["prefers"] = "neither (𝒩 ΔS < 1)" if abs(lr) < 1 else ("2D percolation" if lr > 0 else "2D Ising")
         out[name] = entry
     return out
 
@@ -169,10 +177,11 @@ def write_table(out: Path, ext: dict, col: dict) -> str:
             continue
         for which in ("free", "2D percolation", "2D Ising"):
             f = c[which]
-            lines.append(f"| {name} | {which} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['nu']:.2f} ± "
+            flag = " (at a window or bound edge: not a fit)" if f.get("warnings") else ""
+            lines.append(f"| {name} | {which}{flag} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['nu']:.2f} ± "
                          f"{f['nu_err']:.2f} | {f['ratio']:.3f} ± {f['ratio_err']:.3f} | {f['S']:.2f} ({f['n_terms']}) |")
         lines.append(f"| {name} | prefers **{c['prefers']}** | S_Ising − S_perc = "
-                     f"{c['delta_S_ising_minus_percolation']:+.2f} | | | |")
+                     f"{c['delta_S_ising_minus_percolation']:+.2f} (𝒩 ΔS = {c['likelihood_ratio_stat']:+.1f}) | | | |")
     text = "\n".join(lines) + "\n"
     (out / "table.md").write_text(text)
     return text

@@ -59,7 +59,8 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
     # collapses: the free fit finds the exponents, and the true class collapses better than Ising
     chi = col["chi"]
     assert chi["status"] == "ok" and abs(chi["free"]["ratio"] - GN) < 0.25 and abs(chi["free"]["nu"] - NU) < 0.35
-    assert chi["prefers"] == "2D percolation" and chi["delta_S_ising_minus_percolation"] > 0
+    assert chi["prefers"] == "2D percolation" and chi["likelihood_ratio_stat"] > 1
+    assert not chi["free"]["warnings"]  # an interior optimum
     assert col["f_rig"]["status"] == "ok" and abs(col["f_rig"]["2D percolation"]["phi_c"] - PHI_C) < 0.01
     assert col["xi_gr"]["status"].startswith("0 sizes")  # no pairs files here: said, not faked
     out = json.loads((tmp_path / "fss" / "fits.json").read_text())
