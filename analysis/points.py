@@ -41,7 +41,8 @@ from jaxsusp.lees_edwards import Box
 from .clusters import ClusterGeometry, cluster_correlation_length, cluster_geometry
 from .critical import autocorrelation_time, order_parameter
 from .snapshots import STATE_NONSLIDING, STATE_SLIDING, analyze_snapshot
-from .structure import PairHistogram, SeriesCorrelationLength, correlation_length_from_histogram, pair_histogram
+from .structure import (PairHistogram, SeriesCorrelationLength, concat_histograms, correlation_length_from_histogram,
+                        pair_correlation_from_histogram, pair_histogram, tail_window)
 from .trajectory import iter_snapshots, read_rheology
 
 __all__ = ["LFDEM_RELABEL", "PAIR_BIN", "PAIR_RMAX", "SERIES_COLUMNS", "PointSeries", "point_pairs", "point_series",
@@ -73,9 +74,8 @@ def _pair_edges(box: Box) -> np.ndarray:
     return np.arange(0.0, math.floor(r_max / PAIR_BIN + 1e-9) * PAIR_BIN + 0.5 * PAIR_BIN, PAIR_BIN)
 
 
-def _stack_pairs(hists: list) -> PairHistogram:
-    return PairHistogram(hists[0].edges, *(np.concatenate([getattr(h, f) for h in hists]) for f in
-                                          ("counts", "norm", "n_subset", "density", "n_snapshots")))
+def _a_rms(snap) -> float:
+    return float(np.sqrt(np.mean(np.asarray(snap.radii, float) ** 2)))
 
 
 def _relabel(states: np.ndarray, rate: float, rng) -> np.ndarray:
@@ -93,7 +93,7 @@ def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL,
     hists, a_rms = [], float("nan")
     for k, snap in enumerate(iter_snapshots(path, min_strain=transient)):
         n = snap.radii.shape[0]
-        a_rms = float(np.sqrt(np.mean(np.asarray(snap.radii, float) ** 2)))
+        a_rms = _a_rms(snap)
         r = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)
         hists.append(_rigid_pairs(snap, r))
         rng = np.random.default_rng([seed, k])
@@ -113,7 +113,7 @@ def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL,
             cols[key].append(v)
     if n is None:
         raise ValueError(f"{path}: no snapshot at strain >= {transient}")
-    return PointSeries(n, {k: np.asarray(v, dtype=float) for k, v in cols.items()}, _stack_pairs(hists), a_rms)
+    return PointSeries(n, {k: np.asarray(v, dtype=float) for k, v in cols.items()}, concat_histograms(hists), a_rms)
 
 
 def _rigid_pairs(snap, r) -> PairHistogram:
@@ -128,7 +128,7 @@ def point_pairs(path, transient: float) -> tuple[np.ndarray, PairHistogram, floa
     strain, hists, a_rms = [], [], float("nan")
     xi2 = {k: [] for k in ("xi2_num", "xi2_den", "xi2_num_top", "xi2_den_top")}
     for snap in iter_snapshots(path, min_strain=transient):
-        a_rms = float(np.sqrt(np.mean(np.asarray(snap.radii, float) ** 2)))
+        a_rms = _a_rms(snap)
         r = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)
         hists.append(_rigid_pairs(snap, r))
         for key, v in zip(xi2, _xi2_terms(snap, r.rigidity)):
@@ -136,7 +136,7 @@ def point_pairs(path, transient: float) -> tuple[np.ndarray, PairHistogram, floa
         strain.append(snap.strain)
     if not hists:
         raise ValueError(f"{path}: no snapshot at strain >= {transient}")
-    return np.asarray(strain, float), _stack_pairs(hists), a_rms, {k: np.asarray(v, float) for k, v in xi2.items()}
+    return np.asarray(strain, float), concat_histograms(hists), a_rms, {k: np.asarray(v, float) for k, v in xi2.items()}
 
 
 def _bin_name(lo: float, hi: float) -> str:
@@ -180,8 +180,6 @@ def xi_from_pairs(hist: PairHistogram, a_rms: float) -> SeriesCorrelationLength:
     before g − 1, averaged over one diameter, reaches 0 (:func:`analysis.structure.tail_window`), at least
     ``XI_GR_MIN_TAIL`` rms radii long (else ValueError "no tail"); errors: influence series with τ_int,
     and the paper's propagation."""
-    from .structure import pair_correlation_from_histogram, tail_window
-
     r_lo = XI_GR_R_LO * a_rms
     width = hist.edges[1] - hist.edges[0]
     # a tail of at least two diameters (above φ_c the rigid set is nearly uniform: no tail, say so)

@@ -43,6 +43,7 @@ __all__ = [
     "PairHistogram",
     "VelocityCorrelation",
     "block_histogram",
+    "concat_histograms",
     "correlation_length",
     "correlation_length_from_histogram",
     "kdtree_pairs",
@@ -269,6 +270,17 @@ def pair_histogram(
         counts[k], _ = _histograms(pts, b, edges, chunk_pairs=chunk_pairs)
         norm[k] = 0.5 * n * (n - 1) / (b.lx * b.ly)
     return PairHistogram(edges, counts, norm, ns, dens, np.ones(pos.shape[0]))
+
+
+def concat_histograms(hists: Sequence[PairHistogram]) -> PairHistogram:
+    """The rows of several histograms (snapshots of one run, or runs of other seeds) in order, one
+    histogram; their bins must be equal."""
+    if not hists:
+        raise ValueError("concat_histograms needs at least one histogram")
+    if not all(np.array_equal(h.edges, hists[0].edges) for h in hists):
+        raise ValueError("histograms with different bins cannot be concatenated")
+    return PairHistogram(hists[0].edges, *(np.concatenate([getattr(h, f) for h in hists]) for f in
+                                          ("counts", "norm", "n_subset", "density", "n_snapshots")))
 
 
 def block_histogram(hist: PairHistogram, n_blocks: int) -> PairHistogram:

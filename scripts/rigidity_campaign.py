@@ -194,8 +194,8 @@ def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
     return row
 
 
-def commit(st, message: str, path: Path | None = None):
-    rel = os.path.relpath(st["results"] if path is None else path, ROOT)
+def commit(st, message: str):
+    rel = os.path.relpath(st["results"], ROOT)
     for attempt in range(10):
         a = subprocess.run(["git", "-C", str(ROOT), "add", "--", rel], capture_output=True, text=True)
         c = subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", message, "--", rel],

@@ -215,15 +215,13 @@ def _xi(results: Path, pts):
             x = xi_from_series(s)
             e["xi_cluster"], e["xi_cluster_err"] = x.xi, x.xi_err
         hs = _pairs_of(results, r)
-        if hs and not all(np.array_equal(q[1].edges, hs[0][1].edges) and math.isclose(q[2], hs[0][2], rel_tol=1e-9)
-                          for q in hs):
-            e["xi_gr_status"] = "seeds' pair histograms differ in bins or radius unit: not pooled"
+        if hs and not all(math.isclose(q[2], hs[0][2], rel_tol=1e-9) for q in hs):
+            e["xi_gr_status"] = "seeds' pair histograms differ in radius unit: not pooled"
             hs = []
         if hs:
-            from analysis.structure import PairHistogram
+            from analysis.structure import concat_histograms
 
-            h = PairHistogram(hs[0][1].edges, *(np.concatenate([getattr(q[1], f) for q in hs]) for f in
-                                                ("counts", "norm", "n_subset", "density", "n_snapshots")))
+            h = concat_histograms([q[1] for q in hs])  # raises if the seeds' bins differ
             try:
                 x = xi_from_pairs(h, hs[0][2])
                 e.update(xi_gr=x.xi, xi_gr_err=x.xi_err, xi_gr_err_fit=x.xi_err_fit, xi_gr_window=list(x.fit.window),

@@ -211,6 +211,11 @@ def test_histogram_route_equals_pair_correlation_and_blocks_add():
     np.testing.assert_allclose(b.norm, [h.norm[0:2].sum(), h.norm[2:4].sum(), h.norm[4:6].sum()])
     assert list(b.n_snapshots) == [2, 2, 2]
     np.testing.assert_allclose(stc.pair_correlation_from_histogram(b).g, gr.g)  # pooled g unchanged by blocking
+    both = stc.concat_histograms([stc.pair_histogram(pos[:3], boxes[:3], subset=sub[:3], n_bins=20),
+                                  stc.pair_histogram(pos[3:], boxes[3:], subset=sub[3:], n_bins=20)])
+    np.testing.assert_array_equal(both.counts, h.counts)  # rows in order, as one histogram
+    with pytest.raises(ValueError, match="different bins"):
+        stc.concat_histograms([h, stc.pair_histogram(pos, boxes, subset=sub, n_bins=10)])
     # explicit edges of a fixed width (shared by systems of other sizes)
     e = np.arange(0, 12.01, 0.5)
     assert stc.pair_histogram(pos, boxes, edges=e).counts.shape == (s, 24)
