@@ -33,7 +33,7 @@ import numpy as np
 
 from jaxsusp.lees_edwards import Box
 
-from .critical import _check_int
+from ._checks import _check_int
 from .structure import _min_image_np
 
 __all__ = ["ClusterGeometry", "ClusterCorrelationLength", "cluster_geometry", "cluster_correlation_length"]

@@ -17,9 +17,10 @@ Definitions (dimensionless):
   fluctuation information, peaks where f = 1/2 and grows like N (see
   /work/shared/reference/paper_ambiguities.md, A1). Both are provided; χ is the physical one.
 
-Uncertainties are "honest": correlated snapshots are handled by blocking (Flyvbjerg-Petersen
-transform with the automatic plateau test of Jonsson 2018), by Sokal's windowed integrated
-autocorrelation time (the default error of f_rig, least biased) and by a moving-block bootstrap.
+Uncertainties are "honest": correlated snapshots are handled by the estimators of
+:mod:`analysis.correlated` (blocking with the Jonsson 2018 plateau test, Sokal's windowed integrated
+autocorrelation time — the default error of f_rig, least biased — and a moving-block bootstrap; re-exported
+here).
 φ_c is found as the vertex of a parabola fitted to log χ(φ) near its peak (paper, Sec. IV A);
 its error comes from a bootstrap over snapshots (or over φ points), not from the parabola's
 covariance alone (which is also reported, as ``phi_c_err_fit``; ambiguity A10).
@@ -28,11 +29,31 @@ covariance alone (which is also reported, as ``phi_c_err_fit``; ambiguity A10).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
-from scipy import stats
+
+from ._checks import (
+    DEFAULT_N_BOOT,
+    DEFAULT_SEED,
+    _as_1d,
+    _check_errors,
+    _check_int,
+    _check_n_boot,
+    _check_same_length,
+    _rng,
+)
+from .correlated import (  # the three estimators are re-exported: analysis.critical was their first home
+    AutocorrelationTime,
+    BlockingResult,
+    BootstrapResult,
+    _block_length_arg,
+    _resample_indices,
+    autocorrelation_time,
+    block_average,
+    bootstrap,
+)
 
 __all__ = [
     "AutocorrelationTime",
@@ -62,267 +83,6 @@ __all__ = [
     "susceptibility",
     "susceptibility_eq13",
 ]
-
-DEFAULT_N_BOOT = 1000
-DEFAULT_SEED = 0
-
-# --------------------------------------------------------------------------------------
-# input checks (shared by the other analysis modules)
-
-
-def _as_1d(name: str, x, min_len: int = 1) -> np.ndarray:
-    """Finite float64 1-D array with at least ``min_len`` entries, else ValueError."""
-    a = np.asarray(x, dtype=np.float64)
-    if a.ndim != 1:
-        raise ValueError(f"{name} must be a 1-D array, got shape {a.shape}")
-    if a.shape[0] < min_len:
-        raise ValueError(f"{name} must have at least {min_len} entries, got {a.shape[0]}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite (found NaN or inf)")
-    return a
-
-
-def _check_same_length(**arrays: np.ndarray) -> None:
-    lengths = {k: len(v) for k, v in arrays.items() if v is not None}
-    if len(set(lengths.values())) > 1:
-        raise ValueError(f"arrays must have equal lengths, got {lengths}")
-
-
-def _check_int(name: str, v, minimum: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {v!r}")
-    if v < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {v}")
-    return int(v)
-
-
-def _check_positive(name: str, v) -> float:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {v!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-    return x
-
-
-def _check_errors(name: str, err, n: int) -> np.ndarray | None:
-    if err is None:
-        return None
-    e = _as_1d(name, err)
-    if e.shape[0] != n:
-        raise ValueError(f"{name} must have {n} entries, got {e.shape[0]}")
-    if np.any(e <= 0):
-        raise ValueError(f"{name} must be > 0 everywhere, got min {e.min()}")
-    return e
-
-
-def _check_n_boot(n_boot) -> int:
-    """n_boot: 0 (no bootstrap) or >= 2."""
-    n = _check_int("n_boot", n_boot, 0)
-    if n == 1:
-        raise ValueError("n_boot must be 0 (no bootstrap) or >= 2, got 1")
-    return n
-
-
-def _rng(seed) -> np.random.Generator:
-    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-
-
-# --------------------------------------------------------------------------------------
-# blocking and bootstrap
-
-
-class BlockingResult(NamedTuple):
-    """Mean of a correlated series with its blocking error.
-
-    ``tau_int`` is the integrated autocorrelation time in samples,
-    τ_int = (err / err_naive)² / 2 (1/2 for uncorrelated data).
-    """
-
-    mean: float
-    err: float
-    err_naive: float
-    tau_int: float
-    block_size: int
-    n_blocks: int
-    level_errors: np.ndarray  # standard error at blocking level k (block size 2**k)
-    converged: bool  # automatic criterion found an uncorrelated level
-
-
-def _blocking_levels(x: np.ndarray):
-    """Flyvbjerg-Petersen levels: (n_k, s_k, gamma_k) with 1/n-normalised variance s_k and
-    lag-1 autocovariance gamma_k of the series blocked in pairs k times."""
-    ns, ss, gs = [], [], []
-    y = x.copy()
-    while y.shape[0] >= 2:
-        n = y.shape[0]
-        d = y - y.mean()
-        ns.append(n)
-        ss.append(float(np.mean(d * d)))
-        gs.append(float(np.sum(d[:-1] * d[1:]) / n))
-        m = n - (n % 2)
-        y = 0.5 * (y[0:m:2] + y[1:m:2])
-    return np.array(ns), np.array(ss), np.array(gs)
-
-
-def block_average(x, *, block_size: int | None = None, alpha: float = 0.01) -> BlockingResult:
-    """Mean of a (time-ordered) series and its standard error by blocking.
-
-    With ``block_size=None`` the level is chosen automatically: the series is blocked in
-    pairs repeatedly and the first level at which the remaining levels are compatible with
-    uncorrelated data (the chi-square test of Jonsson, PRE 98, 043304 (2018), at
-    significance ``alpha``) is used. With an integer ``block_size`` the standard error of
-    the means of non-overlapping blocks of that length is returned (remainder dropped).
-    The mean always uses all samples. For exponentially decaying correlations the selected
-    level underestimates the error by ~5-10 % (finite block size); :func:`autocorrelation_time`
-    is less biased and is the default error of :func:`order_parameter`.
-    """
-    x = _as_1d("x", x, min_len=2)
-    n = x.shape[0]
-    mean = float(x.mean())
-    err_naive = float(x.std(ddof=1) / math.sqrt(n))
-    ns, ss, gs = _blocking_levels(x)
-    level_err = np.sqrt(ss / np.maximum(ns - 1, 1))
-    if err_naive == 0.0:
-        return BlockingResult(mean, 0.0, 0.0, 0.5, 1, n, level_err, True)
-    if block_size is not None:
-        b = _check_int("block_size", block_size, 1)
-        nb = n // b
-        if nb < 2:
-            raise ValueError(f"block_size must be <= len(x)/2 = {n // 2}, got {b}")
-        means = x[: nb * b].reshape(nb, b).mean(axis=1)
-        err = float(means.std(ddof=1) / math.sqrt(nb))
-        converged = True
-    else:
-        if not 0.0 < alpha < 1.0:
-            raise ValueError(f"alpha must be in (0, 1), got {alpha}")
-        d = ns.shape[0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            terms = ns * ((ns - 1) * ss / ns**2 + gs) ** 2 / ss**2
-        terms = np.where(np.isfinite(terms), terms, 0.0)
-        m_stat = np.cumsum(terms[::-1])[::-1]
-        q = stats.chi2.ppf(1.0 - alpha, np.arange(d, 0, -1))
-        ok = np.nonzero(m_stat < q)[0]
-        converged = ok.size > 0
-        k = int(ok[0]) if converged else max(d - 3, 0)
-        b, nb = 2**k, int(ns[k])
-        err = float(level_err[k])
-    tau = 0.5 * (err / err_naive) ** 2
-    return BlockingResult(mean, err, err_naive, float(tau), int(b), int(nb), level_err, converged)
-
-
-class AutocorrelationTime(NamedTuple):
-    """Integrated autocorrelation time τ_int (samples) by Sokal's automatic window.
-
-    ``err_mean`` = sqrt(2 τ_int Var(x) / n) is the resulting standard error of the mean;
-    ``tau_err`` ≈ τ_int sqrt(2 (2W + 1) / n) (Madras & Sokal 1988).
-    """
-
-    tau_int: float
-    tau_err: float
-    window: int
-    err_mean: float
-    converged: bool
-
-
-def autocorrelation_time(x, *, c: float = 6.0) -> AutocorrelationTime:
-    """τ_int = 1/2 + Σ_{t=1}^{W} ρ(t), with W the smallest lag such that W >= c τ_int(W).
-
-    ρ(t) is the normalised autocovariance (FFT, 1/n normalisation). For an AR(1) series
-    with coefficient a, τ_int = (1 + a) / (2 (1 − a)).
-    """
-    x = _as_1d("x", x, min_len=2)
-    c = _check_positive("c", c)
-    n = x.shape[0]
-    d = x - x.mean()
-    var = float(np.mean(d * d))
-    if var == 0.0:
-        return AutocorrelationTime(0.5, 0.0, 0, 0.0, True)
-    f = np.fft.rfft(d, 2 * n)
-    acf = np.fft.irfft(f * np.conj(f))[:n] / (n * var)
-    tau = 0.5 + np.cumsum(acf[1:])
-    lags = np.arange(1, n)
-    ok = np.nonzero(lags >= c * tau)[0]
-    converged = ok.size > 0
-    w = int(ok[0]) if converged else n - 2
-    t = float(max(tau[w], 0.5))
-    return AutocorrelationTime(
-        tau_int=t,
-        tau_err=t * math.sqrt(2.0 * (2 * (w + 1) + 1) / n),
-        window=w + 1,
-        err_mean=math.sqrt(2.0 * t * var / n),
-        converged=converged,
-    )
-
-
-class BootstrapResult(NamedTuple):
-    """A statistic, its bootstrap standard error, replicates and the block length used."""
-
-    value: float
-    err: float
-    samples: np.ndarray
-    block_length: int
-
-
-def _auto_block_length(x: np.ndarray) -> int:
-    """Moving-block length for a bootstrap of series ``x``: ceil(10 τ_int), 1 <= ℓ <= n/5.
-
-    The moving-block variance of the mean is biased low by roughly (Σ_t t ρ(t)) / (τ_int ℓ);
-    for an AR(1) series with τ_int = 9.5 and ℓ = 10 τ_int that is ~10 % in variance.
-    """
-    n = x.shape[0]
-    if n < 10:
-        return 1
-    tau = autocorrelation_time(x).tau_int
-    return int(min(max(1, math.ceil(10.0 * tau)), max(1, n // 5)))
-
-
-def _resample_indices(n: int, n_boot: int, block_length: int, rng) -> np.ndarray:
-    """(n_boot, n) indices of a moving-block bootstrap (iid when block_length == 1)."""
-    if block_length <= 1:
-        return rng.integers(0, n, size=(n_boot, n))
-    n_blocks = -(-n // block_length)
-    starts = rng.integers(0, n - block_length + 1, size=(n_boot, n_blocks))
-    idx = (starts[:, :, None] + np.arange(block_length)[None, None, :]).reshape(n_boot, -1)
-    return idx[:, :n]
-
-
-def _block_length_arg(x: np.ndarray, block_length) -> int:
-    if isinstance(block_length, str):
-        if block_length != "auto":
-            raise ValueError(
-                f"block_length must be 'auto' or an integer >= 1, got {block_length!r}"
-            )
-        return _auto_block_length(x)
-    b = _check_int("block_length", block_length, 1)
-    if b > x.shape[0]:
-        raise ValueError(f"block_length must be <= len(x) = {x.shape[0]}, got {b}")
-    return b
-
-
-def bootstrap(
-    x,
-    statistic: Callable = np.mean,
-    *,
-    n_boot: int = DEFAULT_N_BOOT,
-    block_length: int | str = 1,
-    seed=DEFAULT_SEED,
-) -> BootstrapResult:
-    """Bootstrap standard error of ``statistic(x)``.
-
-    ``statistic(a, axis=-1)`` must reduce the last axis (numpy style, e.g. ``np.mean``,
-    ``np.var``) so that all replicates are evaluated at once. ``block_length > 1`` (or
-    ``"auto"``: ceil(10 τ_int)) gives a moving-block bootstrap for correlated series.
-    """
-    x = _as_1d("x", x, min_len=2)
-    n_boot = _check_int("n_boot", n_boot, 2)
-    b = _block_length_arg(x, block_length)
-    idx = _resample_indices(x.shape[0], n_boot, b, _rng(seed))
-    samples = np.asarray(statistic(x[idx], axis=-1), dtype=np.float64)
-    value = float(statistic(x, axis=-1))
-    return BootstrapResult(value, float(samples.std(ddof=1)), samples, b)
-
 
 # --------------------------------------------------------------------------------------
 # order parameter and susceptibility

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import ndimage
 
-from .critical import _as_1d, _check_int, _rng
+from ._checks import _as_1d, _check_int, _rng
 
 __all__ = ["site_percolation_order", "site_percolation_dataset"]
 

@@ -36,7 +36,7 @@ import optax
 
 import jaxsusp  # noqa: F401  (enables float64)
 
-from .critical import _as_1d, _check_int, _rng
+from ._checks import _as_1d, _check_int, _rng
 
 __all__ = [
     "MaronPierceFit",

@@ -65,7 +65,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import brentq, curve_fit, minimize
 
-from .critical import _as_1d, _check_int, _rng
+from ._checks import _as_1d, _check_int, _rng
 
 __all__ = [
     "PERCOLATION_2D",

@@ -34,7 +34,8 @@ from scipy.optimize import curve_fit
 
 from jaxsusp.lees_edwards import Box
 
-from .critical import _as_1d, _check_int, _check_positive, autocorrelation_time
+from ._checks import _as_1d, _check_int, _check_positive
+from .correlated import autocorrelation_time
 
 __all__ = [
     "SeriesCorrelationLength",

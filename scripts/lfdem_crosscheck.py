@@ -75,7 +75,7 @@ def cmd_run(args):
 
 
 def _err(x):
-    from analysis.critical import autocorrelation_time
+    from analysis.correlated import autocorrelation_time
 
     x = np.asarray(x, float)
     return float(np.mean(x)), float(autocorrelation_time(x).err_mean) if x.size > 2 else float("nan")

@@ -270,7 +270,7 @@ def transient_check(curves) -> dict:
     """Is discarding strain < 1 enough? For every finished point, the first and second halves of its steady
     window compared in f_rig and Z (τ_int errors of each half): z = (first − second)/combined error. A
     transient left in the window shows as z of one sign (e.g. Z still rising: z < 0 everywhere)."""
-    from analysis.critical import autocorrelation_time
+    from analysis.correlated import autocorrelation_time
 
     zs = {"f_rig": [], "z": []}
     runs = [(r, s1) for pts in curves.values() for r, s in pts if s is not None for s1 in r.get("_series_list", [s])]

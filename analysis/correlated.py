@@ -1,0 +1,215 @@
+"""Errors of means of correlated series: blocking, the integrated autocorrelation time, the block bootstrap.
+
+The snapshots of a sheared suspension are correlated in strain; each estimator here accounts for it:
+
+* :func:`block_average` — Flyvbjerg-Petersen blocking with the automatic plateau test of Jonsson (2018);
+* :func:`autocorrelation_time` — Sokal's windowed integrated autocorrelation time τ_int (the default error
+  of means in this package: σ² = 2 τ_int Var / n);
+* :func:`bootstrap` — a moving-block bootstrap of any statistic (block length from τ_int by default).
+
+Their coverage on synthetic series of known truth is checked in ``tests/test_critical.py`` and RESULTS.md
+("Statistics toolkit calibration").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+from scipy import stats
+
+from ._checks import DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_int, _check_positive, _rng
+
+__all__ = ["AutocorrelationTime", "BlockingResult", "BootstrapResult", "autocorrelation_time", "block_average", "bootstrap"]
+
+class BlockingResult(NamedTuple):
+    """Mean of a correlated series with its blocking error.
+
+    ``tau_int`` is the integrated autocorrelation time in samples,
+    τ_int = (err / err_naive)² / 2 (1/2 for uncorrelated data).
+    """
+
+    mean: float
+    err: float
+    err_naive: float
+    tau_int: float
+    block_size: int
+    n_blocks: int
+    level_errors: np.ndarray  # standard error at blocking level k (block size 2**k)
+    converged: bool  # automatic criterion found an uncorrelated level
+
+
+def _blocking_levels(x: np.ndarray):
+    """Flyvbjerg-Petersen levels: (n_k, s_k, gamma_k) with 1/n-normalised variance s_k and
+    lag-1 autocovariance gamma_k of the series blocked in pairs k times."""
+    ns, ss, gs = [], [], []
+    y = x.copy()
+    while y.shape[0] >= 2:
+        n = y.shape[0]
+        d = y - y.mean()
+        ns.append(n)
+        ss.append(float(np.mean(d * d)))
+        gs.append(float(np.sum(d[:-1] * d[1:]) / n))
+        m = n - (n % 2)
+        y = 0.5 * (y[0:m:2] + y[1:m:2])
+    return np.array(ns), np.array(ss), np.array(gs)
+
+
+def block_average(x, *, block_size: int | None = None, alpha: float = 0.01) -> BlockingResult:
+    """Mean of a (time-ordered) series and its standard error by blocking.
+
+    With ``block_size=None`` the level is chosen automatically: the series is blocked in
+    pairs repeatedly and the first level at which the remaining levels are compatible with
+    uncorrelated data (the chi-square test of Jonsson, PRE 98, 043304 (2018), at
+    significance ``alpha``) is used. With an integer ``block_size`` the standard error of
+    the means of non-overlapping blocks of that length is returned (remainder dropped).
+    The mean always uses all samples. For exponentially decaying correlations the selected
+    level underestimates the error by ~5-10 % (finite block size); :func:`autocorrelation_time`
+    is less biased and is the default error of :func:`order_parameter`.
+    """
+    x = _as_1d("x", x, min_len=2)
+    n = x.shape[0]
+    mean = float(x.mean())
+    err_naive = float(x.std(ddof=1) / math.sqrt(n))
+    ns, ss, gs = _blocking_levels(x)
+    level_err = np.sqrt(ss / np.maximum(ns - 1, 1))
+    if err_naive == 0.0:
+        return BlockingResult(mean, 0.0, 0.0, 0.5, 1, n, level_err, True)
+    if block_size is not None:
+        b = _check_int("block_size", block_size, 1)
+        nb = n // b
+        if nb < 2:
+            raise ValueError(f"block_size must be <= len(x)/2 = {n // 2}, got {b}")
+        means = x[: nb * b].reshape(nb, b).mean(axis=1)
+        err = float(means.std(ddof=1) / math.sqrt(nb))
+        converged = True
+    else:
+        if not 0.0 < alpha < 1.0:
+            raise ValueError(f"alpha must be in (0, 1), got {alpha}")
+        d = ns.shape[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            terms = ns * ((ns - 1) * ss / ns**2 + gs) ** 2 / ss**2
+        terms = np.where(np.isfinite(terms), terms, 0.0)
+        m_stat = np.cumsum(terms[::-1])[::-1]
+        q = stats.chi2.ppf(1.0 - alpha, np.arange(d, 0, -1))
+        ok = np.nonzero(m_stat < q)[0]
+        converged = ok.size > 0
+        k = int(ok[0]) if converged else max(d - 3, 0)
+        b, nb = 2**k, int(ns[k])
+        err = float(level_err[k])
+    tau = 0.5 * (err / err_naive) ** 2
+    return BlockingResult(mean, err, err_naive, float(tau), int(b), int(nb), level_err, converged)
+
+
+class AutocorrelationTime(NamedTuple):
+    """Integrated autocorrelation time τ_int (samples) by Sokal's automatic window.
+
+    ``err_mean`` = sqrt(2 τ_int Var(x) / n) is the resulting standard error of the mean;
+    ``tau_err`` ≈ τ_int sqrt(2 (2W + 1) / n) (Madras & Sokal 1988).
+    """
+
+    tau_int: float
+    tau_err: float
+    window: int
+    err_mean: float
+    converged: bool
+
+
+def autocorrelation_time(x, *, c: float = 6.0) -> AutocorrelationTime:
+    """τ_int = 1/2 + Σ_{t=1}^{W} ρ(t), with W the smallest lag such that W >= c τ_int(W).
+
+    ρ(t) is the normalised autocovariance (FFT, 1/n normalisation). For an AR(1) series
+    with coefficient a, τ_int = (1 + a) / (2 (1 − a)).
+    """
+    x = _as_1d("x", x, min_len=2)
+    c = _check_positive("c", c)
+    n = x.shape[0]
+    d = x - x.mean()
+    var = float(np.mean(d * d))
+    if var == 0.0:
+        return AutocorrelationTime(0.5, 0.0, 0, 0.0, True)
+    f = np.fft.rfft(d, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n] / (n * var)
+    tau = 0.5 + np.cumsum(acf[1:])
+    lags = np.arange(1, n)
+    ok = np.nonzero(lags >= c * tau)[0]
+    converged = ok.size > 0
+    w = int(ok[0]) if converged else n - 2
+    t = float(max(tau[w], 0.5))
+    return AutocorrelationTime(
+        tau_int=t,
+        tau_err=t * math.sqrt(2.0 * (2 * (w + 1) + 1) / n),
+        window=w + 1,
+        err_mean=math.sqrt(2.0 * t * var / n),
+        converged=converged,
+    )
+
+
+class BootstrapResult(NamedTuple):
+    """A statistic, its bootstrap standard error, replicates and the block length used."""
+
+    value: float
+    err: float
+    samples: np.ndarray
+    block_length: int
+
+
+def _auto_block_length(x: np.ndarray) -> int:
+    """Moving-block length for a bootstrap of series ``x``: ceil(10 τ_int), 1 <= ℓ <= n/5.
+
+    The moving-block variance of the mean is biased low by roughly (Σ_t t ρ(t)) / (τ_int ℓ);
+    for an AR(1) series with τ_int = 9.5 and ℓ = 10 τ_int that is ~10 % in variance.
+    """
+    n = x.shape[0]
+    if n < 10:
+        return 1
+    tau = autocorrelation_time(x).tau_int
+    return int(min(max(1, math.ceil(10.0 * tau)), max(1, n // 5)))
+
+
+def _resample_indices(n: int, n_boot: int, block_length: int, rng) -> np.ndarray:
+    """(n_boot, n) indices of a moving-block bootstrap (iid when block_length == 1)."""
+    if block_length <= 1:
+        return rng.integers(0, n, size=(n_boot, n))
+    n_blocks = -(-n // block_length)
+    starts = rng.integers(0, n - block_length + 1, size=(n_boot, n_blocks))
+    idx = (starts[:, :, None] + np.arange(block_length)[None, None, :]).reshape(n_boot, -1)
+    return idx[:, :n]
+
+
+def _block_length_arg(x: np.ndarray, block_length) -> int:
+    if isinstance(block_length, str):
+        if block_length != "auto":
+            raise ValueError(
+                f"block_length must be 'auto' or an integer >= 1, got {block_length!r}"
+            )
+        return _auto_block_length(x)
+    b = _check_int("block_length", block_length, 1)
+    if b > x.shape[0]:
+        raise ValueError(f"block_length must be <= len(x) = {x.shape[0]}, got {b}")
+    return b
+
+
+def bootstrap(
+    x,
+    statistic: Callable = np.mean,
+    *,
+    n_boot: int = DEFAULT_N_BOOT,
+    block_length: int | str = 1,
+    seed=DEFAULT_SEED,
+) -> BootstrapResult:
+    """Bootstrap standard error of ``statistic(x)``.
+
+    ``statistic(a, axis=-1)`` must reduce the last axis (numpy style, e.g. ``np.mean``,
+    ``np.var``) so that all replicates are evaluated at once. ``block_length > 1`` (or
+    ``"auto"``: ceil(10 τ_int)) gives a moving-block bootstrap for correlated series.
+    """
+    x = _as_1d("x", x, min_len=2)
+    n_boot = _check_int("n_boot", n_boot, 2)
+    b = _block_length_arg(x, block_length)
+    idx = _resample_indices(x.shape[0], n_boot, b, _rng(seed))
+    samples = np.asarray(statistic(x[idx], axis=-1), dtype=np.float64)
+    value = float(statistic(x, axis=-1))
+    return BootstrapResult(value, float(samples.std(ddof=1)), samples, b)
