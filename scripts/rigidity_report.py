@@ -294,6 +294,41 @@ def transient_check(curves) -> dict:
     return out
 
 
+REPLICATE_COLUMNS = ("f_rig", "chi", "z", "eta_r")
+
+
+def replicate_check(curves) -> dict:
+    """Do the per-run errors cover the scatter of independent runs? At every pooled point (several seeds of one
+    curve at one φ) each quantity's runs are compared with their weighted mean: χ² = Σ (x_i − x̄_w)²/e_i²
+    with k − 1 degrees of freedom under the hypothesis that the quoted errors are the true ones. Summed over
+    the points, χ²/dof estimates the square of the factor (the Birge ratio) by which the errors under-state
+    the scatter; its p-value says whether 1 is tenable."""
+    from scipy import stats
+
+    acc = {c: [0.0, 0, 0] for c in REPLICATE_COLUMNS}  # χ², dof, points
+    for pts in curves.values():
+        for r, _ in pts:
+            runs = r.get("_rows") or []
+            if len(runs) < 2:
+                continue
+            for c in REPLICATE_COLUMNS:
+                x = np.array([_f(q.get(c)) for q in runs])
+                e = np.array([_f(q.get(c + "_err")) for q in runs])
+                if not (np.all(np.isfinite(x)) and np.all(np.isfinite(e)) and np.all(e > 0)):
+                    continue
+                w = 1.0 / e**2
+                mean = np.sum(w * x) / np.sum(w)
+                acc[c][0] += float(np.sum(w * (x - mean) ** 2))
+                acc[c][1] += len(runs) - 1
+                acc[c][2] += 1
+    out = {}
+    for c, (chi2, dof, npts) in acc.items():
+        if dof:
+            out[c] = {"points": npts, "dof": dof, "chi2_per_dof": chi2 / dof, "birge_ratio": math.sqrt(chi2 / dof),
+                      "p_value": float(stats.chi2.sf(chi2, dof))}
+    return out
+
+
 def _twin_of(key):
     sizes = key.split("|", 1)[0]
     return None if sizes.startswith("bidisperse-") else key.replace(sizes, "bidisperse-" + sizes, 1)
@@ -344,8 +379,9 @@ def report(results: Path):
     public = {k: dict(v, xi={p: {c: x for c, x in e.items() if not c.startswith("_")} for p, e in v["xi"].items()})
               for k, v in fits.items()}
     tc = public["transient_check"] = transient_check(curves)
+    rc = public["replicate_check"] = replicate_check(curves)
     (results / "fits.json").write_text(json.dumps(public, indent=1, default=float))
-    write_table(results, curves, fits, tc)
+    write_table(results, curves, fits, tc, rc)
     figures(results, curves, fits)
     return fits
 
@@ -354,7 +390,7 @@ def _pm(v, e, d=3):
     return f"{_f(v):.{d}f} ± {_f(e):.{d}f}"
 
 
-def write_table(results, curves, fits, tc=None):
+def write_table(results, curves, fits, tc=None, rc=None):
     out = ["| curve | φ | outcome | strain | snapshots (indep.) | f_rig | f_rig (all) | χ | χ (Eq. 13) | Z | sliding | "
            "largest cluster | η_r | f_rig, LF-DEM labels | CPU h |", "|" + "---|" * 15]
     for key, pts in curves.items():
@@ -405,6 +441,13 @@ def write_table(results, curves, fits, tc=None):
         for name, t in tc.items():
             out.append(f"| {'f_rig' if name == 'f_rig' else 'Z'} | {t['n_runs']} | {t['mean_z']:+.2f} ± {t['mean_z_err']:.2f} | "
                        f"{t['rms_z']:.2f} | {100 * t['frac_abs_z_gt_2']:.0f} % | {t['max_abs_z']:.1f} |")
+    if rc:
+        out += ["", "| replicate check (seeds of one curve at one φ against their weighted mean) | points | dof | "
+                "χ²/dof | error factor √(χ²/dof) | p (errors as quoted) |", "|---|---|---|---|---|---|"]
+        names = {"f_rig": "f_rig", "chi": "χ", "z": "Z", "eta_r": "η_r"}
+        for c, t in rc.items():
+            out.append(f"| {names[c]} | {t['points']} | {t['dof']} | {t['chi2_per_dof']:.2f} | {t['birge_ratio']:.2f} | "
+                       f"{t['p_value']:.3f} |")
     xs = [(k, f["xi"]) for k, f in fits.items() if f.get("xi")]
     if xs:
         out += ["", "| curve | φ | ξ, finite rigid clusters (2nd moment) | ξ, g(r) tail at g − 1 = 0.01 (± τ_int / "

@@ -259,3 +259,27 @@ def test_transient_check_sees_a_drift_and_not_noise():
     assert pc["f_rig"]["n_runs"] == 30 and abs(pc["f_rig"]["mean_z"]) < 0.8 and pc["z"]["max_abs_z"] < 5
     rising = rigidity_report.transient_check({"c": [(row, series(20.0)) for _ in range(30)]})
     assert rising["z"]["mean_z"] < -3 and rising["z"]["frac_abs_z_gt_2"] > 0.9  # Z still rising: z < 0 everywhere
+
+
+def test_replicate_check_measures_how_far_errors_under_state_the_scatter():
+    import rigidity_report
+
+    rng = np.random.default_rng(3)
+
+    def curves(scatter_factor, n_points=200, k=2):
+        pts = []
+        for _ in range(n_points):
+            e = rng.uniform(0.01, 0.05, size=k)  # quoted errors, different per run
+            x = 0.5 + scatter_factor * e * rng.standard_normal(k)
+            runs = [{c: str(v) for c in rigidity_report.REPLICATE_COLUMNS} | {c + "_err": str(s) for c in
+                    rigidity_report.REPLICATE_COLUMNS} for v, s in zip(x, e)]
+            pts.append(({"_rows": runs}, None))
+        pts.append(({"f_rig": "0.1", "f_rig_err": "0.01"}, None))  # a single-seed point takes no part
+        return {"c": pts}
+
+    honest = rigidity_report.replicate_check(curves(1.0))
+    assert honest["f_rig"]["dof"] == 200 and honest["f_rig"]["points"] == 200
+    assert abs(honest["f_rig"]["birge_ratio"] - 1.0) < 0.15 and honest["f_rig"]["p_value"] > 0.01
+    under = rigidity_report.replicate_check(curves(2.0, k=3))
+    assert under["chi"]["dof"] == 400
+    assert abs(under["chi"]["birge_ratio"] - 2.0) < 0.25 and under["chi"]["p_value"] < 1e-6
