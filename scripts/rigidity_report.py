@@ -473,20 +473,50 @@ def _scene_of(key: str) -> str:
     return key.replace("bidisperse-", "", 1)
 
 
+def _is_main_curve(key: str) -> bool:
+    """The issue's curves: N = 1000 at the campaign's length reading (a = rms radius). Other sizes (the FSS
+    campaign) and the A5 reading (rs = 1) are drawn in ``f_rig_chi_other.png``."""
+    parts = dict(p.split("=", 1) for p in key.split("|")[1:] if "=" in p)
+    return parts.get("n") == "1000" and _f(parts.get("rs", "nan")) != 1.0
+
+
 def figures(results, curves, fits):
-    """``f_rig_chi.png`` (Figs. 4-5 style): one column per scene, poly and twin overlaid, f_rig above (LF-DEM-
-    style labels dashed; inset: log-log f_rig against φ − φ_c above φ_c) and χ with its fitted parabola and φ_c
-    below; ``master.png`` (Fig. 6 style): every curve against φ − φ_c."""
+    """``f_rig_chi.png`` (Figs. 4-5 style): one column per scene of the issue's curves (N = 1000, a = rms
+    radius), poly and twin overlaid, f_rig above (LF-DEM-style labels dashed; inset: log-log f_rig against
+    φ − φ_c above φ_c) and χ with its fitted parabola and φ_c below; ``f_rig_chi_other.png``: the same for the
+    other sizes and the A5 reading; ``master.png`` (Fig. 6 style): the issue's curves against φ − φ_c."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     shown = [k for k, pts in curves.items() if sum(s is not None for _, s in pts) >= MIN_FIGURE_POINTS]
-    scenes = list(dict.fromkeys(_scene_of(k) for k in shown))
-    ncol = max(len(scenes), 1)
-    fig, axes = plt.subplots(2, ncol, figsize=(4.6 * ncol, 7.6), squeeze=False)
+    main = [k for k in shown if _is_main_curve(k)]
     fig3, a3 = plt.subplots(1, 2, figsize=(11, 4.2))
+    _scene_panels(results / "f_rig_chi.png", curves, fits, main, plt, master=a3)
+    _scene_panels(results / "f_rig_chi_other.png", curves, fits, [k for k in shown if k not in main], plt)
+    for ax, name in zip(a3, ("f_rig", "χ")):
+        ax.set_xlabel("φ − φ_c"), ax.set_ylabel(name)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6)
+    a3[1].set_yscale("log")
+    fig3.tight_layout()
+    fig3.savefig(results / "master.png", dpi=120)
+    _xi_figures(results, curves, fits, plt)
+    plt.close("all")
+
+
+def _scene_panels(path, curves, fits, shown, plt, master=None):
+    """One column per scene of the curves ``shown`` (f_rig above, χ below), written to ``path``; with
+    ``master`` (two axes) each curve is also drawn against φ − φ_c there."""
+    if not shown:
+        if path.exists():
+            path.unlink()  # nothing to show: no stale figure either
+        return
+    scenes = list(dict.fromkeys(_scene_of(k) for k in shown))
+    ncol = len(scenes)
+    fig, axes = plt.subplots(2, ncol, figsize=(4.6 * ncol, 7.6), squeeze=False)
+    a3 = master
     for k, key in enumerate(shown):
         ok = [(r, s) for r, s in curves[key] if s is not None]
         col = scenes.index(_scene_of(key))
@@ -523,25 +553,17 @@ def figures(results, curves, fits):
                     axis.set_major_locator(LogLocator(base=10, numticks=3))
                     axis.set_minor_formatter(NullFormatter())
                 ins.tick_params(labelsize=5)
-            a3[0].errorbar(phi - p["phi_c"], [_f(r["f_rig"]) for r, _ in ok], [_f(r["f_rig_err"]) for r, _ in ok],
-                           fmt="o", color=f"C{k}", label=label(key), ms=4)
-            a3[1].errorbar(phi - p["phi_c"], chi, ce, fmt="o", color=f"C{k}", label=label(key), ms=4)
+            if a3 is not None:
+                a3[0].errorbar(phi - p["phi_c"], [_f(r["f_rig"]) for r, _ in ok], [_f(r["f_rig_err"]) for r, _ in ok],
+                               fmt="o", color=f"C{k}", label=label(key), ms=4)
+                a3[1].errorbar(phi - p["phi_c"], chi, ce, fmt="o", color=f"C{k}", label=label(key), ms=4)
     for col, scene in enumerate(scenes):
         a1, a2 = axes[0, col], axes[1, col]
         a1.set_title(label(scene), fontsize=8)
         a1.set_xlabel("φ"), a1.set_ylabel("f_rig (boundary rule)"), a1.legend(fontsize=6, loc="lower right")
         a2.set_xlabel("φ"), a2.set_ylabel("χ = N Var(m)"), a2.set_yscale("log"), a2.legend(fontsize=6, loc="lower right")
     fig.tight_layout()
-    fig.savefig(results / "f_rig_chi.png", dpi=110)
-    for ax, name in zip(a3, ("f_rig", "χ")):
-        ax.set_xlabel("φ − φ_c"), ax.set_ylabel(name)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=6)
-    a3[1].set_yscale("log")
-    fig3.tight_layout()
-    fig3.savefig(results / "master.png", dpi=120)
-    _xi_figures(results, curves, fits, plt)
-    plt.close("all")
+    fig.savefig(path, dpi=110)
 
 
 def _xi_figures(results, curves, fits, plt):

@@ -152,6 +152,16 @@ def test_report_from_committed_style_files(tmp_path):
     assert f["phi_c"]["status"] == "ok" and abs(f["phi_c"]["phi_c"] - 0.80) < 0.004
     assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
     assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
+    assert not (tmp_path / "f_rig_chi_other.png").exists()  # only N = 1000 at the campaign's reading here
+
+
+def test_the_issue_figure_holds_the_n1000_curves_and_other_sizes_go_to_their_own():
+    import rigidity_report
+
+    assert rigidity_report._is_main_curve("normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608")
+    assert rigidity_report._is_main_curve("lognormal-0.448|sigma=25|kn=500|n=1000|rs=0.7824")
+    assert not rigidity_report._is_main_curve("normal-0.2|sigma=100|kn=2000|n=2000|rs=0.6608")  # FSS size
+    assert not rigidity_report._is_main_curve("normal-0.2|sigma=100|kn=2000|n=1000|rs=1")  # the A5 reading
 
 
 def test_shipped_rigidity_config_is_the_issue_scene():
