@@ -69,7 +69,7 @@ class DynamicsModel:
     control: Literal["stress", "rate"] = "stress"
     einstein: bool = False
     cg_maxiter: int = 2000
-    solver: Literal["sequential", "fused"] = "sequential"
+    solver: Literal["sequential", "fused", "numba"] = "sequential"
     preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
 
 
@@ -239,7 +239,11 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None
         b0 = b0 + rf.force
     op = resistance_operator(fm, fp, geom, state.radii)
     b1 = strain_forcing(fm, fp, geom, n)
-    if model.solver == "fused":
+    if model.solver == "numba":
+        from .host_solver import solve_pair
+
+        u1, u0, info1, info0 = solve_pair(op, b1, b0, state.u_rate, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
+    elif model.solver == "fused":
         uu, ii = solve_many(op, jnp.stack([b1, b0]), jnp.stack([state.u_rate, state.u_0]), rtol=p.cg_rtol,
                             maxiter=model.cg_maxiter, strategy="fused", preconditioner=model.preconditioner)
         u1, u0 = uu[0], uu[1]

@@ -307,12 +307,18 @@ def _check_initial(scene: Scene, initial):
     return np.mod(pos, [lx, ly]), lx, ly
 
 
+_HOW_NOT_WHAT = {"allow_soft_contacts": True, "solver": "sequential", "preconditioner": "block_jacobi"}
+
+
 def _same_scene(stored: str, scene: Scene) -> bool:
-    """The file's scene (JSON) is ``scene``, validation switches (``allow_soft_contacts``) aside."""
+    """The file's scene (JSON) is ``scene``, validation switches (``allow_soft_contacts``) and the solver
+    choices (``solver``, ``preconditioner``: how the velocities are found to the same tolerance, not what
+    is simulated) aside — a run may be resumed with another solver."""
     a, b = json.loads(stored), json.loads(scene.to_json())
     for d in (a, b):
-        d.pop("allow_soft_contacts", None)
-    return Scene.from_dict({**a, "allow_soft_contacts": True}) == Scene.from_dict({**b, "allow_soft_contacts": True})
+        for k in _HOW_NOT_WHAT:
+            d.pop(k, None)
+    return Scene.from_dict({**a, **_HOW_NOT_WHAT}) == Scene.from_dict({**b, **_HOW_NOT_WHAT})
 
 
 def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):

@@ -71,7 +71,7 @@ class Scene:
     skin: float = 0.3
     cg_rtol: float = 1e-8
     precision: Literal["float64", "float32"] = "float64"
-    solver: Literal["sequential", "fused"] = "sequential"
+    solver: Literal["sequential", "fused", "numba"] = "sequential"
     preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
     allow_soft_contacts: bool = False
 
@@ -112,8 +112,16 @@ class Scene:
                 raise ValueError(f"{name} must be in ({lo}, {hi}], got {v}")
         if self.preconditioner not in ("block_jacobi", "pairs", "clusters"):
             raise ValueError(f"preconditioner must be 'block_jacobi', 'pairs' or 'clusters', got {self.preconditioner!r}")
-        if self.solver not in ("sequential", "fused"):
-            raise ValueError(f"solver must be 'sequential' or 'fused', got {self.solver!r}")
+        if self.solver not in ("sequential", "fused", "numba"):
+            raise ValueError(f"solver must be 'sequential', 'fused' or 'numba', got {self.solver!r}")
+        if self.solver == "numba":
+            from .host_solver import available
+
+            if not available():
+                raise ValueError("solver='numba' needs the optional numba package: pip install 'jaxsusp[fast-cpu]'")
+            if self.preconditioner != "block_jacobi":
+                raise ValueError(f"solver='numba' runs block-Jacobi CG only; preconditioner must be 'block_jacobi', "
+                                 f"got {self.preconditioner!r}")
         if self.precision not in ("float64", "float32"):
             raise ValueError(f"precision must be 'float64' or 'float32', got {self.precision!r}")
         check_params(self.force_params())
