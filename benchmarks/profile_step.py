@@ -83,8 +83,16 @@ def profile(scene, state, spec, repeats: int, cg_rtol=None, solver=None):
         ("CG solve, rate-independent (U'_0)", median_time(lambda: solve(op, b0, state.u_0), repeats), f"{int(i0.iterations)} it"),
         ("stresses", median_time(lambda: stresses(geom, u1, u0, cf, rf), repeats), ""),
         ("neighbour-list build (when due)", median_time(lambda: build(state), repeats), ""),
-        ("whole step (jitted_step)", median_time(lambda: step(state, params), repeats), ""),
+        ("whole step (jitted_step)", median_time(lambda: step(state, params), repeats), model.solver),
     ]
+    if model.solver == "numba":
+        from jaxsusp.host_solver import solve_pair
+
+        both = jax.jit(lambda op, b1, b0, x1, x0: solve_pair(op, b1, b0, x1, x0, rtol=params.cg_rtol,
+                                                             maxiter=model.cg_maxiter))
+        _, _, h1, h0 = both(op, b1, b0, state.u_rate, state.u_0)
+        rows.insert(-1, ("host solves, both (numba)", median_time(lambda: both(op, b1, b0, state.u_rate, state.u_0), repeats),
+                         f"{int(h1.iterations)} + {int(h0.iterations)} it"))
     return rows, int(spec.capacity), int(state.nlist.count)
 
 
@@ -93,6 +101,7 @@ def main(argv=None):
     ap.add_argument("file")
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--cg-rtol", type=float, default=None)
+    ap.add_argument("--solver", default=None, help="the whole-step row with another solver (e.g. numba)")
     ap.add_argument("--reallocate", action="store_true",
                     help="re-allocate the neighbour list (capacity = 1.25 x count) before profiling")
     args = ap.parse_args(argv)
@@ -102,7 +111,7 @@ def main(argv=None):
 
         spec, nl = nb.allocate(state.positions, state.radii, state.box, h_cut=spec.h_cut, skin=spec.skin)
         state = state._replace(nlist=nl, stretch=remap_history(state.nlist, nl, state.stretch))
-    rows, cap, count = profile(scene, state, spec, args.repeats, args.cg_rtol)
+    rows, cap, count = profile(scene, state, spec, args.repeats, args.cg_rtol, args.solver)
     print(f"# {args.file}: N = {scene.n}, phi = {scene.phi}, pairs {count} (capacity {cap}), "
           f"cg_rtol {args.cg_rtol or scene.cg_rtol:g}")
     print("| stage | ms | note |\n|---|---|---|")
