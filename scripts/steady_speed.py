@@ -34,7 +34,7 @@ def main():
     ap.add_argument("--disp-max", type=float, default=1e-3)
     ap.add_argument("--cg-rtol", type=float, default=1e-8)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--solver", default="sequential", choices=["sequential", "fused"])
+    ap.add_argument("--solver", default="sequential", choices=["sequential", "fused", "numba"])
     ap.add_argument("--analyse", action="store_true",
                     help="also report Z, sliding fraction and f_rig of the timed leg (snapshots every 0.02)")
     ap.add_argument("--out", default="out/speed")
@@ -47,7 +47,7 @@ def main():
     sc = Scene(n=args.n, phi=args.phi, sigma=args.sigma, kn=args.kn, sizes=None, radii=tuple(radii), disp_max=args.disp_max,
                cg_rtol=args.cg_rtol, seed=args.seed, solver=args.solver)
     path = Path(args.out) / (f"n{args.n}_phi{args.phi:.3f}_s{args.sigma:g}_disp{args.disp_max:g}"
-                             f"_cg{args.cg_rtol:g}{'_fused' if args.solver == 'fused' else ''}.h5")
+                             f"_cg{args.cg_rtol:g}{'' if args.solver == 'sequential' else '_' + args.solver}.h5")
     path.parent.mkdir(parents=True, exist_ok=True)
     threads = os.environ.get("XLA_FLAGS", "")
     print(f"# {path}  cores visible {len(os.sched_getaffinity(0))}  XLA_FLAGS={threads!r}", flush=True)
