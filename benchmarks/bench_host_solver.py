@@ -20,22 +20,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import h5py
 import jax
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import jaxsusp  # noqa: F401,E402
-from jaxsusp import Scene  # noqa: E402
 from jaxsusp.dynamics import run_chunk  # noqa: E402
-from jaxsusp.runner import _state_from_group  # noqa: E402
-
-
-def load(path):
-    with h5py.File(path, "r") as f:
-        scene = Scene.from_json(f.attrs["scene"])
-        state, spec = _state_from_group(f["checkpoint"])
-    return scene, state, spec
+from profile_step import load  # noqa: E402  (a run file's scene and checkpointed state)
 
 
 def time_steps(model, params, state, steps):
