@@ -8,7 +8,8 @@ every curve whose key equals ``--family`` once its ``|n=<N>`` is removed. Per si
 report's method (parabola in log χ, bootstrap over snapshots and window). Then:
 
 * φ_c∞ and ν from φ_c(L) = φ_c∞ + A L^(−1/ν), with L = √N (the paper's choice) and with L = the box side at
-  φ_c, √(π N ⟨a²⟩/φ_c) (ν is free from 3 sizes on; with 2, ν is held at 4/3 and at 1);
+  φ_c, √(π N ⟨a²⟩/φ_c) (ν is free from 4 sizes on — three parameters and at least one degree of freedom; ν is always
+  also held at 4/3 and at 1);
 * collapses (``analysis.scaling.fit_collapse``, Houdayer-Hartmann S, bootstrap errors of global refits)
   of f_rig (β/ν), χ (γ/ν) and ξ/L (ν; ξ from the g(r) tail and from finite rigid clusters), with free
   exponents, and with the exponents fixed at 2D percolation (ν = 4/3, β/ν = 5/48, γ/ν = 43/24) and at 2D
@@ -128,7 +129,7 @@ def extrapolations(sizes: dict) -> dict:
     out = {"phi_c_N": {str(n): {"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"], "window": f["window"]}
                        for n, f in ok}}
     if len(ok) < 2:
-        out["status"] = f"{len(ok)} sizes with a phi_c: the extrapolation needs 2 (nu fixed) or 3 (nu free)"
+        out["status"] = f"{len(ok)} sizes with a phi_c: the extrapolation needs 2 (nu fixed) or 4 (nu free)"
         return out
     n = np.array([k for k, _ in ok], float)
     pc = np.array([f["phi_c"] for _, f in ok])
@@ -137,7 +138,9 @@ def extrapolations(sizes: dict) -> dict:
     lengths = {"sqrt_N": np.sqrt(n), "box_side": np.sqrt(np.pi * n * a2 / pc)}
     for name, L in lengths.items():
         fits = {}
-        runs = [("free", None)] if len(ok) >= 3 else []
+        runs = [("free", None)] if len(ok) >= 4 else []
+        if len(ok) < 4:  # three parameters through three points: no error, no test, often no solution
+            fits["free"] = {"status": f"nu free needs 4 sizes (3 parameters, 1 degree of freedom); {len(ok)} here"}
         runs += [("nu=4/3", 4.0 / 3.0), ("nu=1", 1.0)]
         for label, nu in runs:
             try:

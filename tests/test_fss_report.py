@@ -55,7 +55,9 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
         assert abs(f["phi_c"] - truth) < max(4 * f["phi_c_err"], 0.002), (n, f, truth)
     e = ext["sqrt_N"]["nu=4/3"]
     assert e["status"] == "ok" and abs(e["phi_c_inf"] - PHI_C) < max(4 * e["phi_c_inf_err"], 0.003)
-    assert "free" in ext["sqrt_N"] and "box_side" in ext
+    assert "box_side" in ext
+    # three sizes do not determine φ_c∞, A and ν with an error: said so, not fitted
+    assert ext["sqrt_N"]["free"]["status"].startswith("nu free needs 4 sizes")
     # collapses: the free fit finds the exponents, and the true class collapses better than Ising
     chi = col["chi"]
     assert chi["status"] == "ok" and abs(chi["free"]["ratio"] - GN) < 0.25 and abs(chi["free"]["nu"] - NU) < 0.35
