@@ -422,9 +422,9 @@ def write_table(results, curves, fits, tc=None, rc=None):
         out += ["", "| poly vs twin | φ | z(f_rig) | z(χ) |", "|---|---|---|---|"]
         for k, c in comps:
             for phi, z in c["z_scores"].items():
-                out.append(f"| {k.split('|')[0]} | {phi} | {z['f_rig']:+.2f} | {z['chi']:+.2f} |")
+                out.append(f"| {label(k)} | {phi} | {z['f_rig']:+.2f} | {z['chi']:+.2f} |")
             if "delta_phi_c" in c:
-                out.append(f"| {k.split('|')[0]} | Δφ_c = {c['delta_phi_c']:+.4f} | {c['delta_phi_c_sigma']:+.2f} σ | |")
+                out.append(f"| {label(k)} | Δφ_c = {c['delta_phi_c']:+.4f} | {c['delta_phi_c_sigma']:+.2f} σ | |")
     out += ["", "| curve | Maron-Pierce φ_J (A = 1) | b | χ²/dof | points (φ range) | paper (Fig. 3) |", "|---|---|---|---|---|---|"]
     for k, f in fits.items():
         mp = f.get("maron_pierce", {})
