@@ -242,7 +242,8 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None
     if model.solver == "numba":
         from .host_solver import solve_pair
 
-        u1, u0, info1, info0 = solve_pair(op, b1, b0, state.u_rate, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
+        u1, u0, info1, info0 = solve_pair(op, b1, b0, state.u_rate, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter,
+                                          preconditioner=model.preconditioner)
     elif model.solver == "fused":
         uu, ii = solve_many(op, jnp.stack([b1, b0]), jnp.stack([state.u_rate, state.u_0]), rtol=p.cg_rtol,
                             maxiter=model.cg_maxiter, strategy="fused", preconditioner=model.preconditioner)

@@ -119,9 +119,6 @@ class Scene:
 
             if not available():
                 raise ValueError("solver='numba' needs the optional numba package: pip install 'jaxsusp[fast-cpu]'")
-            if self.preconditioner != "block_jacobi":
-                raise ValueError(f"solver='numba' runs block-Jacobi CG only; preconditioner must be 'block_jacobi', "
-                                 f"got {self.preconditioner!r}")
         if self.precision not in ("float64", "float32"):
             raise ValueError(f"precision must be 'float64' or 'float32', got {self.precision!r}")
         check_params(self.force_params())

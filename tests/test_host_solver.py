@@ -8,7 +8,9 @@ import pytest
 
 from _scenes import random_velocities, scene
 from jaxsusp.model import ForceModel, ForceParams
+from jaxsusp.linalg import cg
 from jaxsusp.mobility import solve_velocities
+from jaxsusp.preconditioners import cluster_block_jacobi
 from jaxsusp.resistance import resistance_operator
 
 pytest.importorskip("numba")
@@ -22,6 +24,10 @@ def _op():
     pos, rad, box, nl, geom = scene()
     assert int(jnp.sum(~geom.valid)) > 0  # padded slots present
     return resistance_operator(ForceModel(), P, geom, jnp.asarray(rad)), len(rad)
+
+
+def _host_args(op, n):
+    return op.blocks, np.minimum(np.asarray(op.i), n - 1), np.minimum(np.asarray(op.j), n - 1), op.drag
 
 
 def test_host_pcg_solves_the_dense_system():
@@ -48,6 +54,93 @@ def test_host_pcg_follows_the_jax_cg_iteration_for_iteration():
             assert ok and bool(ij.converged)
             assert abs(k - int(ij.iterations)) <= 1, (rtol, k, int(ij.iterations))
             np.testing.assert_allclose(xh, np.asarray(xj), rtol=0, atol=10 * rtol * float(jnp.abs(xj).max()))
+
+
+def test_the_packed_symmetric_product_is_r_fu():
+    """The solves read the non-zero blocks packed as 21 upper-triangle entries: the product is the dense one."""
+    op, n = _op()
+    operator, _ = host_solver._prepare(*_host_args(op, n))
+    assert operator[0].shape[1] == 21 and 0 < operator[0].shape[0] < op.blocks.shape[0]  # zero blocks dropped
+    x = np.asarray(random_velocities(n, 11))
+    out = np.empty_like(x)
+    from jaxsusp.host_solver import _matvec
+
+    _matvec(operator, x, out)
+    ref = (op.dense() @ x.ravel()).reshape(n, 3)
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def _greedy_oracle(blocks, pi, pj, n, kmax):
+    """The grouping rule in plain Python: live pairs by falling weight bin (8 per octave), slot order inside a
+    bin, joined while the union has ≤ kmax members."""
+    import math
+
+    w = np.abs(blocks[:, 0:2, 3:5]).sum(axis=(1, 2))
+    live = [p for p in range(len(w)) if w[p] > 0 and pi[p] != pj[p]]
+    lo = min(w[p] for p in live)
+    order = sorted(live, key=lambda p: (-int(8.0 * math.log2(w[p] / lo)), p))
+    cluster = {a: {a} for a in range(n)}
+    for p in order:
+        a, b = cluster[pi[p]], cluster[pj[p]]
+        if a is not b and len(a) + len(b) <= kmax:
+            u = a | b
+            for m in u:
+                cluster[m] = u
+    return cluster
+
+
+@pytest.mark.parametrize("kind, kmax", [("pairs", 2), ("clusters", 4)])
+def test_the_greedy_grouping_against_a_plain_python_oracle(kind, kmax):
+    op, n = _op()
+    blocks, pi, pj, drag = (np.asarray(a) for a in _host_args(op, n))
+    g = host_solver.grouping(blocks, pi, pj, drag, kind)
+    cluster = _greedy_oracle(blocks, pi, pj, n, kmax)
+    sizes = np.bincount(g[:, 0], minlength=n)
+    assert sizes.max() == kmax and (sizes >= 2).sum() > 3  # real clusters formed, none too large
+    for a in range(n):
+        members = sorted(cluster[a])
+        assert g[a, 0] == members[0] and g[a, 1] == members.index(a), a
+    # maximal: no live pair joins two clusters whose union would still fit
+    w = np.abs(blocks[:, 0:2, 3:5]).sum(axis=(1, 2))
+    for p in np.flatnonzero(w > 0):
+        if g[pi[p], 0] != g[pj[p], 0]:
+            assert sizes[g[pi[p], 0]] + sizes[g[pj[p], 0]] > kmax
+
+
+@pytest.mark.parametrize("kind, levels", [("pairs", 1), ("clusters", 2)])
+def test_cluster_pcg_against_dense_and_the_jax_cg_with_the_same_clusters(kind, levels):
+    """Exact cluster inverses: the same iteration as jaxsusp.linalg.cg with cluster_block_jacobi on the host's
+    grouping (counts within 1, answers to rounding), fewer iterations than block-Jacobi, the dense answer."""
+    op, n = _op()
+    args = _host_args(op, n)
+    a = op.dense()
+    m = cluster_block_jacobi(op, levels=levels, grouping=jnp.asarray(host_solver.grouping(*args, kind)))
+    b = random_velocities(n, 8)
+    for x0 in (jnp.zeros_like(b), b + 0.1 * random_velocities(n, 9)):
+        for rtol in (1e-4, 1e-8, 1e-12):
+            x, k, res, ok = host_solver.pcg(*args, np.asarray(b), np.asarray(x0), rtol, 5000, preconditioner=kind)
+            xj, ij = cg(op.matvec, b, x0, preconditioner=m, rtol=rtol, maxiter=5000)
+            _, kbj, _, _ = host_solver.pcg(*args, np.asarray(b), np.asarray(x0), rtol, 5000)
+            assert ok and res <= rtol and bool(ij.converged)
+            assert abs(k - int(ij.iterations)) <= 1, (rtol, k, int(ij.iterations))
+            assert k < kbj
+            np.testing.assert_allclose(x, np.asarray(xj), rtol=0, atol=10 * rtol * float(jnp.abs(xj).max()))
+    ref = np.linalg.solve(a, np.asarray(b).ravel()).reshape(n, 3)
+    x, k, res, ok = host_solver.pcg(*args, np.asarray(b), np.zeros((n, 3)), 1e-12, 5000, preconditioner=kind)
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+
+
+def test_a_cluster_that_is_not_spd_is_reported():
+    op, n = _op()
+    blocks, pi, pj, drag = (np.asarray(a).copy() for a in _host_args(op, n))
+    g = host_solver.grouping(blocks, pi, pj, drag, "clusters")
+    a = int(np.flatnonzero(np.bincount(g[:, 0], minlength=n) >= 2)[0])  # a particle in a cluster of ≥ 2
+    drag[a] = -1e6
+    b = np.asarray(random_velocities(n, 10))
+    x, k, res, ok = host_solver.pcg(blocks, pi, pj, drag, b, np.zeros_like(b), 1e-10, 100, preconditioner="clusters")
+    assert not ok and not np.isfinite(res)
+    with pytest.raises(ValueError, match="preconditioner must be one of"):
+        host_solver.pcg(blocks, pi, pj, drag, b, np.zeros_like(b), 1e-10, 100, preconditioner="ilu")
 
 
 def test_solve_pair_inside_jit_and_vmap_matches_two_solves():
@@ -83,8 +176,8 @@ def test_failures_are_reported_not_hidden():
 
 
 def test_scene_validation_names_the_field():
-    with pytest.raises(ValueError, match="preconditioner must be 'block_jacobi'"):
-        Scene(n=50, phi=0.7, sizes="bidisperse-normal-0.2", sigma=10.0, solver="numba", preconditioner="clusters")
+    with pytest.raises(ValueError, match="preconditioner must be 'block_jacobi', 'pairs' or 'clusters'"):
+        Scene(n=50, phi=0.7, sizes="bidisperse-normal-0.2", sigma=10.0, solver="numba", preconditioner="ilu")
     with pytest.raises(ValueError, match="solver must be"):
         Scene(n=50, phi=0.7, sizes="bidisperse-normal-0.2", sigma=10.0, solver="magic")
 
@@ -100,6 +193,14 @@ def test_a_run_with_the_host_solver_follows_the_default_one(tmp_path):
     np.testing.assert_allclose(sb["cg_iterations"], sa["cg_iterations"], atol=2)
     np.testing.assert_allclose(sb["sigma_xy"], sa["sigma_xy"], rtol=1e-6)
     np.testing.assert_allclose(sb["shear_rate"], sa["shear_rate"], rtol=1e-6)
+    # the cluster preconditioner: the same trajectory to the tolerance, in fewer iterations
+    run(Scene(**kw, solver="numba", preconditioner="clusters"), strain=0.02, out=tmp_path / "c.h5",
+        snapshot_interval=0.01, progress=False)
+    sc = read_rheology(tmp_path / "c.h5")
+    assert len(sc["strain"]) == len(sa["strain"])
+    assert sc["cg_iterations"].sum() < 0.8 * sa["cg_iterations"].sum()
+    np.testing.assert_allclose(sc["sigma_xy"], sa["sigma_xy"], rtol=1e-6)
+    np.testing.assert_allclose(sc["shear_rate"], sa["shear_rate"], rtol=1e-6)
 
 
 def test_a_run_resumes_with_the_other_solver_but_not_as_another_scene(tmp_path):
