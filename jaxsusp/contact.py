@@ -134,7 +134,8 @@ def remap_history(old: NeighbourList, new: NeighbourList, history, fill=0.0):
 
 
 def pair_virial(geom: PairGeometry, f_on_j, n_particles: int):
-    """Per-particle stress −½ r n ⊗ f (xx, xy, yy, zz), split half/half: −Σ r_ij ⊗ f_j in total.
+    """Per-particle stress −½ r n ⊗ f (xx, xy, yy, zz), split half/half: −Σ r_ij ⊗ f_j in total
+    (``n_particles=None``: that total, (1, 4)).
 
     Sign: a repulsive pair force under positive shear (n along the compression
     axis) gives a positive σ_xy contribution.
@@ -150,4 +151,6 @@ def pair_virial(geom: PairGeometry, f_on_j, n_particles: int):
         axis=-1,
     )
     s = jnp.where(geom.valid[:, None], s, 0.0)
+    if n_particles is None:  # the total over particles, (1, 4), without the scatter
+        return 2.0 * jnp.sum(s, axis=0, keepdims=True)
     return jax.ops.segment_sum(s, geom.i, n_particles) + jax.ops.segment_sum(s, geom.j, n_particles)

@@ -174,20 +174,21 @@ def _dashpot_forces(model: ForceModel, fp: ForceParams, geom, u, u_affine_scale)
 
 
 def _stresses(model: DynamicsModel, p: DynamicsParams, geom, state, u1, u0, cf, rf, n):
-    """Stress tensors (xx, xy, yy, zz) per unit area: rate part per unit rate S1, rate-independent S0."""
+    """Stress tensors (xx, xy, yy, zz) per unit area: rate part per unit rate S1, rate-independent S0 (bulk
+    sums over the pair slots: no per-particle scatter)."""
     fm, fp = model.force, p.force
     area = state.box.lx * state.box.ly
-    s1 = jnp.sum(strain_stresslets(fm, fp, geom, n) + velocity_stresslets(fm, fp, geom, u1, n), axis=0)
-    gu0 = jnp.sum(velocity_stresslets(fm, fp, geom, u0, n), axis=0)
+    s1 = jnp.sum(strain_stresslets(fm, fp, geom, None) + velocity_stresslets(fm, fp, geom, u1, None), axis=0)
+    gu0 = jnp.sum(velocity_stresslets(fm, fp, geom, u0, None), axis=0)
     s_contact = jnp.zeros(4, u1.dtype)
     s_rep = jnp.zeros(4, u1.dtype)
     s0_dash = jnp.zeros(4, u1.dtype)
     if fm.contacts:
-        s1 = s1 + jnp.sum(pair_virial(geom, _dashpot_forces(fm, fp, geom, u1, 1.0), n), axis=0)
-        s0_dash = jnp.sum(pair_virial(geom, _dashpot_forces(fm, fp, geom, u0, 0.0), n), axis=0)
-        s_contact = jnp.sum(pair_virial(geom, cf.f_pair, n), axis=0)
+        s1 = s1 + jnp.sum(pair_virial(geom, _dashpot_forces(fm, fp, geom, u1, 1.0), None), axis=0)
+        s0_dash = jnp.sum(pair_virial(geom, _dashpot_forces(fm, fp, geom, u0, 0.0), None), axis=0)
+        s_contact = jnp.sum(pair_virial(geom, cf.f_pair, None), axis=0)
     if fm.repulsion:
-        s_rep = jnp.sum(pair_virial(geom, rf.f_pair, n), axis=0)
+        s_rep = jnp.sum(pair_virial(geom, rf.f_pair, None), axis=0)
     eta0 = ETA0 * (1.0 + 2.5 * _phi(state) if model.einstein else 1.0)
     solvent = jnp.array([0.0, eta0, 0.0, 0.0], u1.dtype)
     s1 = s1 / area + solvent

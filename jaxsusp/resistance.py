@@ -201,6 +201,11 @@ def _unit_strain(geom: PairGeometry):
 
 
 def _segment_pairs(f_i, f_j, geom, n_particles):
+    """Per-particle sums of the pairs' contributions to i and j, (N, ·); ``n_particles=None``: their total
+    over all particles as one row (1, ·), summed over the pair slots without the scatter (the bulk stress
+    needs only that; at N = 8000 the scatters made the stress stage grow 8 × for 4 × the particles)."""
+    if n_particles is None:
+        return jnp.sum(jnp.where(geom.valid[:, None], f_i + f_j, 0.0), axis=0, keepdims=True)
     return jax.ops.segment_sum(f_i, geom.i, n_particles) + jax.ops.segment_sum(f_j, geom.j, n_particles)
 
 
@@ -261,7 +266,8 @@ def _nn(n):
 def velocity_stresslets(
     model: ForceModel, params: ForceParams, geom: PairGeometry, u, n_particles: int
 ) -> jax.Array:
-    """Per-particle stresslet −R_SU · U' of lubricating pairs, components (xx, xy, yy, zz), (N, 4).
+    """Per-particle stresslet −R_SU · U' of lubricating pairs, components (xx, xy, yy, zz), (N, 4)
+    (``n_particles=None``: the sum over particles, (1, 4)).
 
     S_α = −Σ_β [XG_αβ (nn − I/3)(n·U_β) + YG_αβ (n U_β + U_β n − 2nn(n·U_β))
                 + YH_αβ ω_β (n t + t n)]   (YM instead of YH with rotational_stresslet="YM").
@@ -294,7 +300,7 @@ def velocity_stresslets(
 
 
 def strain_stresslets(model: ForceModel, params: ForceParams, geom: PairGeometry, n_particles: int) -> jax.Array:
-    """Per-particle R_SE:E∞ at unit rate, (N, 4):
+    """Per-particle R_SE:E∞ at unit rate, (N, 4) (``n_particles=None``: the sum over particles, (1, 4)):
 
     S_α = Σ_β [XM_αβ (3/2)(nn − I/3)(n·E·n) + YM_αβ (n(E·n) + (E·n)n − 2nn(n·E·n))].
     """

@@ -203,3 +203,25 @@ def test_pair_forces_of_the_operator_obey_newtons_third_law():
     for seed in range(3):
         f = np.asarray(op.matvec(random_velocities(len(rad), seed)))
         assert np.max(np.abs(f[:, :2].sum(0))) < 1e-11 * np.abs(f).max()
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: f"{m.lubrication}-{m.contacts}-{m.contact_damping}")
+def test_bulk_stress_sums_equal_the_per_particle_sums(model):
+    """``n_particles=None`` (the dynamics' bulk stress: summed over pair slots, no scatter) is the sum of the
+    per-particle stresslets and virials, padded slots included in the list."""
+    from jaxsusp.contact import pair_virial
+
+    pos, rad, box, nl, geom = scene()
+    n = len(rad)
+    assert int(jnp.sum(~geom.valid)) > 0
+    u = random_velocities(n, 4)
+    f = random_velocities(geom.i.shape[0], 5)[:, :2]
+    pairs = [
+        (strain_stresslets(model, P, geom, n), strain_stresslets(model, P, geom, None)),
+        (velocity_stresslets(model, P, geom, u, n), velocity_stresslets(model, P, geom, u, None)),
+        (pair_virial(geom, f, n), pair_virial(geom, f, None)),
+    ]
+    for per_particle, total in pairs:
+        assert total.shape == (1, 4) and bool(jnp.all(jnp.isfinite(total)))
+        np.testing.assert_allclose(np.asarray(total[0]), np.asarray(per_particle).sum(axis=0), rtol=1e-12,
+                                   atol=1e-12 * float(jnp.abs(per_particle).sum()))
