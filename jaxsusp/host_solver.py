@@ -9,6 +9,13 @@ same restart rule, the same stopping test and the same failure semantics (a non-
 curvature poisons the iterate, the loop stops, ``converged`` is False) — as loops compiled by numba, called
 from the jitted step through :func:`jax.pure_callback` (one call for both solves of a step).
 
+The operator is read packed: the pair slots with a non-zero block only, each block as its 21 upper-triangle
+entries. Preconditioners (set up once per step, shared by both solves): ``"block_jacobi"`` (3 × 3 per
+particle, as the JAX solver), ``"pairs"`` / ``"clusters"`` — a sequential greedy grouping into clusters of
+≤ 2 / ≤ 4 particles joined by their stiffest pair blocks and the exact inverse of each cluster's block of
+R_FU (about half of block-Jacobi's iterations; with the JAX solver the same kinds use a parallel handshake
+grouping, so the iteration counts differ while the answers agree to the tolerance).
+
 What it does not do: derivatives (a ``pure_callback`` has none: differentiate with the default solver),
 accelerators (the arrays would travel to the host and back: use the default solver on a GPU). Under ``vmap``
 (ensembles) the members are solved one after the other on the host. numba is an optional dependency
