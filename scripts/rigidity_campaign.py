@@ -2,12 +2,14 @@
 
     python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--skip SUBSTR ...] [--commit] [--max-hours H]
     python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
-    python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files and status
+    python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files and committed status
     python scripts/rigidity_campaign.py backfill CAMPAIGN.toml [--commit]  # pairs/ and xi2 sums of older points
 
 Run files (HDF5 with checkpoints) live outside the work tree, in ``[campaign] runs`` (default
 ``~/jaxsusp-runs/<name>``); a rerun resumes every point from its checkpoint, and extending
-``strain`` in the config extends the finished points. Each finished point writes
+``strain`` in the config extends the finished points. Where the run files are gone (a new machine), a
+rerun skips the points that points.csv already holds to the configured strain (or as jammed) and
+re-creates the rest from the config. Each finished point writes
 ``results/<name>/series/<member>.csv``, its rigid-pair histogram ``results/<name>/pairs/<member>.csv``
 (for g(r) and the paper's ξ) and its row of ``results/<name>/points.csv`` (columns:
 docs/conventions.md, "Campaign data") and, with ``--commit``, commits just those files. A point that
@@ -22,7 +24,9 @@ field as a list): points are run table by table, φ-major, in the order given.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import fcntl
 import itertools
 import json
 import math
@@ -162,6 +166,28 @@ def _cpu_seconds(st, name) -> float:
     return float(json.loads(p.read_text())["cpu_seconds"]) if p.exists() else 0.0
 
 
+def _scene_key(sc: Scene) -> tuple:
+    return _key({"sizes": sc.sizes, "sigma": sc.sigma, "kn": sc.kn, "n": sc.n, "phi": sc.phi, "seed": sc.seed,
+                 "radius_scale": sc.radius_scale, "disp_max": sc.disp_max, "cg_rtol": sc.cg_rtol})
+
+
+def committed(st, sc: Scene, strain: float) -> dict | None:
+    """The committed points.csv row that already covers this point to ``strain`` (or recorded it jammed),
+    else None: a campaign whose run files are gone re-creates only what the committed results lack."""
+    key = _scene_key(sc)
+    for r in _read_points(st["results"] / "points.csv"):
+        if _key(r) != key:
+            continue
+        if r.get("outcome") == "jammed":
+            return r
+        try:
+            if float(r.get("strain_to") or "nan") >= strain - 0.01:
+                return r
+        except ValueError:
+            pass
+    return None
+
+
 def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
     """Analyse a finished run file and write its series CSV and its points.csv row."""
     name = member_name(sc)
@@ -186,12 +212,23 @@ def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
             row.update(point_row(ser, h5, st["transient"]))
     else:
         row["series"] = ""
-    pts = [r for r in _read_points(res_dir / "points.csv") if _key(r) != _key(row)]
-    pts.append({k: ("" if v is None else v) for k, v in row.items()})
-    pts.sort(key=lambda r: (r["sizes"], float(r["sigma"]), float(r["kn"]), int(r["n"]), float(r["radius_scale"]),
-                            float(r["phi"]), int(r["seed"])))
-    _write_csv(res_dir / "points.csv", POINT_COLUMNS, pts)
+    with _locked(res_dir / ".points.lock"):  # two campaigns (one per core) may finish a point at once
+        pts = [r for r in _read_points(res_dir / "points.csv") if _key(r) != _key(row)]
+        pts.append({k: ("" if v is None else v) for k, v in row.items()})
+        pts.sort(key=lambda r: (r["sizes"], float(r["sigma"]), float(r["kn"]), int(r["n"]),
+                                float(r["radius_scale"]), float(r["phi"]), int(r["seed"])))
+        _write_csv(res_dir / "points.csv", POINT_COLUMNS, pts)
     return row
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    with open(path, "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def commit(st, message: str):
@@ -220,6 +257,9 @@ def cmd_run(cfg, args):
             print("# --max-hours reached", flush=True)
             break
         h5 = st["runs"] / f"{name}.h5"
+        if not h5.exists() and committed(st, sc, strain) is not None:
+            print(f"# {name}: committed to strain {strain:g}, no run file here: skipped", flush=True)
+            continue
         print(f"# {name}: to strain {strain:g}", flush=True)
         w0 = time.perf_counter()
         # legs of 0.5 strain: the CPU seconds are booked after each leg, so a killed campaign loses at
@@ -304,9 +344,13 @@ def cmd_backfill(cfg, args):
 
 def cmd_list(cfg, args):
     st = settings(cfg)
-    for sc in expand(cfg):
+    for sc, strain in expand(cfg, with_strain=True):
         h5 = st["runs"] / f"{member_name(sc)}.h5"
-        print(f"{member_name(sc)}  {'exists' if h5.exists() else '-'}")
+        done = committed(st, sc, strain)
+        status = "exists" if h5.exists() else "-"
+        if done is not None:
+            status += f" (committed: {done.get('outcome') or 'done'}, strain {done.get('strain_to') or '-'})"
+        print(f"{member_name(sc)}  {status}")
 
 
 def main(argv=None):
