@@ -360,16 +360,20 @@ def report(results: Path):
         if twin not in fits:
             continue
         a, b = dict((_f(r["phi"]), r) for r, _ in curves[key]), dict((_f(r["phi"]), r) for r, _ in curves[twin])
-        z = {}
+        z, jammed = {}, {}
         for phi in sorted(set(a) & set(b)):
             ra, rb = a[phi], b[phi]
+            which = [n for n, r in (("poly", ra), ("twin", rb)) if r.get("outcome") == "jammed"]
+            if which:  # no steady window to compare: say which jammed instead of a z of nan
+                jammed[f"{phi:.4f}"] = which
+                continue
             row = {}
             for col in ("f_rig", "chi"):
                 d = _f(ra[col]) - _f(rb[col])
                 s = math.hypot(_f(ra[col + "_err"]), _f(rb[col + "_err"]))
                 row[col] = d / s if s > 0 else float("nan")
             z[f"{phi:.4f}"] = row
-        comp = {"twin": twin, "z_scores": z}
+        comp = {"twin": twin, "z_scores": z, "jammed": jammed}
         pa, pb = fits[key]["phi_c"], fits[twin]["phi_c"]
         if pa.get("status") == "ok" and pb.get("status") == "ok":
             s = math.hypot(pa["phi_c_err"], pb["phi_c_err"])
@@ -423,6 +427,8 @@ def write_table(results, curves, fits, tc=None, rc=None):
         for k, c in comps:
             for phi, z in c["z_scores"].items():
                 out.append(f"| {label(k)} | {phi} | {z['f_rig']:+.2f} | {z['chi']:+.2f} |")
+            for phi, which in c.get("jammed", {}).items():
+                out.append(f"| {label(k)} | {phi} | jammed ({' and '.join(which)}) | |")
             if "delta_phi_c" in c:
                 out.append(f"| {label(k)} | Δφ_c = {c['delta_phi_c']:+.4f} | {c['delta_phi_c_sigma']:+.2f} σ | |")
     out += ["", "| curve | Maron-Pierce φ_J (A = 1) | b | χ²/dof | points (φ range) | paper (Fig. 3) |", "|---|---|---|---|---|---|"]

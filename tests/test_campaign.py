@@ -99,6 +99,44 @@ def test_config_expansion_orders_points_and_takes_the_longest_strain():
     assert rc.member_name(replace(fast, cg_rtol=1e-3)).endswith("_rs0.6608_disp0.002_cg0.001")
 
 
+def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path, monkeypatch):
+    import rigidity_campaign as rc
+
+    monkeypatch.setattr(rc, "ROOT", tmp_path)
+    cfg = {"campaign": {"name": "c", "runs": str(tmp_path / "runs"), "strain": 4.0},
+           "scene": {"n": 100, "sigma": 100, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4},
+           "points": [{"sizes": ["normal-0.2"], "phi": [0.79, 0.80, 0.81, 0.82]}]}
+    st = rc.settings(cfg)
+    st["results"].mkdir(parents=True)
+    scenes = [s for s, _ in rc.expand(cfg, with_strain=True)]
+    base = {"sizes": "normal-0.2", "sigma": "100", "kn": "2000", "n": "100", "seed": "0", "radius_scale": "1",
+            "disp_max": "0.002", "cg_rtol": "0.0001"}
+    rows = [dict(base, phi="0.79", strain_to="4.0012", outcome="done"),      # finished: skipped
+            dict(base, phi="0.8", strain_to="2.5", outcome="done"),          # shorter than the config: rerun
+            dict(base, phi="0.81", strain_to="", outcome="jammed"),          # jammed: skipped
+            dict(base, phi="0.82", strain_to="4.0", outcome="done", cg_rtol="1e-08")]  # another setting: rerun
+    rc._write_csv(st["results"] / "points.csv", list(rows[0]) + ["strain_to", "outcome"], rows)
+    assert [rc.committed(st, s, 4.0) is not None for s in scenes] == [True, False, True, False]
+    assert rc.committed(st, scenes[0], 6.0) is None  # extending the strain re-creates the point
+    ran = []
+
+    def fake_run(sc, target, h5, **kw):
+        ran.append(sc.phi)
+        raise RuntimeError("stop")
+
+    monkeypatch.setattr(rc, "run", fake_run)
+    args = type("A", (), {"only": "", "skip": [], "max_hours": 0.0, "commit": False})()
+    with pytest.raises(RuntimeError):
+        rc.cmd_run(cfg, args)
+    assert ran == [0.80]  # 0.79 was skipped, 0.80 is the first point to simulate
+    # with a run file present the point resumes from it whatever points.csv says
+    (st["runs"] / f"{rc.member_name(scenes[0])}.h5").write_bytes(b"")
+    ran.clear()
+    with pytest.raises(RuntimeError):
+        rc.cmd_run(cfg, args)
+    assert ran == [0.79]
+
+
 def test_report_from_committed_style_files(tmp_path):
     """Synthetic curve with a known χ maximum at φ = 0.80: the report finds it inside its window."""
     import rigidity_report
@@ -125,6 +163,10 @@ def test_report_from_committed_style_files(tmp_path):
                          sliding_fraction=0.2, sliding_fraction_err=0.01, largest_cluster=0.3,
                          largest_cluster_err=0.01, eta_r=(1 - phi / 0.83) ** -2.0,
                          eta_r_err=0.02 * (1 - phi / 0.83) ** -2.0))
+    # its bidisperse twin at two φ: one equal to the poly point, one shear-jammed (no steady window)
+    rows.append(dict(rows[2], sizes="bidisperse-normal-0.2"))
+    rows.append({k: "" for k in rows[0]} | dict(sizes="bidisperse-normal-0.2", sigma=100, kn=2000, n=n, phi=0.82,
+                                                 seed=0, radius_scale=0.6608, outcome="jammed", cpu_seconds=60))
     with open(tmp_path / "points.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -153,6 +195,9 @@ def test_report_from_committed_style_files(tmp_path):
     assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
     assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
     assert not (tmp_path / "f_rig_chi_other.png").exists()  # only N = 1000 at the campaign's reading here
+    comp = f["poly_vs_twin"]  # a jammed point is named as such, not given a z of nan
+    assert comp["z_scores"] == {"0.8000": {"f_rig": 0.0, "chi": 0.0}} and comp["jammed"] == {"0.8200": ["twin"]}
+    assert "| 0.8200 | jammed (twin) |" in (tmp_path / "table.md").read_text()
 
 
 def test_the_issue_figure_holds_the_n1000_curves_and_other_sizes_go_to_their_own():
