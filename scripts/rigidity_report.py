@@ -394,8 +394,42 @@ def _pm(v, e, d=3):
     return f"{_f(v):.{d}f} ± {_f(e):.{d}f}"
 
 
+PAPER_BETA = "0.164 ± 0.025"  # pooled over all curves (Sec. IV B); φ_c only in the paper's figures
+
+
+def summary_table(fits) -> list[str]:
+    """One row per scene at N = 1000 and the campaign's reading: poly and twin φ_c, their difference,
+    β of each, φ_c with LF-DEM-style labels, next to the paper's β (issue 13's "done means" table)."""
+    def pc(f):
+        p = (f or {}).get("phi_c", {})
+        return f"{p['phi_c']:.4f} ± {p['phi_c_err']:.4f}" if p.get("status") == "ok" else "not yet fitted"
+
+    def lf(f):
+        p = (f or {}).get("phi_c_lfdem_labels", {})
+        return f"{p['phi_c']:.4f}" if p.get("status") == "ok" else "–"
+
+    def bt(f):
+        b = (f or {}).get("beta", {})
+        return f"{b['beta']:.3f} ± {b['beta_err']:.3f}" if b.get("status") == "ok" else "–"
+
+    out = ["| scene (N = 1000) | φ_c poly | φ_c twin | Δφ_c (poly − twin) | β poly | β twin | φ_c, LF-DEM labels "
+           "(poly / twin) | paper β | CPU h |", "|---|---|---|---|---|---|---|---|---|"]
+    for key, f in fits.items():
+        parts = key.split("|")
+        if (parts[0].startswith("bidisperse-") or "n=1000" not in parts or "rs=1.0000" in parts
+                or any(q.startswith(("disp=", "cg=")) for q in parts)):
+            continue
+        t = fits.get(_twin_of(key))
+        c = f.get("poly_vs_twin", {})
+        d = (f"{c['delta_phi_c']:+.4f} ({c['delta_phi_c_sigma']:+.1f} σ)" if "delta_phi_c" in c else "–")
+        cpu = f["cpu_hours"] + (t["cpu_hours"] if t else 0.0)
+        out.append(f"| {parts[0]}, {parts[1].replace('sigma=', 'σ = ')}, {parts[2].replace('kn=', 'k_n = ')} | {pc(f)} | "
+                   f"{pc(t)} | {d} | {bt(f)} | {bt(t)} | {lf(f)} / {lf(t)} | {PAPER_BETA} | {cpu:.2f} |")
+    return out
+
+
 def write_table(results, curves, fits, tc=None, rc=None):
-    out = ["| curve | φ | outcome | strain | snapshots (indep.) | f_rig | f_rig (all) | χ | χ (Eq. 13) | Z | sliding | "
+    out = summary_table(fits) + [""] + ["| curve | φ | outcome | strain | snapshots (indep.) | f_rig | f_rig (all) | χ | χ (Eq. 13) | Z | sliding | "
            "largest cluster | η_r | f_rig, LF-DEM labels | CPU h |", "|" + "---|" * 15]
     for key, pts in curves.items():
         for r, s in pts:

@@ -198,6 +198,8 @@ def test_report_from_committed_style_files(tmp_path):
     comp = f["poly_vs_twin"]  # a jammed point is named as such, not given a z of nan
     assert comp["z_scores"] == {"0.8000": {"f_rig": 0.0, "chi": 0.0}} and comp["jammed"] == {"0.8200": ["twin"]}
     assert "| 0.8200 | jammed (twin) |" in (tmp_path / "table.md").read_text()
+    summary = [ln for ln in (tmp_path / "table.md").read_text().splitlines() if ln.startswith("| normal-0.2, σ = 100")]
+    assert len(summary) == 1 and f"| {f['phi_c']['phi_c']:.4f} ± " in summary[0] and "| not yet fitted |" in summary[0]
 
 
 def test_the_issue_figure_holds_the_n1000_curves_and_other_sizes_go_to_their_own():
