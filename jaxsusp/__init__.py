@@ -1,12 +1,15 @@
 """jaxsusp: dense non-Brownian shear-thickening suspensions in 2D, in JAX.
 
 Importing this package enables float64 (``jax_enable_x64``) unless the
-environment already chose (see :mod:`jaxsusp._precision` and docs/conventions.md).
+environment already chose (see :mod:`jaxsusp._precision` and docs/conventions.md), and sets glibc's
+heap top pad to 256 MiB (``JAXSUSP_MALLOC_TOP_PAD``; see :mod:`jaxsusp._heap`).
 """
 
 from ._precision import _apply_default_policy
+from ._heap import _from_environment as _keep_heap_from_environment
 
 _apply_default_policy()
+_keep_heap_from_environment()  # glibc's M_TOP_PAD: no page faults re-taking the step's buffers (jaxsusp._heap)
 
 from . import sizes as sizes  # noqa: E402
 from . import lees_edwards as lees_edwards  # noqa: E402
