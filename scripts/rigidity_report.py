@@ -126,7 +126,11 @@ def _phi_c(pts, column, n):
         return {"status": f"{len(phi)} points: too few"}
     k = int(np.argmax(chi))
     if k == 0 or k == len(phi) - 1:
-        return {"status": f"peak not bracketed (chi maximum at phi = {phi[k]:.4f}, the edge of the range)"}
+        status = f"peak not bracketed (chi maximum at phi = {phi[k]:.4f}, the edge of the range)"
+        jammed = sorted(_f(r["phi"]) for r, s in pts if s is None and r.get("outcome") == "jammed")
+        if k == len(phi) - 1 and jammed and jammed[0] > phi[k]:  # nothing flows beyond the maximum
+            status += f"; the next phi, {jammed[0]:.4f}, shear-jammed: the rise is cut by jamming"
+        return {"status": status}
     # the paper's parabola "close to the peak": points within ±0.0075 of the χ maximum (Δφ = 0.0025 dense
     # grid: up to 7 points), else within ±0.0105 (the Δφ = 0.01 coarse grid: the maximum and its neighbours)
     for half in HALF_WIDTHS:

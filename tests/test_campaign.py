@@ -340,3 +340,16 @@ def test_replicate_check_measures_how_far_errors_under_state_the_scatter():
     under = rigidity_report.replicate_check(curves(2.0, k=3))
     assert under["chi"]["dof"] == 400
     assert abs(under["chi"]["birge_ratio"] - 2.0) < 0.25 and under["chi"]["p_value"] < 1e-6
+
+
+def test_a_chi_rise_cut_by_jamming_is_named_so():
+    import rigidity_report
+
+    rng = np.random.default_rng(1)
+    pts = [({"phi": str(p)}, {"f_rig": 0.5 + sd * rng.standard_normal(200)})
+           for p, sd in ((0.80, 0.05), (0.8025, 0.1), (0.805, 0.2))]
+    pts.append(({"phi": "0.8075", "outcome": "jammed"}, None))
+    st = rigidity_report._phi_c(pts, "f_rig", 1000)["status"]
+    assert st.startswith("peak not bracketed (chi maximum at phi = 0.8050") and "0.8075, shear-jammed" in st
+    st = rigidity_report._phi_c(pts[:3], "f_rig", 1000)["status"]  # no jammed point: the plain edge message
+    assert st.endswith("the edge of the range)")
