@@ -2,6 +2,8 @@
 
     python scripts/rigidity_report.py [results/rigidity]
 
+(without an argument it also rewrites RESULTS.md's marked blocks from the new table.md: ``BLOCKS``)
+
 Reads ``points.csv`` and ``series/*.csv``; writes ``fits.json``, ``table.md`` and the figures
 ``f_rig.png`` (Fig. 4 style: poly and twin overlaid, LF-DEM-style labels dashed), ``chi.png`` (Fig. 5
 style, fitted log-χ parabola and φ_c) and ``master.png`` (Fig. 6 style, against φ − φ_c). Per curve
@@ -698,11 +700,40 @@ def settings_table(reference: Path, check: Path) -> str:
     return text
 
 
+BLOCKS = {  # marked blocks of RESULTS.md and the part of table.md each one shows
+    "rigidity-summary": ("| scene (N = 1000)", "| curve | φ | outcome"),
+    "rigidity-tables": ("| curve | φ | outcome", "| curve | Maron-Pierce"),
+}
+
+
+def update_results_md(path: Path, table: Path) -> list[str]:
+    """Replace each ``<!-- NAME:begin -->`` … ``<!-- NAME:end -->`` block of ``path`` with its part of
+    ``table`` (BLOCKS: from the line starting with the first string to the one before the second).
+    Returns the names replaced; a file without the markers is left as it is."""
+    text, lines = path.read_text(), table.read_text().splitlines()
+    done = []
+    for name, (start, stop) in BLOCKS.items():
+        a, b = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+        if a not in text or b not in text:
+            continue
+        i = next(k for k, ln in enumerate(lines) if ln.startswith(start))
+        j = next(k for k, ln in enumerate(lines) if k > i and ln.startswith(stop))
+        body = "\n".join(lines[i:j]).strip("\n")
+        head, rest = text.split(a, 1)
+        text = head + a + "\n" + body + "\n" + b + rest.split(b, 1)[1]
+        done.append(name)
+    path.write_text(text)
+    return done
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     results = Path(argv[0]) if argv else ROOT / "results" / "rigidity"
     report(results)
     print(f"wrote {results}/fits.json, table.md, f_rig_chi.png, master.png")
+    if not argv:
+        names = update_results_md(ROOT / "RESULTS.md", results / "table.md")
+        print(f"RESULTS.md: replaced the blocks {', '.join(names) or '(none marked)'}")
     check = results.parent / "settings_check"
     if not argv and (check / "points.csv").exists():
         print(settings_table(results, check))

@@ -353,3 +353,22 @@ def test_a_chi_rise_cut_by_jamming_is_named_so():
     assert st.startswith("peak not bracketed (chi maximum at phi = 0.8050") and "0.8075, shear-jammed" in st
     st = rigidity_report._phi_c(pts[:3], "f_rig", 1000)["status"]  # no jammed point: the plain edge message
     assert st.endswith("the edge of the range)")
+
+
+def test_results_md_blocks_are_replaced_from_table_md(tmp_path):
+    import rigidity_report
+
+    table = tmp_path / "table.md"
+    table.write_text("| scene (N = 1000) | a |\n|---|---|\n| x | 1 |\n\n| curve | φ | outcome |\n|---|\n| p | 2 |\n\n"
+                     "| poly vs twin | φ |\n| q | 3 |\n\n| curve | Maron-Pierce φ_J |\n| r | 4 |\n")
+    md = tmp_path / "R.md"
+    md.write_text("intro\n<!-- rigidity-summary:begin -->\nold\n<!-- rigidity-summary:end -->\nmiddle\n"
+                  "<!-- rigidity-tables:begin -->\nold\nold\n<!-- rigidity-tables:end -->\nend\n")
+    assert rigidity_report.update_results_md(md, table) == ["rigidity-summary", "rigidity-tables"]
+    out = md.read_text()
+    assert "old" not in out and out.startswith("intro\n<!-- rigidity-summary:begin -->\n| scene (N = 1000) | a |")
+    assert "| x | 1 |\n<!-- rigidity-summary:end -->\nmiddle" in out and "| q | 3 |\n<!-- rigidity-tables:end -->\nend" in out
+    assert "Maron" not in out
+    again = md.read_text()
+    rigidity_report.update_results_md(md, table)
+    assert md.read_text() == again  # idempotent
