@@ -130,9 +130,11 @@ def _phi_c(pts, column, n):
     if k == 0 or k == len(phi) - 1:
         status = f"peak not bracketed (chi maximum at phi = {phi[k]:.4f}, the edge of the range)"
         jammed = sorted(_f(r["phi"]) for r, s in pts if s is None and r.get("outcome") == "jammed")
+        out = {"status": status, "edge_phi": float(phi[k])}
         if k == len(phi) - 1 and jammed and jammed[0] > phi[k]:  # nothing flows beyond the maximum
-            status += f"; the next phi, {jammed[0]:.4f}, shear-jammed: the rise is cut by jamming"
-        return {"status": status}
+            out["status"] += f"; the next phi, {jammed[0]:.4f}, shear-jammed: the rise is cut by jamming"
+            out["jammed_next"] = jammed[0]
+        return out
     # the paper's parabola "close to the peak": points within ±0.0075 of the χ maximum (Δφ = 0.0025 dense
     # grid: up to 7 points), else within ±0.0105 (the Δφ = 0.01 coarse grid: the maximum and its neighbours)
     for half in HALF_WIDTHS:
@@ -408,7 +410,13 @@ def summary_table(fits) -> list[str]:
     β of each, φ_c with LF-DEM-style labels, next to the paper's β (issue 13's "done means" table)."""
     def pc(f):
         p = (f or {}).get("phi_c", {})
-        return f"{p['phi_c']:.4f} ± {p['phi_c_err']:.4f}" if p.get("status") == "ok" else "not yet fitted"
+        if p.get("status") == "ok":
+            return f"{p['phi_c']:.4f} ± {p['phi_c_err']:.4f}"
+        if "jammed_next" in p:
+            return f"not bracketed: χ largest at {p['edge_phi']:.4f}, the last flowing φ ({p['jammed_next']:.4f} jams)"
+        if "edge_phi" in p:
+            return f"not bracketed: χ largest at {p['edge_phi']:.4f}, an edge of the grid"
+        return "not yet fitted"
 
     def lf(f):
         p = (f or {}).get("phi_c_lfdem_labels", {})

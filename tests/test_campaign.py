@@ -349,8 +349,10 @@ def test_a_chi_rise_cut_by_jamming_is_named_so():
     pts = [({"phi": str(p)}, {"f_rig": 0.5 + sd * rng.standard_normal(200)})
            for p, sd in ((0.80, 0.05), (0.8025, 0.1), (0.805, 0.2))]
     pts.append(({"phi": "0.8075", "outcome": "jammed"}, None))
-    st = rigidity_report._phi_c(pts, "f_rig", 1000)["status"]
+    fit = rigidity_report._phi_c(pts, "f_rig", 1000)
+    st = fit["status"]
     assert st.startswith("peak not bracketed (chi maximum at phi = 0.8050") and "0.8075, shear-jammed" in st
+    assert fit["edge_phi"] == 0.805 and fit["jammed_next"] == 0.8075
     st = rigidity_report._phi_c(pts[:3], "f_rig", 1000)["status"]  # no jammed point: the plain edge message
     assert st.endswith("the edge of the range)")
 
