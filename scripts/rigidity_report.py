@@ -585,6 +585,10 @@ def _scene_panels(path, curves, fits, shown, plt, master=None):
         chi = np.array([_f(r["chi"]) for r, _ in ok])
         ce = np.array([_f(r["chi_err"]) for r, _ in ok])
         a2.errorbar(phi, chi, ce, fmt="o", color=c, label=lab, ms=3.5)
+        jam = sorted(_f(r["phi"]) for r, s in curves[key] if s is None and r.get("outcome") == "jammed")
+        for ax in (a1, a2):  # shear-jammed points: no steady window, marked where they are
+            for j, pj in enumerate(jam):
+                ax.axvline(pj, color=c, ls=":", lw=1, alpha=0.7, label=f"{lab}: shear-jammed" if j == 0 and ax is a2 else None)
         p = fits[key]["phi_c"]
         if p.get("status") == "ok":
             class _CP:  # the parabola from the stored coefficients
