@@ -151,6 +151,11 @@ def extrapolations(sizes: dict) -> dict:
             fits[label] = {"status": "ok", "phi_c_inf": e.phi_c_inf, "phi_c_inf_err": e.phi_c_inf_err,
                            "amplitude": e.c, "amplitude_err": e.c_err, "nu": e.nu,
                            "nu_err": e.nu_err, "chi2_red": e.chi2_red}
+            if nu is None and not (abs(e.c) > e.c_err and e.nu_err < e.nu):
+                # φ_c(L) flat within errors: ν (and with it φ_c∞) is not determined; say so, keep the numbers
+                fits[label] = {"status": f"not determined: no shift of phi_c with L is resolved (amplitude "
+                                         f"{e.c:.3g} ± {e.c_err:.3g}, nu {e.nu:.3g} ± {e.nu_err:.3g})",
+                               "raw": fits[label]}
         out[name] = fits
     out["status"] = "ok"
     return out

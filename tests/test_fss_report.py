@@ -80,3 +80,19 @@ def test_fss_report_with_one_size_says_what_is_missing(tmp_path):
     assert (tmp_path / "fss" / "table.md").exists()
     with pytest.raises(SystemExit):
         fss_report.main(["--n-boot", "x"])
+
+
+def test_a_flat_phi_c_of_L_leaves_nu_undetermined_and_says_so():
+    import fss_report
+
+    def sizes(values):
+        return {n: (None, {"status": "ok", "phi_c": v, "phi_c_err": 0.0008, "window": [0.79, 0.81]}, {})
+                for n, v in values.items()}
+
+    flat = fss_report.extrapolations(sizes({500: 0.8044, 1000: 0.8047, 2000: 0.8040, 4000: 0.8046}))
+    assert flat["sqrt_N"]["free"]["status"].startswith("not determined: no shift of phi_c with L is resolved")
+    assert flat["sqrt_N"]["nu=4/3"]["status"] == "ok"
+    ns = (500, 1000, 2000, 4000, 8000)
+    shift = fss_report.extrapolations(sizes({n: PHI_C + X0 * math.sqrt(n) ** (-1 / NU) for n in ns}))
+    e = shift["sqrt_N"]["free"]
+    assert e["status"] == "ok" and abs(e["nu"] - NU) < 0.3 and abs(e["phi_c_inf"] - PHI_C) < 0.003
