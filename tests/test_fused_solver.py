@@ -35,9 +35,18 @@ def test_cg_fused_equals_dense_and_separate_runs():
         ref = np.linalg.solve(a, b[k].reshape(-1)).reshape(20, 3)
         np.testing.assert_allclose(np.asarray(x[k]), ref, rtol=1e-9, atol=1e-10)
         xs, inf1 = linalg.cg(mv, jnp.asarray(b[k]), jnp.asarray(x0[k]), rtol=1e-12, maxiter=500)
-        # the same recurrence per right-hand side (round-off in the reductions may shift the stop by one)
-        assert abs(int(inf1.iterations) - int(info.iterations[k])) <= 2
         np.testing.assert_allclose(np.asarray(x[k]), np.asarray(xs), rtol=1e-10, atol=1e-12)
+    # the same recurrence per right-hand side: after 10 iterations the fused and the separate iterates agree
+    # to round-off (one more iteration moves them by ≈ 0.1). Iteration counts at convergence are not
+    # compared: beyond n = 60 iterations they are set by round-off (155 against 158 with one numpy build)
+    xf, _ = linalg.cg_fused(mvb, jnp.asarray(b), jnp.asarray(x0), rtol=1e-30, maxiter=10)
+    for k in range(2):
+        xs, inf1 = linalg.cg(mv, jnp.asarray(b[k]), jnp.asarray(x0[k]), rtol=1e-30, maxiter=10)
+        x11, _ = linalg.cg(mv, jnp.asarray(b[k]), jnp.asarray(x0[k]), rtol=1e-30, maxiter=11)
+        scale = np.max(np.abs(np.asarray(xs)))
+        assert int(inf1.iterations) == 10
+        assert np.max(np.abs(np.asarray(xf[k]) - np.asarray(xs))) < 1e-12 * scale
+        assert np.max(np.abs(np.asarray(x11) - np.asarray(xs))) > 1e-3 * scale  # the check can see one step
     assert bool(np.all(np.asarray(info.converged)))
 
 
