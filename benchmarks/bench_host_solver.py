@@ -9,7 +9,7 @@ state by ``--steps`` jitted steps, alternately (JAX, host, JAX, host, …) ``--r
 the medians of ms per step, the ratio, and the mean CG iterations per step of each (the two trajectories
 part by rounding, so the iteration counts differ a little). ``--variants`` (``solver/preconditioner``)
 times other combinations the same way, each against the first (e.g. the host solver with the cluster
-preconditioner). For one core: ``taskset -c 0 env
+preconditioner; solver ``host``: the whole step on the host, ``engine="host"``). For one core: ``taskset -c 0 env
 XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``; the ratio is
 only meaningful when both columns come from the same run under the same load.
 """
@@ -60,7 +60,8 @@ def main(argv=None):
         for rtol in args.cg_rtol or [scene.cg_rtol]:
             model, params = scene.dynamics(spec)
             params = params._replace(cg_rtol=rtol)
-            models = [replace(model, solver=s, preconditioner=p) for s, p in variants]
+            models = [replace(model, solver="numba", preconditioner=p, engine="host") if s == "host"
+                      else replace(model, solver=s, preconditioner=p, engine="jax") for s, p in variants]
             times = [[] for _ in models]
             iters = [[] for _ in models]
             for _ in range(args.repeats):

@@ -5,7 +5,7 @@
 
 Scene as ``gpu_suite.py`` (bidisperse twin of α = 0.133, φ = 0.78, σ = 100, fast setting). Each N runs
 in its own process (so its peak resident memory is its own), is sheared ``--warmup`` steps and timed
-over ``--steps`` (median of 3 blocks); each ``--variants`` entry (``solver/preconditioner``) in turn at
+over ``--steps`` (median of 3 blocks); each ``--variants`` entry (``solver/preconditioner``; solver ``host``: ``engine="host"``) in turn at
 each N, so that their ratios are side by side. Fitted exponent: least squares of log(ms/step) on log N. The
 strain per step is early-strain (the steady state takes more steps per strain, at every N alike).
 ``--top-pads`` runs every (N, variant) once per value of ``JAXSUSP_MALLOC_TOP_PAD`` (bytes; 0 = glibc's

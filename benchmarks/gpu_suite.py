@@ -56,8 +56,9 @@ def _timed(fn, blocks=3):
 
 
 def single(n, solver, args, preconditioner="block_jacobi"):
+    engine = "host" if solver == "host" else "jax"  # "host": the whole step on the host (engine="host")
     sc = Scene(n=n, phi=0.78, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=1, disp_max=2e-3, cg_rtol=1e-4,
-               solver=solver, preconditioner=preconditioner)
+               solver="numba" if engine == "host" else solver, preconditioner=preconditioner, engine=engine)
     st, spec = _prepare(sc)
     spec = replace(spec, capacity=nb._bucket(1.3 * spec.capacity))  # room for the sheared network
     _, nl = nb.rebuild(spec, st.positions, st.radii, st.box)

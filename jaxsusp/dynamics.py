@@ -57,7 +57,10 @@ class DynamicsModel:
     """Static description of the dynamics.
 
     control: "stress" (paper) or "rate". einstein: add the paper's η₀·2.5φ to
-    the solvent term of Eq. 7 (False = LF-DEM: η₀ only). solver: the two
+    the solvent term of Eq. 7 (False = LF-DEM: η₀ only). engine: "jax" (this
+    module, differentiable, any device) or "host" (the same step as compiled
+    host code, :mod:`jaxsusp.host_step`: CPU, float64, single systems; needs
+    solver="numba"; :func:`run_chunk` dispatches on it). solver: the two
     velocity solves as two CG runs ("sequential") or as one fused two-RHS CG
     ("fused": one loop for both vectors). preconditioner: block-Jacobi on
     particles, or on clusters of ≤ 2 ("pairs") / ≤ 4 ("clusters") particles
@@ -71,6 +74,13 @@ class DynamicsModel:
     cg_maxiter: int = 2000
     solver: Literal["sequential", "fused", "numba"] = "sequential"
     preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
+    engine: Literal["jax", "host"] = "jax"
+
+    def __post_init__(self):
+        if self.engine not in ("jax", "host"):
+            raise ValueError(f"engine must be 'jax' or 'host', got {self.engine!r}")
+        if self.engine == "host" and self.solver != "numba":
+            raise ValueError(f"engine='host' runs the host CG: it needs solver='numba', got solver={self.solver!r}")
 
 
 class DynamicsParams(NamedTuple):
@@ -368,6 +378,17 @@ def _refresh(spec: nb.NeighbourSpec, state: SimState) -> SimState:
     return state._replace(nlist=new, stretch=remap_history(state.nlist, new, state.stretch))
 
 
+_jitted_refresh: dict = {}
+
+
+def _refresh_jitted(spec: nb.NeighbourSpec):
+    """``jax.jit(partial(_refresh, spec))``, cached per spec (the host engine's list rebuild)."""
+    f = _jitted_refresh.get(spec)
+    if f is None:
+        f = _jitted_refresh[spec] = jax.jit(partial(_refresh, spec))
+    return f
+
+
 def _flag_overflow(state: SimState, rec: StepRecord):
     bit = jnp.where(state.nlist.overflow, jnp.uint32(ErrorCode.PAIR_OVERFLOW), jnp.uint32(0))
     return state._replace(errors=state.errors | bit), rec._replace(errors=rec.errors | bit)
@@ -409,8 +430,13 @@ def run_chunk(model: DynamicsModel, state: SimState, params: DynamicsParams, n_s
     The steps are dispatched from a host loop (asynchronously: no device sync per step), not as one
     ``lax.scan``: XLA:CPU (jaxlib 0.10) deadlocks on a scan whose body holds the CG while loops once
     the system is large (N = 8000, or an 8 × 1000 ensemble). The loop costs nothing measurable
-    (BENCHMARKS.md) and gives the same numbers.
+    (BENCHMARKS.md) and gives the same numbers. ``model.engine == "host"``: the steps run as compiled host
+    code (:func:`jaxsusp.host_step.run_chunk`), with the same records.
     """
+    if model.engine == "host":
+        from . import host_step
+
+        return host_step.run_chunk(model, state, params, n_steps)
     step = jitted_step(model)
     recs = []
     for _ in range(int(n_steps)):

@@ -77,7 +77,7 @@ def default_strategy(n_members: int) -> str:
 #: Scene fields that shape the compiled program: equal across an ensemble.
 STATIC_FIELDS = (
     "n", "precision", "lubrication", "einstein", "spring_scaling", "repulsion_convention",
-    "contact_damping", "h_cut", "skin", "solver", "preconditioner",
+    "contact_damping", "h_cut", "skin", "solver", "preconditioner", "engine",
 )  # fmt: skip
 
 
@@ -300,6 +300,9 @@ def run_ensemble(
               jam_strain=jam_strain)
     if strategy == "sequential":
         return [run(sc, t, p, progress=progress, **kw) for sc, t, p in zip(scenes, targets, paths)]
+    if scenes[0].engine == "host":
+        raise ValueError(f"engine='host' steps single systems on the host: strategy={strategy!r} needs "
+                         "engine='jax' (or strategy='sequential', which runs the members one by one)")
     n_dev = 1
     if strategy == "shard":
         n_dev = len(jax.devices()) if devices is None else int(devices)

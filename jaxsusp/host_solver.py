@@ -369,8 +369,28 @@ def _kernels():
                 gamma_old = 1.0
         return k, rnorm / (bnorm if bnorm > 0.0 else 1.0), rnorm <= tol
 
+    @njit
+    def prepare(blocks, pi, pj, drag, kmax):
+        """One step's preconditioner (block-Jacobi inverses, the greedy clusters of ≤ ``kmax`` and their
+        inverses) and the packed operator: (minv, cid, slot, members, counts, nc, cinv, packed, qi, qj)."""
+        n = drag.shape[0]
+        minv = np.empty((n, 3, 3))
+        d = block_jacobi(blocks, pi, pj, drag, minv)
+        cid = -np.ones(n, np.int64)
+        slot = np.zeros(n, np.int64)
+        members = np.zeros((max(n // 2, 1), kmax), np.int64)
+        counts = np.zeros(max(n // 2, 1), np.int64)
+        nc = 0
+        if kmax > 1:
+            nc = greedy_clusters(blocks, pi, pj, n, kmax, cid, slot, members, counts)
+        cinv = np.empty((max(nc, 1), 3 * kmax, 3 * kmax))
+        if nc > 0:
+            cluster_inverses(blocks, pi, pj, d, cid, slot, counts, nc, cinv)
+        packed, qi, qj = pack(blocks, pi, pj)
+        return minv, cid, slot, members, counts, nc, cinv, packed, qi, qj
+
     return types.SimpleNamespace(pack=pack, matvec=matvec, block_jacobi=block_jacobi, greedy_clusters=greedy_clusters,
-                                 cluster_inverses=cluster_inverses, pcg=pcg)
+                                 cluster_inverses=cluster_inverses, pcg=pcg, prepare=prepare)
 
 
 _CLUSTER_SIZE = {"block_jacobi": 1, "pairs": 2, "clusters": 4}
@@ -395,22 +415,9 @@ def _prepare(blocks, pi, pj, drag, preconditioner="block_jacobi"):
     blocks = np.ascontiguousarray(blocks, dtype=np.float64)
     drag = np.ascontiguousarray(drag, dtype=np.float64)
     pi, pj = np.ascontiguousarray(pi, dtype=np.int64), np.ascontiguousarray(pj, dtype=np.int64)
-    n = drag.shape[0]
-    minv = np.empty((n, 3, 3))
-    d = kern.block_jacobi(blocks, pi, pj, drag, minv)
-    kmax = _CLUSTER_SIZE[preconditioner]
-    cid = -np.ones(n, np.int64)
-    slot = np.zeros(n, np.int64)
-    members = np.zeros((max(n // 2, 1), kmax), np.int64)
-    counts = np.zeros(max(n // 2, 1), np.int64)
-    nc = 0
-    if kmax > 1:
-        nc = int(kern.greedy_clusters(blocks, pi, pj, n, kmax, cid, slot, members, counts))
-    cinv = np.empty((max(nc, 1), 3 * kmax, 3 * kmax))
-    if nc:
-        kern.cluster_inverses(blocks, pi, pj, d, cid, slot, counts, nc, cinv)
-    packed, qi, qj = kern.pack(blocks, pi, pj)
-    return (packed, qi, qj, drag), _Preconditioner(minv, cid, slot, members, counts, nc, cinv)
+    minv, cid, slot, members, counts, nc, cinv, packed, qi, qj = kern.prepare(blocks, pi, pj, drag,
+                                                                               _CLUSTER_SIZE[preconditioner])
+    return (packed, qi, qj, drag), _Preconditioner(minv, cid, slot, members, counts, int(nc), cinv)
 
 
 def _solve(operator, m, b, x0, rtol, maxiter, stabilise_every=_STABILISE_EVERY):

@@ -307,13 +307,13 @@ def _check_initial(scene: Scene, initial):
     return np.mod(pos, [lx, ly]), lx, ly
 
 
-_HOW_NOT_WHAT = {"allow_soft_contacts": True, "solver": "sequential", "preconditioner": "block_jacobi"}
+_HOW_NOT_WHAT = {"allow_soft_contacts": True, "solver": "sequential", "preconditioner": "block_jacobi", "engine": "jax"}
 
 
 def _same_scene(stored: str, scene: Scene) -> bool:
     """The file's scene (JSON) is ``scene``, validation switches (``allow_soft_contacts``) and the solver
-    choices (``solver``, ``preconditioner``: how the velocities are found to the same tolerance, not what
-    is simulated) aside — a run may be resumed with another solver."""
+    choices (``solver``, ``preconditioner``, ``engine``: how the velocities are found to the same tolerance,
+    not what is simulated) aside — a run may be resumed with another solver or engine."""
     a, b = json.loads(stored), json.loads(scene.to_json())
     for d in (a, b):
         for k in _HOW_NOT_WHAT:

@@ -23,7 +23,7 @@ SIGMA0_FACTOR = 6.0 * math.pi
 # drives the contacts (0.41 at k_n/σ = 2 for φ = 0.40 at σ = 1 and at σ = 1000): below the bound overlaps exceed
 # ~16 % of a radius and the rigid-particle model stops being meaningful.
 KN_PER_SIGMA_MIN = 5.0
-_OMIT_IF_DEFAULT = {"solver": "sequential", "preconditioner": "block_jacobi", "allow_soft_contacts": False}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
+_OMIT_IF_DEFAULT = {"solver": "sequential", "preconditioner": "block_jacobi", "engine": "jax", "allow_soft_contacts": False}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,7 @@ class Scene:
     precision: Literal["float64", "float32"] = "float64"
     solver: Literal["sequential", "fused", "numba"] = "sequential"
     preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
+    engine: Literal["jax", "host"] = "jax"
     allow_soft_contacts: bool = False
 
     def __post_init__(self):
@@ -121,6 +122,13 @@ class Scene:
                 raise ValueError("solver='numba' needs the optional numba package: pip install 'jaxsusp[fast-cpu]'")
         if self.precision not in ("float64", "float32"):
             raise ValueError(f"precision must be 'float64' or 'float32', got {self.precision!r}")
+        if self.engine not in ("jax", "host"):
+            raise ValueError(f"engine must be 'jax' or 'host', got {self.engine!r}")
+        if self.engine == "host":
+            if self.solver != "numba":
+                raise ValueError(f"engine='host' runs the host CG: it needs solver='numba', got solver={self.solver!r}")
+            if self.precision != "float64":
+                raise ValueError(f"engine='host' runs in float64 only, got precision={self.precision!r}")
         check_params(self.force_params())
         self.force_model()  # validates the literals
         if self.sigma is not None and self.kn > 0 and self.kn < KN_PER_SIGMA_MIN * self.sigma \
@@ -177,6 +185,7 @@ class Scene:
             einstein=self.einstein,
             solver=self.solver,
             preconditioner=self.preconditioner,
+            engine=self.engine,
         )
         params = DynamicsParams(
             force=self.force_params(),

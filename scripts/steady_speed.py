@@ -2,7 +2,7 @@
 
     python scripts/steady_speed.py [--n 1000] [--phi 0.78] [--sigma 100] [--kn 2000] [--ratio 1.4]
                                    [--transient 1] [--strain 3] [--disp-max 1e-3] [--cg-rtol 1e-8]
-                                   [--solver numba] [--preconditioner clusters] [--analyse]
+                                   [--solver numba] [--preconditioner clusters] [--engine host] [--analyse]
                                    [--out out/speed]
 
 Scene: the bar's system (bidisperse 1:ratio, equal numbers, smaller radius 1; μ = 0.5). The run goes
@@ -37,6 +37,8 @@ def main():
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--solver", default="sequential", choices=["sequential", "fused", "numba"])
     ap.add_argument("--preconditioner", default="block_jacobi", choices=["block_jacobi", "pairs", "clusters"])
+    ap.add_argument("--engine", default="jax", choices=["jax", "host"],
+                    help="host: the whole step as compiled host code (needs --solver numba)")
     ap.add_argument("--analyse", action="store_true",
                     help="also report Z, sliding fraction and f_rig of the timed leg (snapshots every 0.02)")
     ap.add_argument("--out", default="out/speed")
@@ -47,10 +49,12 @@ def main():
     radii = np.where(np.arange(args.n) < args.n // 2, 1.0, args.ratio)
     rng.shuffle(radii)
     sc = Scene(n=args.n, phi=args.phi, sigma=args.sigma, kn=args.kn, sizes=None, radii=tuple(radii), disp_max=args.disp_max,
-               cg_rtol=args.cg_rtol, seed=args.seed, solver=args.solver, preconditioner=args.preconditioner)
+               cg_rtol=args.cg_rtol, seed=args.seed, solver=args.solver, preconditioner=args.preconditioner,
+               engine=args.engine)
     path = Path(args.out) / (f"n{args.n}_phi{args.phi:.3f}_s{args.sigma:g}_disp{args.disp_max:g}"
                              f"_cg{args.cg_rtol:g}{'' if args.solver == 'sequential' else '_' + args.solver}"
-                             f"{'' if args.preconditioner == 'block_jacobi' else '_' + args.preconditioner}.h5")
+                             f"{'' if args.preconditioner == 'block_jacobi' else '_' + args.preconditioner}"
+                             f"{'' if args.engine == 'jax' else '_' + args.engine}.h5")
     path.parent.mkdir(parents=True, exist_ok=True)
     threads = os.environ.get("XLA_FLAGS", "")
     print(f"# {path}  cores visible {len(os.sched_getaffinity(0))}  XLA_FLAGS={threads!r}", flush=True)

@@ -19,6 +19,7 @@ def _release_compiled_programs():
     from jaxsusp import dynamics
 
     dynamics._jitted_steps.clear()
+    dynamics._jitted_refresh.clear()
     from jaxsusp import runner
 
     runner._snapshot_eval.clear()

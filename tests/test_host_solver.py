@@ -201,6 +201,15 @@ def test_a_run_with_the_host_solver_follows_the_default_one(tmp_path):
     assert sc["cg_iterations"].sum() < 0.8 * sa["cg_iterations"].sum()
     np.testing.assert_allclose(sc["sigma_xy"], sa["sigma_xy"], rtol=1e-6)
     np.testing.assert_allclose(sc["shear_rate"], sa["shear_rate"], rtol=1e-6)
+    # the whole step on the host (engine="host", tests/test_host_step.py): the cluster run's trajectory, with
+    # its neighbour rebuilds, records and snapshots, to rounding
+    run(Scene(**kw, solver="numba", preconditioner="clusters", engine="host"), strain=0.02, out=tmp_path / "d.h5",
+        snapshot_interval=0.01, progress=False)
+    sd = read_rheology(tmp_path / "d.h5")
+    assert len(sd["strain"]) == len(sc["strain"])
+    np.testing.assert_allclose(sd["cg_iterations"], sc["cg_iterations"], atol=1)
+    for f in ("sigma_xy", "shear_rate", "n_contacts", "max_overlap"):
+        np.testing.assert_allclose(sd[f], sc[f], rtol=1e-6, err_msg=f)
 
 
 def test_a_run_resumes_with_the_other_solver_but_not_as_another_scene(tmp_path):
@@ -214,5 +223,11 @@ def test_a_run_resumes_with_the_other_solver_but_not_as_another_scene(tmp_path):
     # with the other solver, which differs in the last digits)
     assert res.strain > 0.015 and after.size > first.size
     np.testing.assert_array_equal(after[: first.size], first)
+    # and on with the whole step on the host: continued again
+    res = run(Scene(**kw, solver="numba", engine="host"), strain=0.03, out=tmp_path / "r.h5", snapshot_interval=0.01,
+              progress=False, chunk=10)
+    third = read_rheology(tmp_path / "r.h5")["sigma_xy"]
+    assert res.strain > 0.025 and third.size > after.size
+    np.testing.assert_array_equal(third[: after.size], after)
     with pytest.raises(ValueError, match="different scene"):
-        run(Scene(**dict(kw, sigma=50.0), solver="numba"), strain=0.03, out=tmp_path / "r.h5", progress=False)
+        run(Scene(**dict(kw, sigma=50.0), solver="numba"), strain=0.04, out=tmp_path / "r.h5", progress=False)
