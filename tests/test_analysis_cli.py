@@ -1,11 +1,13 @@
 import json
 
 import numpy as np
+import pytest
 
 from jaxsusp import Scene, run
 from jaxsusp.cli import main
 
 
+@pytest.mark.slow  # heavy (30-60 s); the path it drives is covered in the default run: CI's 20-minute budget
 def test_analyse_prints_table_and_writes_figures(tmp_path, capsys):
     paths = []
     for phi in (0.74, 0.77, 0.80):

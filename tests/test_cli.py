@@ -30,6 +30,7 @@ def test_demo_simulation_small(tmp_path):
         assert (tmp_path / name).stat().st_size > 1000
 
 
+@pytest.mark.slow  # heavy (30-60 s); the path it drives is covered in the default run: CI's 20-minute budget
 def test_run_from_toml(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     np.savetxt(tmp_path / "radii.txt", np.r_[np.ones(20), 1.4 * np.ones(20)])

@@ -243,6 +243,7 @@ def _count(records, text):
     return sum(1 for w in records if issubclass(w.category, RuntimeWarning) and text in str(w.message))
 
 
+@pytest.mark.slow  # heavy (30-60 s); the path it drives is covered in the default run: CI's 20-minute budget
 def test_overlap_excursions_are_reported_once_each_and_do_not_change_the_dynamics(tmp_path):
     from jaxsusp.ensemble import run_ensemble
 

@@ -100,6 +100,7 @@ def test_ensemble_resume_continues_identically(tmp_path, monkeypatch, kill_at, t
     assert [r.n_steps for r in run_ensemble(scenes, list(targets), part, **KW)] == n_before
 
 
+@pytest.mark.slow  # heavy (30-60 s); the path it drives is covered in the default run: CI's 20-minute budget
 def test_ensemble_overflow_is_recovered_for_all_members(tmp_path, monkeypatch):
     import jaxsusp.runner as runner
 

@@ -77,6 +77,7 @@ def test_order_susceptibility_and_master_figures(tmp_path):
         fg.plot_master_curves(chis, kind="xi")
 
 
+@pytest.mark.slow  # heavy (30-60 s); the path it drives is covered in the default run: CI's 20-minute budget
 def test_fss_collapse_figure(tmp_path):
     rng = np.random.default_rng(0)
     data = {}

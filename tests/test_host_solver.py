@@ -182,6 +182,7 @@ def test_scene_validation_names_the_field():
         Scene(n=50, phi=0.7, sizes="bidisperse-normal-0.2", sigma=10.0, solver="magic")
 
 
+@pytest.mark.slow  # heavy (80 s): test_host_step and the iteration-for-iteration tests cover it; CI's budget
 def test_a_run_with_the_host_solver_follows_the_default_one(tmp_path):
     """Same scene, same steps: the trajectories agree to the solver tolerance over a short run (they are the
     same algorithm; only the summation order differs)."""

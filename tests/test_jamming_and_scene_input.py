@@ -144,6 +144,7 @@ def test_disk_full_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
     assert runner is not None
 
 
+@pytest.mark.slow  # heavy (30-60 s); the path it drives is covered in the default run: CI's 20-minute budget
 def test_a_sweep_marks_the_jammed_member_and_goes_on(tmp_path):
     """The issue's jamming scene inside a sweep with a flowing one: the jammed member is stopped with outcome
     'jammed' (status 'jammed' in index.json), the other reaches its strain; a rerun does no work. The members
