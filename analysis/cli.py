@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from jaxsusp.runner import check_run_file
 
 from .critical import order_parameter
 from .trajectory import read_rheology, read_scene, rigidity_series
@@ -16,12 +17,19 @@ ETA0 = 1.0 / (6.0 * math.pi)
 
 
 def analyse_run(path, transient: float | None = None) -> dict:
-    """Steady η_r and rigidity statistics of one trajectory (snapshots after the transient)."""
+    """Steady η_r and rigidity statistics of one trajectory (snapshots after the transient). A transient that
+    leaves no step is a ``ValueError`` naming the run's length."""
+    check_run_file(path)
     scene = read_scene(path)
     rh = read_rheology(path)
     s, gd, dt, sig = rh["strain"], rh["shear_rate"], rh["dt"], rh["sigma_xy"]
+    if s.size == 0:
+        raise ValueError(f"{path}: the run has no steps yet")
     tr = 0.5 * (s[-1] - s[0]) if transient is None else transient
     keep = s >= s[0] + tr
+    if not keep.any():
+        raise ValueError(f"{path}: transient = {tr:g} leaves no steady window (the run spans strain "
+                         f"{s[0]:.3f} to {s[-1]:.3f}); give --transient below {s[-1] - s[0]:.3f}")
     eta = float(np.sum(sig[keep] * dt[keep]) / (ETA0 * np.sum(gd[keep] * dt[keep]))) if keep.any() else float("nan")
     strains, rig = rigidity_series(path, min_strain=s[0] + tr)
     m = np.array([r.f_rig for r in rig])
@@ -73,12 +81,26 @@ def _rows(paths, transient, lfdem_states):
                 yield analyse_lfdem_run(run, transient, lfdem_states)
 
 
-def analyse(paths, out="out/analysis", transient: float | None = None, lfdem_states: str = "forces") -> list[dict]:
+def _check_out(out: Path, overwrite: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file; give a folder for the table and the figures")
+    if out.is_dir() and (out / "table.json").exists() and not overwrite:
+        raise ValueError(f"--out {out} already holds an analysis (table.json); give another folder or --overwrite")
+
+
+def analyse(paths, out="out/analysis", transient: float | None = None, lfdem_states: str = "forces",
+            overwrite: bool = False) -> list[dict]:
     """Analyse several runs (jaxsusp HDF5 files, LF-DEM folders or files); print the table; write
-    ``table.json`` and figures into ``out``. ``lfdem_states``: "forces" (classifier) or "raw" (LF-DEM's column)."""
+    ``table.json`` and figures into ``out``. ``lfdem_states``: "forces" (classifier) or "raw" (LF-DEM's column).
+    An ``out`` that already holds an analysis is refused unless ``overwrite``."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    _check_out(out, overwrite)
+    for p in paths:
+        if Path(p).suffix in (".h5", ".hdf5"):
+            check_run_file(p)
     rows = sorted(_rows(paths, transient, lfdem_states), key=lambda r: r["phi"])
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "table.json"]
     for r in rows:
         if "labels" in r:
             print(f"# {r['path']}: sliding labels: " + "; ".join(f"{k} {v}" for k, v in r["labels"].items() if k != "labels")
@@ -91,9 +113,12 @@ def analyse(paths, out="out/analysis", transient: float | None = None, lfdem_sta
     from .figures import plot_maron_pierce, plot_order_susceptibility
 
     phi = np.array([r["phi"] for r in rows])
+    title = _title(rows)
     if len(rows) >= 2:
         plot_order_susceptibility(phi, np.array([r["f_rig"] for r in rows]), np.array([r["chi"] for r in rows]),
-                                  f_err=np.array([r["f_rig_err"] for r in rows]), path=str(out / "rigidity.png"))
+                                  f_err=np.array([r["f_rig_err"] for r in rows]), path=str(out / "rigidity.png"),
+                                  title=f"rigid fraction and susceptibility: {title}")
+        written.append(out / "rigidity.png")
     eta = np.array([r["eta_r"] for r in rows])
     fit = None
     if len(rows) >= 3 and np.all(np.isfinite(eta)) and len(np.unique(phi)) >= 3:
@@ -101,8 +126,10 @@ def analyse(paths, out="out/analysis", transient: float | None = None, lfdem_sta
 
         fit = fit_maron_pierce(phi, eta)
         print(f"Maron-Pierce: phi_J = {fit.phi_J:.4f} ± {fit.phi_J_err:.4f}, b = {fit.b:.3f} ± {fit.b_err:.3f}")
-    if len(rows) >= 2:
-        plot_maron_pierce(phi, eta, fit, path=str(out / "viscosity.png"))
+    if len(rows) >= 2 and np.any(np.isfinite(eta)):
+        plot_maron_pierce(phi, eta, fit, path=str(out / "viscosity.png"), label=f"{len(rows)} runs",
+                          title=f"steady viscosity: {title}")
+        written.append(out / "viscosity.png")
     from jaxsusp.lees_edwards import Box
 
     from .snapshots import plot_snapshot
@@ -114,7 +141,22 @@ def analyse(paths, out="out/analysis", transient: float | None = None, lfdem_sta
         snaps = list(iter_snapshots(r["path"]))
         last = snaps[-1]
         _, rig = rigidity_series(r["path"], min_strain=last.strain)
-        plot_snapshot(last.positions, last.radii, Box(*last.box), rig[-1],
-                      path=str(out / f"snapshot_{Path(r['path']).stem}.png"))
-    print(f"wrote {out}/table.json and figures")
+        snap_path = out / f"snapshot_{Path(r['path']).stem}.png"
+        plot_snapshot(last.positions, last.radii, Box(*last.box), rig[-1], path=str(snap_path),
+                      title=(f"N = {r['n']}, φ = {r['phi']:.4f}, σ = {r['sigma']:g}, strain {last.strain:.2f}\n"
+                             f"f_rig = {rig[-1].f_rig:.3f} (boundary rule; in rigid clusters: {rig[-1].f_rig_all:.3f})"))
+        written.append(snap_path)
+    print("wrote " + ", ".join(str(w) for w in written))
     return rows
+
+
+def _title(rows) -> str:
+    """What the runs share, for a figure title: sizes (with α), N, σ."""
+    from jaxsusp.sizes import describe
+
+    parts = []
+    for key, fmt in (("sizes", describe), ("n", lambda v: f"N = {v}"), ("sigma", lambda v: f"σ = {v:g}")):
+        vals = {r.get(key) for r in rows}
+        if len(vals) == 1 and None not in vals:
+            parts.append(fmt(vals.pop()))
+    return ", ".join(parts) or f"{len(rows)} runs"

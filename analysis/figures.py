@@ -77,13 +77,15 @@ def plot_maron_pierce(
     label: str | None = None,
     inset: bool = True,
     path: str | None = None,
+    title: str | None = None,
 ) -> Figure:
-    """η_r vs φ with the Maron-Pierce fit (paper Fig. 3); inset: η_r vs 1 − φ/φ_J, log-log."""
+    """η_r vs φ with the Maron-Pierce fit (paper Fig. 3); inset: η_r vs 1 − φ/φ_J, log-log.
+    ``label`` names the points in the legend (default "simulation"), ``title`` the figure."""
     phi = np.asarray(phi, float)
     eta = np.asarray(eta_r, float)
     fig, ax = _figure(size=(3.6, 3.0))
     ax = ax[0, 0]
-    ax.errorbar(phi, eta, yerr=eta_err, fmt="o", mfc="none", label=label or "data")
+    ax.errorbar(phi, eta, yerr=eta_err, fmt="o", mfc="none", label=label or "simulation")
     if fit is not None:
         pj, b, A = float(fit.phi_J), float(fit.b), float(fit.A)
         # draw the curve up to 3x the largest measured eta_r
@@ -109,6 +111,8 @@ def plot_maron_pierce(
     ax.set_xlabel(r"$\phi$")
     ax.set_ylabel(r"$\eta_r$")
     ax.legend(loc="lower right", fontsize=6)
+    if title:
+        fig.suptitle(title, fontsize=7)
     return _finish(fig, path)
 
 
@@ -123,8 +127,9 @@ def plot_order_susceptibility(
     critical: _cr.CriticalPoint | None = None,
     beta_fit: _cr.PowerLawFit | None = None,
     path: str | None = None,
+    title: str | None = None,
 ) -> Figure:
-    """f_rig and χ vs φ (paper Figs. 4-5) with φ_c (and its error band) marked.
+    """f_rig and χ vs φ (paper Figs. 4-5) with φ_c (and its error band) marked; ``title`` names the figure.
 
     ``critical`` draws the fitted log-χ parabola over its window; ``beta_fit`` draws the
     power law (φ − φ_c)^β on its window.
@@ -165,6 +170,8 @@ def plot_order_susceptibility(
             label=rf"$\beta$={beta_fit.exponent:.3f}$\pm${beta_fit.exponent_err_total:.3f}",
         )
         a1.legend(loc="upper left")
+    if title:
+        fig.suptitle(title, fontsize=8)
     return _finish(fig, path)
 
 

@@ -209,8 +209,12 @@ def plot_snapshot(
     path: str | None = None,
     title: str | None = None,
     exclude_boundary: bool = False,
+    legend: bool = True,
+    colors: dict | None = None,
 ):
-    """Draw a snapshot coloured as Fig. 1b with :func:`jaxsusp.plotting.draw_configuration`.
+    """Draw a snapshot coloured as Fig. 1b with :func:`jaxsusp.plotting.draw_configuration`: rigid
+    particles red, other particles with a frictional (sliding or non-sliding) contact blue, the rest grey, with a
+    legend saying so (``legend=False`` leaves it out; ``colors`` overrides :data:`FIG1B_COLORS`).
 
     Returns the matplotlib axes; writes a PNG when ``path`` is given."""
     from jaxsusp.plotting import draw_configuration
@@ -218,12 +222,16 @@ def plot_snapshot(
     _check_configuration(positions, radii, snap.n_particles)
     if title is None:
         title = f"f_rig = {snap.f_rig:.3f} (all rigid: {snap.f_rig_all:.3f})"
+    names = {"rigid": "rigid (pebble game)", "frictional": "frictional contact, not rigid",
+             "other": "no frictional contact"}
+    legend = {names[k]: v for k, v in {**FIG1B_COLORS, **(colors or {})}.items()} if legend else None
     return draw_configuration(
         np.asarray(positions, dtype=float),
         np.asarray(radii, dtype=float),
         box,
-        colors=snapshot_colors(snap, exclude_boundary=exclude_boundary),
+        colors=snapshot_colors(snap, exclude_boundary=exclude_boundary, colors=colors),
         ax=ax,
         path=path,
         title=title,
+        legend=legend,
     )

@@ -6,6 +6,8 @@ same products over the non-zero blocks gathered into 75 % of the slots, and the 
         python benchmarks/bench_compact_pairs.py
 """
 import time, numpy as np, jax, jax.numpy as jnp
+from jaxsusp.config import script_parser
+script_parser(__doc__, []).parse_args()
 jax.config.update("jax_enable_x64", True)
 from jaxsusp.resistance import ResistanceOperator
 rng = np.random.default_rng(0)

@@ -7,7 +7,11 @@ Continues RUN.h5's checkpoint 80 steps with the scene's step and, every second s
 solves from both starting points; prints iterations (U'_1, U'_0 for each start) and the totals.
 """
 import sys, jax, jax.numpy as jnp, numpy as np
-sys.path.insert(0, "/work/dev/benchmarks")
+from pathlib import Path
+from jaxsusp.config import script_parser
+_args = script_parser(__doc__, [("run", {"help": "run file (HDF5) whose checkpoint is continued"}),
+                                ("cg_rtol", {"type": float, "help": "CG relative tolerance"})]).parse_args()
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from profile_step import load
 from jaxsusp.dynamics import jitted_step
 from jaxsusp.geometry import pair_geometry
@@ -16,7 +20,7 @@ from jaxsusp.repulsion import repulsive_forces
 from jaxsusp.resistance import resistance_operator, strain_forcing
 from jaxsusp.linalg import cg
 from jaxsusp.mobility import _preconditioner
-path = sys.argv[1]; rtol = float(sys.argv[2])
+path, rtol = _args.run, _args.cg_rtol
 scene, state, spec = load(path)
 model, params = scene.dynamics(spec)
 params = params._replace(cg_rtol=rtol)

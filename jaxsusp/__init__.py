@@ -3,28 +3,67 @@
 Importing this package enables float64 (``jax_enable_x64``) unless the
 environment already chose (see :mod:`jaxsusp._precision` and docs/conventions.md), and sets glibc's
 heap top pad to 256 MiB (``JAXSUSP_MALLOC_TOP_PAD``; see :mod:`jaxsusp._heap`).
+
+The public names are loaded on first use (PEP 562), so ``import jaxsusp`` itself does not import JAX:
+``jaxsusp --help`` and ``--version`` answer at once. Where JAX is not imported yet the float64 choice is
+handed to it through ``JAX_ENABLE_X64`` (read when JAX is imported); where it is, the config is updated.
 """
 
-from ._precision import _apply_default_policy
+import os as _os
+import sys as _sys
+
 from ._heap import _from_environment as _keep_heap_from_environment
-
-_apply_default_policy()
-_keep_heap_from_environment()  # glibc's M_TOP_PAD: no page faults re-taking the step's buffers (jaxsusp._heap)
-
-from . import sizes as sizes  # noqa: E402
-from . import lees_edwards as lees_edwards  # noqa: E402
-from . import neighbours as neighbours  # noqa: E402
-from . import packing as packing  # noqa: E402
-from ._precision import x64_enabled as x64_enabled  # noqa: E402
-from .lees_edwards import Box as Box  # noqa: E402
-from .runner import RunResult as RunResult  # noqa: E402
-from .runner import run as run  # noqa: E402
-from .scene import Scene as Scene  # noqa: E402
-from .ensemble import run_ensemble as run_ensemble  # noqa: E402
-from .sweep import SweepResult as SweepResult  # noqa: E402
-from .sweep import phi_sweep as phi_sweep  # noqa: E402
-from .sweep import sweep as sweep  # noqa: E402
 
 __version__ = "0.1.0"
 
-__all__ = ["sizes", "lees_edwards", "neighbours", "packing", "Box", "Scene", "run", "RunResult", "run_ensemble", "sweep", "phi_sweep", "SweepResult", "x64_enabled", "__version__"]
+
+def _apply_x64_policy() -> None:
+    if "JAX_ENABLE_X64" in _os.environ:  # the user chose
+        return
+    if _os.environ.get("JAXSUSP_X64", "1").strip().lower() in ("0", "false", "no", "off"):
+        return
+    if "jax" in _sys.modules:
+        from ._precision import _apply_default_policy
+
+        _apply_default_policy()
+    else:
+        _os.environ["JAX_ENABLE_X64"] = "1"  # read by JAX's config when it is imported
+
+
+_apply_x64_policy()
+_keep_heap_from_environment()  # glibc's M_TOP_PAD: no page faults re-taking the step's buffers (jaxsusp._heap)
+
+_LAZY = {
+    "sizes": (".sizes", None),
+    "lees_edwards": (".lees_edwards", None),
+    "neighbours": (".neighbours", None),
+    "packing": (".packing", None),
+    "x64_enabled": ("._precision", "x64_enabled"),
+    "Box": (".lees_edwards", "Box"),
+    "RunResult": (".runner", "RunResult"),
+    "run": (".runner", "run"),
+    "Scene": (".scene", "Scene"),
+    "run_ensemble": (".ensemble", "run_ensemble"),
+    "SweepResult": (".sweep", "SweepResult"),
+    "phi_sweep": (".sweep", "phi_sweep"),
+    "sweep": (".sweep", "sweep"),
+}
+
+__all__ = ["sizes", "lees_edwards", "neighbours", "packing", "Box", "Scene", "run", "RunResult", "run_ensemble", "sweep",
+           "phi_sweep", "SweepResult", "x64_enabled", "__version__"]
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'jaxsusp' has no attribute {name!r}")
+    import importlib
+
+    module, attr = _LAZY[name]
+    mod = importlib.import_module(module, __name__)
+    value = mod if attr is None else getattr(mod, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

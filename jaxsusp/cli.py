@@ -27,6 +27,19 @@ from .config import RUN_KEYS, config_to_scene, load_toml as _load_toml, settings
 DEFAULT_SCENE = {"preset": "bidisperse-normal-0.2", "n": 200, "phi": 0.76, "sigma": 100.0, "strain": 1.0, "seed": 0}
 
 
+def _out_folder(out) -> Path:
+    """``--out`` as a folder (created), or a clear error when it names a file."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"--out {out} is an existing file; give a folder (it will hold run.h5, summary.json and "
+                         f"the figures)")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"--out {out}: cannot create this folder ({e.strerror or e})") from None
+    return p
+
+
 def _demo(args) -> int:
     import h5py
     import numpy as np
@@ -35,8 +48,7 @@ def _demo(args) -> int:
     from .packing import pack
     from .plotting import draw_configuration
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_folder(args.out)
     t0 = time.perf_counter()
     radii = sizes.preset(args.preset, args.n, seed=args.seed)
     res = pack(radii, args.phi, seed=args.seed)
@@ -119,12 +131,10 @@ def _simulate_demo(args) -> int:
     import numpy as np
 
     from .lees_edwards import Box
-    from .plotting import draw_configuration
     from .runner import run
     from .scene import Scene
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_folder(args.out)
     scene = Scene(n=args.n, phi=args.phi, sizes=args.preset, sigma=args.sigma, seed=args.seed)
     res = run(scene, args.strain, out / "run.h5", snapshot_interval=max(args.strain / 20, 1e-3), progress=True)
     with h5py.File(out / "run.h5") as f:
@@ -133,19 +143,29 @@ def _simulate_demo(args) -> int:
         g = f["snapshots"][last]
         pos, rad, box = g["positions"][()], g["radii"][()], g["box"][()]
         ci, cj, cs = g["contacts/i"][()], g["contacts/j"][()], g["contacts/state"][()]
-    colour = np.full(len(rad), "lightgrey", dtype=object)
-    colour[np.r_[ci[cs == 1], cj[cs == 1]]] = "tab:orange"
-    colour[np.r_[ci[cs == 2], cj[cs == 2]]] = "tab:blue"
-    draw_configuration(pos, rad, Box(*box), colors=list(colour), path=str(out / "snapshot.png"),
-                       title=f"strain {box[2]:.2f}: blue non-sliding, orange sliding contacts")
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot(rh["strain"], rh["eta_r"], lw=0.6)
+    from analysis.snapshots import analyze_snapshot, plot_snapshot  # the CLI sits on top of both layers
+
+    from .presets import describe
+
+    rig = analyze_snapshot(pos, rad, tuple(box), np.stack([ci, cj], axis=1), cs)
+    plot_snapshot(pos, rad, Box(*box), rig, path=str(out / "snapshot.png"),
+                  title=(f"{describe(args.preset)}\nN = {args.n}, φ = {args.phi}, σ = {args.sigma:g}, strain "
+                         f"{box[2]:.2f}\nf_rig = {rig.f_rig:.3f} (boundary rule; in rigid clusters: {rig.f_rig_all:.3f})"))
+    s = rh["strain"]
+    tr = 0.5 * (s[-1] - s[0])  # run()'s default transient: the steady value averages the second half
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    ax.plot(s, rh["eta_r"], lw=0.6, c="0.4", label=r"$\eta_r$ per step")
+    ax.axvspan(s[0] + tr, s[-1], color="C0", alpha=0.12, lw=0, label="averaging window")
+    ax.axhline(res.eta_r, c="C3", lw=1.2, label=rf"steady $\eta_r$ = {res.eta_r:.1f} ± {res.eta_r_err:.1f}")
+    ax.axhspan(res.eta_r - res.eta_r_err, res.eta_r + res.eta_r_err, color="C3", alpha=0.2, lw=0)
     ax.set_xlabel("strain")
     ax.set_ylabel(r"$\eta_r$")
     ax.set_yscale("log")
-    ax.set_title(f"N={args.n}, phi={args.phi}, sigma={args.sigma}: steady eta_r = {res.eta_r:.1f} ± {res.eta_r_err:.1f}")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(f"{describe(args.preset)}, N = {args.n}, φ = {args.phi}, σ = {args.sigma:g}", fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "rheology.png", dpi=120)
+    plt.close(fig)
     summary = dict(eta_r=res.eta_r, eta_r_err=res.eta_r_err, strain=res.strain, steps=res.n_steps,
                    steps_per_strain=res.steps_per_strain, seconds=res.seconds, scene=json.loads(scene.to_json()))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -156,7 +176,9 @@ def _simulate_demo(args) -> int:
 
 def _export(args) -> int:
     from .export import export
+    from .runner import check_run_file
 
+    check_run_file(args.run)
     try:
         paths = export(args.run, args.format, args.out)
     except ImportError as e:  # the optional gsd package
@@ -167,59 +189,105 @@ def _export(args) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="jaxsusp", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="run the main job on the built-in default scene")
-    d.add_argument("--out", default="out", help="output folder (default: out)")
-    d.add_argument("--preset", default=DEFAULT_SCENE["preset"], help="size preset (jaxsusp.sizes.PRESETS)")
+class _Help(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults shown, descriptions kept as written."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+    from .presets import preset_table
+
+    presets = "size presets (Table II rows and their bidisperse twins; α = s.d./mean):\n" + preset_table()
+    parser = argparse.ArgumentParser(prog="jaxsusp", description=__doc__, formatter_class=_Help)
+    parser.add_argument("--version", action="version", version=f"jaxsusp {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{demo,analyse,run,sweep,export}")
+    d = sub.add_parser("demo", help="run the main job on the built-in default scene", formatter_class=_Help,
+                       description="Simulate a small scene, write run.h5, summary.json, snapshot.png (rigid / "
+                                   "frictional / other, as the paper's Fig. 1b) and rheology.png.",
+                       epilog=presets)
+    d.add_argument("--out", default="out", help="output folder")
+    d.add_argument("--preset", default=DEFAULT_SCENE["preset"], help="size preset (list below)")
     d.add_argument("--n", type=int, default=DEFAULT_SCENE["n"], help="number of particles")
     d.add_argument("--phi", type=float, default=DEFAULT_SCENE["phi"], help="area fraction")
     d.add_argument("--sigma", type=float, default=DEFAULT_SCENE["sigma"], help="shear stress (units of sigma_0)")
     d.add_argument("--strain", type=float, default=DEFAULT_SCENE["strain"], help="total strain")
-    d.add_argument("--seed", type=int, default=DEFAULT_SCENE["seed"])
+    d.add_argument("--seed", type=int, default=DEFAULT_SCENE["seed"], help="packing and size-sample seed")
     d.add_argument("--packing-only", action="store_true", help="only build and draw the initial packing")
     a = sub.add_parser("analyse", help="table (phi, f_rig, chi, eta_r) and figures of runs (jaxsusp HDF5 files, "
-                                        "LF-DEM output folders or files)")
-    a.add_argument("runs", nargs="+")
+                                        "LF-DEM output folders or files)", formatter_class=_Help)
+    a.add_argument("runs", nargs="+", help="jaxsusp run files (.h5) and LF-DEM output folders or files")
     a.add_argument("--lfdem-states", choices=["forces", "raw"], default="forces",
-                   help="LF-DEM sliding labels: classified from the forces (default) or the state column as written")
-    a.add_argument("--out", default="out/analysis")
+                   help="LF-DEM sliding labels: classified from the forces or the state column as written")
+    a.add_argument("--out", default="out/analysis", help="folder for table.json and the figures")
+    a.add_argument("--overwrite", action="store_true", help="replace an earlier analysis in --out")
     a.add_argument("--transient", type=float, default=None, help="strain discarded (default: first half)")
-    r = sub.add_parser("run", help="run a scene described by a TOML file")
-    r.add_argument("config")
-    r.add_argument("--quiet", action="store_true")
-    w = sub.add_parser("sweep", help="run a grid of scenes (ensembles; local or Dask) described by a TOML file")
-    w.add_argument("config")
+    r = sub.add_parser("run", help="run a scene described by a TOML file", formatter_class=_Help,
+                       description="Schema: docs/conventions.md, 'Run configuration'.", epilog=presets)
+    r.add_argument("config", help="TOML file with [scene] and [run] tables")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    w = sub.add_parser("sweep", help="run a grid of scenes (ensembles; local or Dask) described by a TOML file",
+                       formatter_class=_Help, description="Schema: docs/conventions.md, 'Sweep configuration'.",
+                       epilog=presets)
+    w.add_argument("config", help="TOML file with [sweep], [base] and [grid] tables")
     w.add_argument("--dask-scheduler", default=None, help="address of a running Dask scheduler (tcp://host:8786)")
     w.add_argument("--dask-local-workers", type=int, default=None, help="start a LocalCluster with this many workers")
     w.add_argument("--host-devices", type=int, default=None,
                    help="split the CPU into this many JAX devices (for strategy = 'shard' in [sweep])")
-    w.add_argument("--quiet", action="store_true")
-    e = sub.add_parser("export", help="write a trajectory as LF-DEM par_/int_/data_ files or a HOOMD GSD file")
+    w.add_argument("--quiet", action="store_true", help="no progress output")
+    e = sub.add_parser("export", help="write a trajectory as LF-DEM par_/int_/data_ files or a HOOMD GSD file",
+                       formatter_class=_Help)
     e.add_argument("run", help="jaxsusp HDF5 trajectory")
-    e.add_argument("--format", required=True, choices=["lfdem", "gsd"])
+    e.add_argument("--format", required=True, choices=["lfdem", "gsd"], help="output format")
     e.add_argument("--out", default=None,
                    help="folder for lfdem (default RUN_lfdem/), file or folder for gsd (default RUN.gsd)")
-    args = parser.parse_args(argv)
-    try:
-        if args.command == "demo":
-            return _demo(args) if args.packing_only else _simulate_demo(args)
-        if args.command == "run":
-            return _run(args)
-        if args.command == "sweep":
-            return _sweep(args)
-        if args.command == "analyse":
-            from analysis.cli import analyse
+    return parser
 
-            analyse(args.runs, args.out, args.transient, args.lfdem_states)
-            return 0
-        if args.command == "export":
-            return _export(args)
-    except ValueError as e:
-        print(f"jaxsusp: error: {e}", file=sys.stderr)
-        return 2
+
+def _dispatch(args) -> int:
+    if args.command == "demo":
+        return _demo(args) if args.packing_only else _simulate_demo(args)
+    if args.command == "run":
+        return _run(args)
+    if args.command == "sweep":
+        return _sweep(args)
+    if args.command == "analyse":
+        from analysis.cli import analyse
+
+        analyse(args.runs, args.out, args.transient, args.lfdem_states, overwrite=args.overwrite)
+        return 0
+    if args.command == "export":
+        return _export(args)
     return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``jaxsusp`` command. Every error a user can cause (bad input, a missing or foreign file, an output
+    that cannot be written, a failed or locked run) ends as one line ``jaxsusp: error: ...`` and exit status 2;
+    ``JAXSUSP_TRACEBACK=1`` shows the traceback instead."""
+    import os
+
+    args = _parser().parse_args(argv)  # --help and --version end here, before JAX is imported
+    from .lock import OutputLockedError
+    from .runner import SimulationError
+
+    try:
+        return _dispatch(args)
+    except (ValueError, OSError, SimulationError, OutputLockedError) as e:
+        if os.environ.get("JAXSUSP_TRACEBACK"):
+            raise
+        print(f"jaxsusp: error: {_one_line(e)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("jaxsusp: interrupted (a rerun of the same command resumes from the last checkpoint)", file=sys.stderr)
+        return 130
+
+
+def _one_line(e: BaseException) -> str:
+    if isinstance(e, FileNotFoundError) and e.filename:
+        return f"{e.filename}: no such file or folder"
+    if isinstance(e, OSError) and e.strerror and e.filename:
+        return f"{e.filename}: {e.strerror}"
+    return " ".join(str(e).split()) or type(e).__name__
 
 
 if __name__ == "__main__":

@@ -33,7 +33,6 @@ import json
 import math
 import sys
 import time
-import warnings
 from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
@@ -44,6 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import neighbours as nb
+from ._warnings import warn as _warn
 from .contact import remap_history
 from .dynamics import (
     DynamicsModel,
@@ -55,7 +55,7 @@ from .dynamics import (
     _refresh,
     stack_records,
 )
-from .runner import (RunResult, _recovery_log, _check_jam, _check_overlap_max, _JamWatch, _outcome, _grow_for_overflow, _init_member, _OverlapWatch, _overlap_hint, _snapshot, _summarise,
+from .runner import (RunResult, _recovery_log, _check_jam, _check_overlap_max, _JamWatch, jam_floor, _outcome, prepare_output, _grow_for_overflow, _init_member, _OverlapWatch, _overlap_hint, _snapshot, _summarise,
                      _write_atomic, run)
 from .scene import Scene
 
@@ -97,7 +97,7 @@ def check_compatible(scenes: Sequence[Scene]) -> None:
                 )
         if sc.force_model() != first.force_model():
             raise ValueError(
-                f"scenes[{k}] switches different force terms on than scenes[0] (kn > 0, mu > 0 and "
+                f"scenes[{k}] switches different force terms on than scenes[0] (contacts, mu > 0 and "
                 "kt_ratio > 0 decide contacts and friction): group such members in separate ensembles"
             )
         if (sc.sigma is None) != (first.sigma is None):
@@ -282,7 +282,7 @@ def run_ensemble(
     for t in targets:
         if not (math.isfinite(t) and t > 0):
             raise ValueError(f"strain must be > 0, got {t}")
-    paths = [Path(o) for o in outs]
+    paths = [prepare_output(o) for o in outs]
     if len(paths) != m_total:
         raise ValueError(f"outs must have one path per scene ({m_total}), got {len(paths)}")
     if len(set(map(str, paths))) != m_total:
@@ -317,15 +317,14 @@ def run_ensemble(
         t_start = time.perf_counter()
         members, states, specs = [], [], []
         for k, (sc, p, t) in enumerate(zip(scenes, paths, targets)):
-            p.parent.mkdir(parents=True, exist_ok=True)
             st, sp, nxt = _init_member(sc, p, resume, dtype)
             members.append(_Member(k, sc, p, t, nxt, [], [], time.perf_counter()))
             if resume and p.exists():
                 outcome, js = _outcome(p)
                 if outcome == "jammed":  # recorded: not advanced again
                     members[-1].jammed = js
-                    warnings.warn(f"ensemble member {k} ({p}): jammed at strain {js:.4f} (phi = {sc.phi}); "
-                                  "not advanced", RuntimeWarning, stacklevel=2)
+                    _warn(f"ensemble member {k} ({p}): jammed at strain {js:.4f} (phi = {sc.phi}); "
+                          "not advanced")
             states.append(st)
             specs.append(sp)
         spec = _common_spec(specs, states)
@@ -343,7 +342,7 @@ def run_ensemble(
 
                 with h5py.File(p, "r") as f:
                     ref = f["checkpoint"].attrs.get("jam_ref_rate")
-            jams.append(_JamWatch(jam_ratio if sc.sigma is not None else 0.0, jam_strain, ref))
+            jams.append(_JamWatch(jam_ratio if sc.sigma is not None else 0.0, jam_strain, ref, floor=jam_floor(sc)))
 
         for mem in members:  # capacity growths logged so far (a resumed file keeps its history)
             mem.growth = _recovery_log(mem.path, "capacity_growth") if resume else []
@@ -394,8 +393,8 @@ def run_ensemble(
                     scale = jnp.asarray(np.where(cg_bad, 0.5, 1.0), dtype)
                     batch_params = batch_params._replace(disp_max=batch_params.disp_max * scale)
                     model = replace(model, cg_maxiter=model.cg_maxiter * 2)
-                    warnings.warn(f"ensemble: CG did not converge for members {[batch[b] for b in np.flatnonzero(cg_bad)]}:"
-                                  f" retrying with halved disp_max, maxiter {model.cg_maxiter}", RuntimeWarning, stacklevel=2)
+                    _warn(f"ensemble: CG did not converge for members {[batch[b] for b in np.flatnonzero(cg_bad)]}:"
+                          f" retrying with halved disp_max, maxiter {model.cg_maxiter}")
                 states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
                 errs = np.asarray(states1.errors)
             over = (errs & int(ErrorCode.OVERLAP_TOO_LARGE)) > 0
@@ -419,17 +418,17 @@ def run_ensemble(
                                   {"next_snapshot": mem.next_snap, "outcome": "failed", "failure": mem.failed,
                                    "jam_ref_rate": jams[k].ref, "capacity_growth": json.dumps(mem.growth)})
                     mem.rows, mem.snaps = [], []
-                    warnings.warn(f"ensemble member {k} ({mem.path}): {mem.failed}; it is stopped (outcome 'failed' "
-                                  "in its file), the others go on", RuntimeWarning, stacklevel=2)
+                    _warn(f"ensemble member {k} ({mem.path}): {mem.failed}; it is stopped (outcome 'failed' "
+                          "in its file), the others go on")
                     continue
                 mem.rows.append(jax.tree.map(lambda x: x[:, b], rec_np))
                 s_now = float(strain_now[b])
                 watches[k].update(bool(over[b]), s_now, float(np.max(rec_np.max_overlap[:, b])))
-                if jams[k].update(rec_np.shear_rate[:, b], rec_np.dt[:, b]):
+                if jams[k].update(rec_np.shear_rate[:, b], rec_np.dt[:, b], s_now):
                     mem.jammed = s_now
-                    warnings.warn(f"ensemble member {k} ({mem.path}): shear jammed at strain {s_now:.4f} "
-                                  f"(phi = {mem.scene.phi}, sigma = {mem.scene.sigma}); it is stopped with outcome "
-                                  "'jammed', the others go on", RuntimeWarning, stacklevel=2)
+                    _warn(f"ensemble member {k} ({mem.path}): shear jammed at strain {s_now:.4f} ({jams[k].reason}) "
+                          f"(phi = {mem.scene.phi}, sigma = {mem.scene.sigma}); it is stopped with outcome "
+                          "'jammed', the others go on")
                 ended = s_now >= mem.target or mem.jammed is not None
                 if s_now < mem.next_snap and not (write_all or ended):
                     continue  # nothing to write: the state stays on the device

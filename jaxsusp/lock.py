@@ -12,8 +12,9 @@ import contextlib
 import json
 import os
 import socket
-import warnings
 from pathlib import Path
+
+from ._warnings import warn as _warn
 
 __all__ = ["OutputLockedError", "output_lock", "output_locks"]
 
@@ -47,14 +48,17 @@ def _acquire(path: Path) -> Path:
             if pid == os.getpid() and host == me["host"]:
                 raise OutputLockedError(f"{path}: already being written by this process (pid {pid})") from None
             if host == me["host"] and pid > 0 and not _alive(pid):
-                warnings.warn(f"{path}: taking over the lock of process {pid}, which no longer runs", RuntimeWarning,
-                              stacklevel=4)
+                _warn(f"{path}: taking over the lock of process {pid}, which no longer runs")
                 lock.unlink(missing_ok=True)
                 continue
             raise OutputLockedError(
                 f"{path} is being written by process {pid} on {host} (lock file {lock}); refusing to start a second "
                 f"writer. If that process is gone, delete the lock file."
             ) from None
+        except OSError as e:  # read-only file system, no permission, ...
+            raise OutputLockedError(f"cannot write the output {str(path)!r}: {e.strerror or e} (its folder "
+                                    f"{str(path.parent)!r} must be writable: a run keeps its lock file and "
+                                    f"temporary checkpoint beside the output)") from None
         with os.fdopen(fd, "w") as f:
             json.dump(me, f)
         return lock

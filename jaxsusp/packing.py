@@ -14,7 +14,6 @@ the host rebuilds the neighbour list when the Verlet criterion asks.
 from __future__ import annotations
 
 import time
-import warnings
 from functools import partial
 from typing import NamedTuple
 
@@ -23,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import neighbours as nb
+from ._warnings import warn as _warn
 from ._precision import check_dtype
 from ._validation import check_finite, check_phi, check_positive_array
 from .lees_edwards import Box, box_for_phi, minimum_image, wrap
@@ -221,11 +221,9 @@ def random_packing(radii, phi: float, seed: int = 0, **options) -> tuple[np.ndar
     """
     res = pack(radii, phi, seed, **options)
     if not res.converged:
-        warnings.warn(
+        _warn(
             f"random_packing: phi={res.phi} reached max overlap {res.max_overlap_ratio:.3g} "
             f"of the smaller radius (target {options.get('max_overlap', 1e-3)}) after "
-            f"{res.n_iterations} FIRE iterations",
-            RuntimeWarning,
-            stacklevel=2,
+            f"{res.n_iterations} FIRE iterations"
         )
     return res.positions, res.box

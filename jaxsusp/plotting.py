@@ -31,14 +31,16 @@ def draw_configuration(
     edgecolor: str = "k",
     linewidth: float = 0.2,
     dpi: int = 150,
+    legend: dict | None = None,
 ):
     """Draw disks of ``radii`` at ``positions`` (N, 2) inside ``box``.
 
     Disks that straddle a boundary are drawn with their Lees-Edwards periodic
     images (x shifted by the offset across y) and clipped to the box.
     ``colors``: None (one colour), an (N,) numeric array (mapped by ``cmap``),
-    or a sequence of N matplotlib colours. Returns the axes; writes a PNG when
-    ``path`` is given.
+    or a sequence of N matplotlib colours. ``legend``: {label: colour} drawn as a legend of filled
+    squares below the box (say what each colour means). Returns the axes; writes a PNG when ``path``
+    is given.
     """
     import matplotlib
 
@@ -90,7 +92,13 @@ def draw_configuration(
     ax.set_xticks([])
     ax.set_yticks([])
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=9)
+    if legend:
+        from matplotlib.patches import Patch
+
+        handles = [Patch(facecolor=c, edgecolor=edgecolor, linewidth=0.5, label=k) for k, c in legend.items()]
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.01), ncol=len(handles), fontsize=8,
+                  frameon=False, handlelength=1.0)
     if path is not None:
         fig.savefig(path, dpi=dpi, bbox_inches="tight")
         if created:

@@ -25,7 +25,6 @@ import os
 import shutil
 import sys
 import time
-import warnings
 from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
@@ -36,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import neighbours as nb
+from ._warnings import warn as _warn
 from .contact import contact_forces, remap_history
 from .dynamics import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, init_state, run_chunk
 from .geometry import pair_geometry
@@ -50,6 +50,10 @@ FORMAT = "jaxsusp-1"
 
 class SimulationError(RuntimeError):
     pass
+
+
+class OutputError(OSError):
+    """The output path cannot be written (read-only file system, no permission, a file where a folder is needed)."""
 
 
 def _check_overlap_max(overlap_max: float) -> float:
@@ -68,6 +72,16 @@ def _overlap_hint(scene) -> str:
             f"lowers them, see docs/stability.md)")
 
 
+def _above(value: float, bound: float) -> str:
+    """``value`` with the fewest significant digits (≥ 3) that still read as above ``bound``: a peak of
+    0.1004 over a bound of 0.1 prints as 0.1004, not "0.1"."""
+    for digits in range(3, 17):
+        text = f"{value:.{digits}g}"
+        if float(text) > bound or float(text) == value:
+            return text
+    return repr(value)
+
+
 class _OverlapWatch:
     """Reports each excursion of the maximum overlap above the bound once when it starts and once when
     it ends (chunk granularity), instead of once per chunk. The per-step values are in the file."""
@@ -80,20 +94,21 @@ class _OverlapWatch:
     def update(self, over: bool, strain: float, peak: float):
         if over and self.since is None:
             self.since, self.peak = strain, peak
-            warnings.warn(f"{self.label}overlap above {self.bound:g} of the smaller radius near strain {strain:.4f} "
-                          f"(max {peak:.3g}){self.hint}; per-step values in /rheology/max_overlap, one more warning "
-                          f"when it falls back", RuntimeWarning, stacklevel=3)
+            _warn(f"{self.label}overlap above {self.bound:g} of the smaller radius near strain {strain:.4f} "
+                  f"(max {_above(peak, self.bound)}){self.hint}; per-step values in /rheology/max_overlap, one more warning "
+                  f"when it falls back")
         elif over:
             self.peak = max(self.peak, peak)
         elif self.since is not None:
-            warnings.warn(f"{self.label}overlap back below {self.bound:g} near strain {strain:.4f} (excursion from "
-                          f"strain {self.since:.4f}, max {self.peak:.3g})", RuntimeWarning, stacklevel=3)
+            _warn(f"{self.label}overlap back below {self.bound:g} near strain {strain:.4f} (excursion from "
+                  f"strain {self.since:.4f}, max {self.peak:.3g})")
             self.since = None
 
 
 class RunResult(NamedTuple):
     """Outcome of :func:`run`. ``eta_r``: steady relative viscosity σ/(η₀⟨γ̇⟩) after the transient,
-    ``eta_r_err`` its block-averaging error; ``path`` the HDF5 file."""
+    ``eta_r_err`` its block-averaging error; ``strain`` the accumulated strain where the run ended (its
+    checkpoint); ``path`` the HDF5 file."""
 
     eta_r: float
     eta_r_err: float
@@ -277,6 +292,40 @@ def _grow_for_overflow(spec, state: SimState, batched: bool = False):
     return new_spec, state._replace(nlist=nl, stretch=remap(state.nlist, nl, state.stretch))
 
 
+def prepare_output(out) -> Path:
+    """The output path of a run, checked before anything is computed: not a folder, its folder created
+    (or a clear error naming the path the user gave)."""
+    path = Path(out)
+    if path.is_dir():
+        raise ValueError(f"out = {str(out)!r} is a folder; give the path of the run's HDF5 file, e.g. "
+                         f"{str(path / 'run.h5')!r}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"cannot create the folder {str(path.parent)!r} for the output {str(out)!r}: "
+                          f"{e.strerror or e}") from None
+    return path
+
+
+def check_run_file(path) -> None:
+    """A clear ``ValueError`` naming ``path`` unless it is a readable jaxsusp run file (HDF5, "jaxsusp-1")."""
+    p = Path(path)
+    if not p.exists():
+        raise ValueError(f"{p}: no such file")
+    if p.is_dir():
+        raise ValueError(f"{p}: a folder, not a jaxsusp run file (HDF5)")
+    if not h5py.is_hdf5(p):
+        raise ValueError(f"{p}: not an HDF5 file (jaxsusp run files are HDF5, format jaxsusp-1)")
+    try:
+        with h5py.File(p, "r") as f:
+            missing = ([] if "scene" in f.attrs else ["attribute 'scene'"]) + [
+                f"group /{k}" for k in ("rheology", "snapshots") if k not in f]
+    except OSError as e:
+        raise ValueError(f"{p}: cannot read this HDF5 file ({e})") from None
+    if missing:
+        raise ValueError(f"{p}: an HDF5 file but not a jaxsusp run file (missing: {', '.join(missing)})")
+
+
 def _check_readable(path: Path):
     """A run file that cannot be resumed is a clear error naming it (truncated, corrupted, not a run file)."""
     try:
@@ -340,7 +389,7 @@ def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
     else:
         res = pack(radii, scene.phi, seed=scene.seed)  # prepared in float64, then cast
         if not res.converged:
-            warnings.warn(f"initial packing max overlap {res.max_overlap_ratio:.3g}", RuntimeWarning, stacklevel=3)
+            _warn(f"initial packing max overlap {res.max_overlap_ratio:.3g}")
         positions, box = res.positions, Box(res.box.lx, res.box.ly, 0.0)
     spec, nl = nb.allocate(positions, radii, box, h_cut=scene.h_cut, skin=scene.skin)
     state = init_state(jnp.asarray(positions, dtype), jnp.asarray(radii, dtype), box, spec, nl)
@@ -356,15 +405,28 @@ class _JamWatch:
     ratio 1e-4 that is an apparent viscosity 10⁴ × the lowest of the run, held. The net (signed) strain
     is what counts: a stiff jammed packing can keep γ̇ oscillating about zero (σ = 1000, φ = 0.86:
     |γ̇| ≈ 0.02 of either sign for 5·10⁵ steps with the strain fixed to 1e-6), which a bound on |γ̇|
-    would never call jammed. After a resume the window refills (the trajectory itself is unaffected)."""
+    would never call jammed. After a resume the window refills (the trajectory itself is unaffected).
 
-    def __init__(self, ratio: float, strain_window: float, ref: float | None = None, min_chunks: int = 5):
+    ``floor`` is the least reference rate, whatever the run's history: a scene jammed from its first
+    step never reaches a flowing γ̇, so its running maximum stays at round-off (≈ 1e-15 at σ = 100,
+    φ = 0.9) and the window it sets would never end. :func:`jam_floor` gives σ/η_r at
+    η_r = :data:`JAM_FLOOR_ETA_R`: such a run is called jammed once its apparent viscosity exceeds
+    JAM_FLOOR_ETA_R / ratio (10⁷ at the defaults) over the window. A run whose accumulated strain is
+    negative (under positive stress) when a full window has passed is jammed too: it was pushed back
+    by the release of its initial overlaps and never sheared forward."""
+
+    def __init__(self, ratio: float, strain_window: float, ref: float | None = None, min_chunks: int = 5,
+                 floor: float = 0.0):
         self.ratio, self.window, self.min_chunks = float(ratio), float(strain_window), int(min_chunks)
         self.ref = float(ref) if ref else 0.0
+        self.floor = float(floor)
+        self.elapsed, self.chunks = 0.0, 0
+        self.reason = ""
         self.hist: list[tuple[float, float]] = []  # (duration, net strain) per chunk, newest last
 
-    def update(self, shear_rate: np.ndarray, dt: np.ndarray) -> bool:
-        """Feed one chunk's per-step γ̇ and dt; True once the run counts as jammed."""
+    def update(self, shear_rate: np.ndarray, dt: np.ndarray, strain: float | None = None) -> bool:
+        """Feed one chunk's per-step γ̇ and dt (and the accumulated strain after it); True once the run
+        counts as jammed."""
         if self.ratio <= 0:
             return False
         g = np.asarray(shear_rate, dtype=np.float64)
@@ -372,17 +434,34 @@ class _JamWatch:
         t, net = float(np.sum(dt)), float(np.sum(g * dt))
         self.hist.append((t, net))
         del self.hist[:-20000]
-        if self.ref > 0:
-            span, moved, k, need = 0.0, 0.0, 0, self.window / self.ref
+        self.elapsed, self.chunks = self.elapsed + t, self.chunks + 1
+        ref = max(self.ref, self.floor)
+        if ref > 0:
+            span, moved, k, need = 0.0, 0.0, 0, self.window / ref
             for tc, sc in reversed(self.hist):
                 span, moved, k = span + tc, moved + sc, k + 1
                 if span >= need and k >= self.min_chunks:
                     break
-            if span >= need and k >= self.min_chunks and abs(moved) < self.ratio * self.ref * span:
+            if span >= need and k >= self.min_chunks and abs(moved) < self.ratio * ref * span:
+                self.reason = (f"net strain {moved:.3g} over the last {span:.3g} time units, below {self.ratio:g} x "
+                               f"what the reference rate {ref:.3g} would give")
+                return True
+            if strain is not None and strain < 0 and self.elapsed >= need and self.chunks >= self.min_chunks:
+                self.reason = (f"accumulated strain {strain:.3g} < 0 under positive stress after {self.elapsed:.3g} "
+                               f"time units (the reference rate {ref:.3g} shears {self.window:g} in {need:.3g})")
                 return True
         if t > 0:
             self.ref = max(self.ref, net / t)
         return False
+
+
+JAM_FLOOR_ETA_R = 1e3  # the jamming rule's least reference rate is that of a flowing η_r = 1000 (see _JamWatch)
+
+
+def jam_floor(scene) -> float:
+    """Least reference shear rate of the jamming rule, σ/(η₀ η_r) at η_r = JAM_FLOOR_ETA_R, in the
+    internal rate unit (where η₀ = 1/(6π) and the internal stress is σ/(6π): the solvent's rate is σ)."""
+    return float(scene.sigma) / JAM_FLOOR_ETA_R if scene.sigma is not None else 0.0
 
 
 def _check_jam(jam_ratio: float, jam_strain: float) -> tuple[float, float]:
@@ -403,6 +482,8 @@ def _summarise(path: Path, transient: float | None, t0: float) -> RunResult:
         dt = rh["dt"][()]
         sig = rh["sigma_xy"][()]
         total_steps = s.shape[0]
+        # /rheology/strain is each step's starting strain; the run ends where its checkpoint stands
+        end = float(f["checkpoint/.box.strain"][()]) if "checkpoint/.box.strain" in f else float(s[-1] + gd[-1] * dt[-1])
     tr = 0.5 * (s[-1] - s[0]) if transient is None else transient
     g_mean, g_err = steady_mean(s, gd, weights=dt, transient=tr)
     s_mean, _ = steady_mean(s, sig, weights=dt, transient=tr)
@@ -410,7 +491,7 @@ def _summarise(path: Path, transient: float | None, t0: float) -> RunResult:
     eta_err = float(eta * g_err / abs(g_mean)) if g_mean == g_mean else float("nan")
     span = s[-1] - s[0] if total_steps > 1 else float("nan")
     outcome, jammed = _outcome(path)
-    return RunResult(eta, eta_err, float(s[-1]), int(total_steps), str(path), time.perf_counter() - t0,
+    return RunResult(eta, eta_err, end, int(total_steps), str(path), time.perf_counter() - t0,
                      total_steps / span if span == span and span > 0 else float("nan"), outcome, jammed)
 
 
@@ -421,15 +502,45 @@ def _outcome(path: Path) -> tuple[str, float]:
         return str(a.get("outcome", "done")), float(a.get("jammed_strain", float("nan")))
 
 
-def _progress(done, target, eta, sps, t0, stream):
-    if stream is None:
-        return
-    frac = min(done / target, 1.0) if target > 0 else 1.0
-    elapsed = time.perf_counter() - t0
-    eta_s = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-    bar = "#" * int(30 * frac)
-    stream.write(f"\r[{bar:<30}] strain {done:.3f}/{target:.3f}  eta_r {eta:9.2f}  {sps:7.1f} steps/s  ETA {eta_s:6.0f}s ")
-    stream.flush()
+class _Progress:
+    """Progress of one run on ``stream`` (None: silent). On a terminal one bar redrawn with ``\r``;
+    otherwise (a log file, a pipe, a notebook's captured stderr) a plain line every ``every`` seconds
+    and at the end. Rates and the time left are measured from the end of the first chunk on, so the
+    compilation inside it does not inflate the estimate."""
+
+    def __init__(self, stream, target: float, every: float = 30.0):
+        self.stream, self.target, self.every = stream, float(target), float(every)
+        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
+        self.first: tuple[float, float, int] | None = None  # (time, strain, steps) after the first chunk
+        self.last_line = -math.inf
+
+    def update(self, done: float, eta_r: float, steps: int, final: bool = False):
+        if self.stream is None:
+            return
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = (now, done, steps)
+        t1, s1, n1 = self.first
+        dt = now - t1
+        sps = (steps - n1) / dt if dt > 0 else float("nan")
+        rate = (done - s1) / dt if dt > 0 else float("nan")
+        left = max(self.target - done, 0.0) / rate if rate == rate and rate > 0 else float("nan")
+        frac = min(done / self.target, 1.0) if self.target > 0 else 1.0
+        eta_text = f"{left:.0f} s left" if left == left else "time left: after the first chunks"
+        sps_text = f"{sps:.1f} steps/s" if sps == sps else "first chunk (compiling)"
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            self.stream.write(f"\r[{bar:<30}] strain {done:.3f}/{self.target:.3f}  eta_r {eta_r:9.2f}  "
+                              f"{sps_text:>16}  {eta_text:<20}")
+        elif final or now - self.last_line >= self.every:
+            self.stream.write(f"strain {done:.3f}/{self.target:.3f} ({100 * frac:.0f} %)  eta_r {eta_r:.4g}  "
+                              f"{sps_text}  {eta_text}\n")
+            self.last_line = now
+        self.stream.flush()
+
+    def close(self):
+        if self.stream is not None and self.tty:
+            self.stream.write("\n")
 
 
 class _StepFailure(Exception):
@@ -555,8 +666,7 @@ def run(
         raise ValueError("scene must be a jaxsusp.Scene")
     from .lock import output_lock
 
-    path = Path(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = prepare_output(out)
     with output_lock(path):
         return _run_locked(scene, strain, path, snapshot_interval=snapshot_interval,
                            checkpoint_interval=checkpoint_interval, chunk=chunk, transient=transient, resume=resume,
@@ -590,12 +700,11 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
     if resume and path.exists():
         outcome, jammed_at = _outcome(path)
         if outcome == "jammed":
-            warnings.warn(f"{path}: this run jammed at strain {jammed_at:.4f} (phi = {scene.phi}); not advanced",
-                          RuntimeWarning, stacklevel=2)
+            _warn(f"{path}: this run jammed at strain {jammed_at:.4f} (phi = {scene.phi}); not advanced")
             return _summarise(path, transient, t0)
         with h5py.File(path, "r") as f:
             jam_ref = f["checkpoint"].attrs.get("jam_ref_rate")
-    jam = _JamWatch(jam_ratio if scene.sigma is not None else 0.0, jam_strain, jam_ref)
+    jam = _JamWatch(jam_ratio if scene.sigma is not None else 0.0, jam_strain, jam_ref, floor=jam_floor(scene))
 
     rows: list = []
     snaps: list = []
@@ -607,6 +716,7 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
     last_ckpt = time.perf_counter()
     steps_done = 0
     eta_show = float("nan")
+    bar = _Progress(stream, strain)
     recoveries = _recovery_log(path) if resume else []
     growth = _recovery_log(path, "capacity_growth") if resume else []
     while float(state.box.strain) < strain:
@@ -627,9 +737,8 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
         if retried:
             recoveries.extend(retried)
             for r in retried:
-                warnings.warn(f"step {r['step']} (strain {r['strain']:.4f}): {r['reason']}; recovered by retrying "
-                              f"the chunk from the last good state with disp_max {r['disp_max']:.2e}",
-                              RuntimeWarning, stacklevel=3)
+                _warn(f"step {r['step']} (strain {r['strain']:.4f}): {r['reason']}; recovered by retrying "
+                      f"the chunk from the last good state with disp_max {r['disp_max']:.2e}")
         err = ErrorCode(int(state1.errors))
         over = bool(err & ErrorCode.OVERLAP_TOO_LARGE)
         watch.update(over, float(state1.box.strain), float(np.max(rec.max_overlap)))
@@ -643,9 +752,8 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
             while next_snap <= float(state.box.strain):
                 next_snap += snapshot_interval
         eta_show = float(np.mean(rec.eta_r))
-        sps = steps_done / max(time.perf_counter() - t0, 1e-9)
-        _progress(float(state.box.strain), strain, eta_show, sps, t0, stream)
-        jammed = jam.update(np.asarray(rec.shear_rate), np.asarray(rec.dt))
+        bar.update(float(state.box.strain), eta_show, steps_done)
+        jammed = jam.update(np.asarray(rec.shear_rate), np.asarray(rec.dt), float(state.box.strain))
         done = jammed or float(state.box.strain) >= strain
         if done or time.perf_counter() - last_ckpt >= checkpoint_interval:
             meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref, "recoveries": json.dumps(recoveries),
@@ -656,11 +764,9 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
             rows, snaps = [], []
             last_ckpt = time.perf_counter()
         if jammed:
-            warnings.warn(f"{path}: shear jammed at strain {float(state.box.strain):.4f} (phi = {scene.phi}, "
-                          f"sigma = {scene.sigma}): shear rate {float(state.shear_rate):.3g} below {jam_ratio:g} x "
-                          f"its running value {jam.ref:.3g}; run stopped, outcome 'jammed' recorded",
-                          RuntimeWarning, stacklevel=2)
+            _warn(f"{path}: shear jammed at strain {float(state.box.strain):.4f} (phi = {scene.phi}, "
+                  f"sigma = {scene.sigma}): {jam.reason}; run stopped, outcome 'jammed' recorded")
             break
-    if stream is not None:
-        stream.write("\n")
+    bar.update(float(state.box.strain), eta_show, steps_done, final=True)
+    bar.close()
     return _summarise(path, transient, t0)

@@ -23,7 +23,31 @@ SIGMA0_FACTOR = 6.0 * math.pi
 # drives the contacts (0.41 at k_n/σ = 2 for φ = 0.40 at σ = 1 and at σ = 1000): below the bound overlaps exceed
 # ~16 % of a radius and the rigid-particle model stops being meaningful.
 KN_PER_SIGMA_MIN = 5.0
-_OMIT_IF_DEFAULT = {"solver": "sequential", "preconditioner": "block_jacobi", "engine": "jax", "allow_soft_contacts": False}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
+_OMIT_IF_DEFAULT = {"solver": "sequential", "preconditioner": "block_jacobi", "engine": "jax", "allow_soft_contacts": False,
+                    "contacts": True}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
+
+
+_REAL_FIELDS = ("phi", "radius_scale", "sigma", "shear_rate", "mu", "kn", "kt_ratio", "delta", "debye_length", "h_cut",
+                "tau_n", "disp_max", "skin", "cg_rtol")
+_OPTIONAL_FIELDS = ("sigma", "shear_rate")
+_BOOL_FIELDS = ("einstein", "allow_soft_contacts", "contacts")
+
+
+def _check_types(scene) -> None:
+    """Refuse values of the wrong kind by field name (before any range check reads them as numbers)."""
+    for name in _REAL_FIELDS:
+        v = getattr(scene, name)
+        if v is None and name in _OPTIONAL_FIELDS:
+            continue
+        if isinstance(v, (str, bytes, bool, np.bool_)) or not hasattr(v, "__float__") or np.ndim(v) != 0:
+            raise ValueError(f"{name} must be a real number, got {v!r} ({type(v).__name__})")
+    v = scene.seed
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {v!r}")
+    for name in _BOOL_FIELDS:
+        v = getattr(scene, name)
+        if not isinstance(v, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {v!r} ({type(v).__name__})")
 
 
 @dataclass(frozen=True)
@@ -40,6 +64,12 @@ class Scene:
 
     Under stress control ``kn`` must be at least :data:`KN_PER_SIGMA_MIN` × ``sigma`` (softer contacts
     overlap by more than ~16 % of a radius: docs/stability.md); ``allow_soft_contacts=True`` lifts the check.
+
+    ``contacts=False`` switches contact forces (springs, friction) off: lubrication and repulsion only
+    (``kn`` and ``mu`` are then unused). With contacts on, ``kn`` must be > 0.
+
+    Numbers must be numbers: a string such as ``phi="0.78"`` is refused naming the field, so is a
+    bool where a number is expected (TOML values too). ``n`` and ``seed`` are integers.
 
     Give exactly one of ``sigma`` (stress control, the paper's mode) and
     ``shear_rate`` (rate control), and one of ``sizes`` (a preset name
@@ -75,8 +105,10 @@ class Scene:
     preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
     engine: Literal["jax", "host"] = "jax"
     allow_soft_contacts: bool = False
+    contacts: bool = True
 
     def __post_init__(self):
+        _check_types(self)
         check_n(self.n)
         check_phi(self.phi)
         if (self.sigma is None) == (self.shear_rate is None):
@@ -129,9 +161,12 @@ class Scene:
                 raise ValueError(f"engine='host' runs the host CG: it needs solver='numba', got solver={self.solver!r}")
             if self.precision != "float64":
                 raise ValueError(f"engine='host' runs in float64 only, got precision={self.precision!r}")
+        if self.contacts and self.kn <= 0:
+            raise ValueError(f"kn must be > 0 (contact stiffness, units F0/a), got {self.kn:g}; for a run without "
+                             f"contact forces (lubrication and repulsion only) give contacts=False")
         check_params(self.force_params())
         self.force_model()  # validates the literals
-        if self.sigma is not None and self.kn > 0 and self.kn < KN_PER_SIGMA_MIN * self.sigma \
+        if self.sigma is not None and self.contacts and self.kn < KN_PER_SIGMA_MIN * self.sigma \
                 and not self.allow_soft_contacts:
             raise ValueError(
                 f"kn = {self.kn:g} is below {KN_PER_SIGMA_MIN:g} x sigma = {KN_PER_SIGMA_MIN * self.sigma:g} "
@@ -166,7 +201,7 @@ class Scene:
         )  # fmt: skip
 
     def force_model(self) -> ForceModel:
-        contacts = self.kn > 0
+        contacts = self.contacts
         return ForceModel(
             lubrication=self.lubrication,
             contacts=contacts,
@@ -212,6 +247,8 @@ class Scene:
         if unknown:
             raise ValueError(f"unknown scene keys: {sorted(unknown)}; allowed: {sorted(known)}")
         d = dict(d)
+        if "contacts" not in d and d.get("kn") == 0:  # files written before the field: kn = 0 meant no contacts
+            d["contacts"] = False
         if d.get("radii") is not None:
             d["radii"] = tuple(float(x) for x in d["radii"])
         return cls(**d)

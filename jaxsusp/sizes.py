@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from scipy import optimize, special, stats
 
 from ._validation import check_finite, check_n, check_positive, check_positive_array
+from .presets import PRESETS, TABLE_II, PresetSpec, describe, preset_spec, preset_table  # noqa: F401  (re-exported)
 
 __all__ = [
     "moments",
@@ -42,6 +42,8 @@ __all__ = [
     "preset",
     "preset_spec",
     "PRESETS",
+    "describe",
+    "preset_table",
     "TABLE_II",
 ]
 
@@ -336,41 +338,6 @@ def sample(dist, n: int, seed: int = 0, match_moments: bool = True) -> np.ndarra
 # ---------------------------------------------------------------------------
 # Presets: Table II and the equivalent bidisperse twins
 # ---------------------------------------------------------------------------
-
-TABLE_II: dict[str, tuple[str, float, float, float]] = {
-    "normal-0.108": ("normal", 1.5, 0.108, 0.0),
-    "normal-0.2": ("normal", 1.5, 0.2, 0.0),
-    "normal-0.28": ("normal", 1.5, 0.28, 0.0),
-    "normal-0.4": ("normal", 1.5, 0.4, 0.0),
-    "normal-0.48": ("normal", 1.5, 0.48, 0.0),
-    "lognormal-0.448": ("lognormal", 1.197, 0.448, 0.694),
-}
-"""Table II rows: name → (family, mean, s.d., skewness); names carry the s.d."""
-
-PRESETS: tuple[str, ...] = tuple(TABLE_II) + tuple(f"bidisperse-{k}" for k in TABLE_II)
-
-
-@dataclass(frozen=True)
-class PresetSpec:
-    name: str
-    family: Literal["normal", "lognormal", "bidisperse"]
-    mean: float
-    sd: float
-    skewness: float
-
-    @property
-    def alpha(self) -> float:
-        return self.sd / self.mean
-
-
-def preset_spec(name: str) -> PresetSpec:
-    """The target moments of a preset (see :data:`PRESETS`)."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
-    base = name.removeprefix("bidisperse-")
-    family, mean, sd, s = TABLE_II[base]
-    return PresetSpec(name, "bidisperse" if name.startswith("bidisperse-") else family, mean, sd, s)
-
 
 def preset(name: str, n: int, seed: int = 0) -> np.ndarray:
     """N radii for a Table II row (e.g. ``"normal-0.2"``) or its twin (``"bidisperse-normal-0.2"``)."""

@@ -2,6 +2,7 @@
 
     python scripts/lfdem_crosscheck.py run [--strain-078 4] [--strain-080 8] [--setting fast]
     python scripts/lfdem_crosscheck.py report            # table + figure from the run files and ../shared
+    python scripts/lfdem_crosscheck.py labels            # how LF-DEM's written labels go wrong (../shared only)
 
 The scenes are ``../shared/reference/lfdem_n500/phi0.78`` and ``phi0.80`` (331 × 1.0 + 169 × 1.4,
 μ = 0.5, k_n = 2000, k_t = 0.9 k_n, δ = 1e-3, λ = 0.05). jaxsusp runs each scene twice: from its own
@@ -190,6 +191,82 @@ def cmd_report(args):
     print(f"wrote {OUT}/summary.json, table.md, cone_histogram.png")
 
 
+def mislabel_stats(phi: str, n_boot: int = 2000, seed: int = 0) -> dict:
+    """How LF-DEM's written state column mislabels the contacts that slide by the forces (classifier): the
+    fraction of cone-sliding contacts written as non-sliding, overall, per pair type (small-small, small-large,
+    large-large) and per quartile of F_n, each with a bootstrap error over snapshots; and whether being
+    mislabelled persists: the phi coefficient between consecutive snapshots for pairs cone-sliding in both."""
+    from analysis import lfdem
+
+    d = SHARED / f"phi{phi}"
+    pars = lfdem.read_par(glob.glob(str(d / "par_*"))[0])
+    ints = lfdem.read_int(glob.glob(str(d / "int_*"))[0])
+    per_snap, prev = [], None
+    persist = []  # (mislabelled before, mislabelled now) for pairs cone-sliding in both snapshots
+    for p, c in zip(pars, ints):
+        if p.strain < TRANSIENT - 1e-9:
+            continue
+        forces = lfdem.classify_contacts(c, p, kn=2000.0, states="forces")
+        slide = forces == 1
+        wrong = slide & (c.state == 2)  # cone-sliding, written non-sliding
+        a = p.radii[c.pairs]
+        kind = (a > 1.2).sum(axis=1)  # 0 small-small, 1 small-large, 2 large-large (radii 1.0 and 1.4)
+        abar = a.mean(axis=1)
+        f_n = 2000.0 * abar**2 * np.maximum(-c.gap, 0.0)
+        per_snap.append(dict(slide=slide, wrong=wrong, kind=kind, f_n=f_n))
+        key = {tuple(sorted(map(int, ij))): w for ij, s_, w in zip(c.pairs, slide, wrong) if s_}
+        if prev is not None:
+            persist.extend((prev[k], key[k]) for k in key.keys() & prev.keys())
+        prev = key
+    # F_n quartiles over all cone-sliding contacts of the window
+    fn_all = np.concatenate([s["f_n"][s["slide"]] for s in per_snap])
+    edges = np.quantile(fn_all, [0.25, 0.5, 0.75])
+
+    def groups(s):
+        q = np.searchsorted(edges, s["f_n"])
+        out = {"all": s["slide"]}
+        for k, name in enumerate(("small-small", "small-large", "large-large")):
+            out[name] = s["slide"] & (s["kind"] == k)
+        for k in range(4):
+            out[f"F_n quartile {k + 1}"] = s["slide"] & (q == k)
+        return out
+
+    counts = {}
+    for s in per_snap:
+        for name, m in groups(s).items():
+            counts.setdefault(name, []).append((int(np.sum(s["wrong"] & m)), int(np.sum(m))))
+    rng = np.random.default_rng(seed)
+    out = {"phi": float(phi), "snapshots": len(per_snap), "strain": [TRANSIENT, float(pars[-1].strain)]}
+    for name, c in counts.items():
+        c = np.asarray(c, dtype=float)
+        frac = c[:, 0].sum() / c[:, 1].sum()
+        idx = rng.integers(0, len(c), size=(n_boot, len(c)))
+        boot = c[idx, 0].sum(axis=1) / np.maximum(c[idx, 1].sum(axis=1), 1)
+        out[name] = {"fraction": float(frac), "err": float(boot.std(ddof=1)), "contacts": int(c[:, 1].sum())}
+    x = np.asarray(persist, dtype=float)
+    r = float(np.corrcoef(x[:, 0], x[:, 1])[0, 1]) if len(x) > 2 else float("nan")
+    out["persistence"] = {"pairs": int(len(x)), "phi_coefficient": r, "err": float(1.0 / math.sqrt(max(len(x), 1)))}
+    return out
+
+
+def cmd_labels(args):
+    OUT.mkdir(parents=True, exist_ok=True)
+    res = {f"phi{phi}": mislabel_stats(phi) for phi in ("0.78", "0.80")}
+    (OUT / "labels.json").write_text(json.dumps(res, indent=1))
+    names = [k for k in res["phi0.78"] if isinstance(res["phi0.78"][k], dict) and "fraction" in res["phi0.78"][k]]
+    lines = ["| group | " + " | ".join(f"φ = {v['phi']:.2f}: mislabelled fraction (contacts)" for v in res.values()) + " |",
+             "|---|" + "---|" * len(res)]
+    for name in names:
+        lines.append(f"| {name} | " + " | ".join(f"{v[name]['fraction']:.3f} ± {v[name]['err']:.3f} ({v[name]['contacts']})"
+                                                for v in res.values()) + " |")
+    lines.append("| persistence: phi coefficient between consecutive snapshots (pairs) | " + " | ".join(
+        f"{v['persistence']['phi_coefficient']:+.3f} ± {v['persistence']['err']:.3f} ({v['persistence']['pairs']})"
+        for v in res.values()) + " |")
+    (OUT / "labels.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"wrote {OUT}/labels.json, labels.md")
+
+
 def main(argv=None):
     from jaxsusp.config import command_parser
 
@@ -197,9 +274,10 @@ def main(argv=None):
         "run": [("--strain-078", {"type": float, "default": 4.0}), ("--strain-080", {"type": float, "default": 8.0}),
                 ("--setting", {"default": "fast", "choices": sorted(SETTINGS)})],
         "report": [],
+        "labels": [],
     })  # fmt: skip
     args = ap.parse_args(argv)
-    {"run": cmd_run, "report": cmd_report}[args.command](args)
+    {"run": cmd_run, "report": cmd_report, "labels": cmd_labels}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ def main():
     ap.add_argument("--phi", type=float, default=0.5)
     args = ap.parse_args()
     Path(args.out).mkdir(parents=True, exist_ok=True)
-    for label, kw in (("frictional (default)", {}), ("lubrication + repulsion only (kn = 0)", dict(kn=0.0))):
+    for label, kw in (("frictional (default)", {}), ("lubrication + repulsion only (contacts=False)", dict(contacts=False))):
         sc = Scene(n=args.n, phi=args.phi, sigma=100.0, seed=0, **kw)
         r = run(sc, 1.0, Path(args.out) / f"{'kn0' if kw else 'full'}.h5", transient=0.5, progress=False)
         print(f"{label}: eta_r = {r.eta_r:.3f} ± {r.eta_r_err:.3f}, steps/strain {r.steps_per_strain:.0f}, "

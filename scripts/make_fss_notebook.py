@@ -1,4 +1,4 @@
-"""Build notebooks/fss_percolation.ipynb: run each code cell, store its printed output.
+"""Build notebooks/fss_percolation.ipynb: run each code cell, store its printed output and its figure.
 
     python scripts/make_fss_notebook.py
 """
@@ -44,19 +44,47 @@ strongly correlated. The errors are the default rule's (a bootstrap of global re
 max(S_min, 1)): on site percolation its 68 % interval for p_c covered the exact value in 81 ± 10 % of data
 sets, the curvature rule's in 31 % (RESULTS.md, "Coverage of the collapse-fit errors")."""),
 ]
-nb = {"cells": [], "metadata": {"kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
-      "language_info": {"name": "python", "version": "3.11"}}, "nbformat": 4, "nbformat_minor": 5}
-glb = {}
-import os
-os.chdir(str(__import__("pathlib").Path(__file__).resolve().parents[1] / "notebooks"))
-for k, (kind, src) in enumerate(cells):
-    cell = {"cell_type": kind, "metadata": {}, "source": src.splitlines(keepends=True), "id": f"c{k}"}
-    if kind == "code":
-        buf = io.StringIO()
-        with contextlib.redirect_stdout(buf):
-            exec(src, glb)
-        cell["outputs"] = [{"output_type": "stream", "name": "stdout", "text": buf.getvalue().splitlines(keepends=True)}]
-        cell["execution_count"] = k
-        print(buf.getvalue(), file=sys.stderr)
-    nb["cells"].append(cell)
-json.dump(nb, open("fss_percolation.ipynb", "w"), indent=1)
+
+
+def build(out_dir):
+    """Execute every code cell (in one namespace, in ``out_dir``), store printed output and the figures the
+    cells write (``FIGURES``) as image outputs, and write the notebook."""
+    import base64
+    import os
+    from pathlib import Path
+
+    nb = {"cells": [], "metadata": {"kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"},
+          "language_info": {"name": "python", "version": "3.11"}}, "nbformat": 4, "nbformat_minor": 5}
+    glb = {}
+    os.chdir(str(out_dir))
+    for k, (kind, src) in enumerate(cells):
+        cell = {"cell_type": kind, "metadata": {}, "source": src.splitlines(keepends=True), "id": f"c{k}"}
+        if kind == "code":
+            buf = io.StringIO()
+            with contextlib.redirect_stdout(buf):
+                exec(src, glb)
+            cell["outputs"] = [{"output_type": "stream", "name": "stdout", "text": buf.getvalue().splitlines(keepends=True)}]
+            for png in FIGURES:
+                if png in src and Path(png).exists():
+                    cell["outputs"].append({"output_type": "display_data", "metadata": {},
+                                            "data": {"image/png": base64.b64encode(Path(png).read_bytes()).decode()}})
+            cell["execution_count"] = k
+            print(buf.getvalue(), file=sys.stderr)
+        nb["cells"].append(cell)
+    json.dump(nb, open("fss_percolation.ipynb", "w"), indent=1)
+
+
+FIGURES = ["fss_percolation_order.png"]
+
+
+def main(argv=None):
+    from pathlib import Path
+
+    from jaxsusp.config import script_parser
+
+    script_parser(__doc__, []).parse_args(argv)
+    build(Path(__file__).resolve().parents[1] / "notebooks")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,11 +1,13 @@
-"""Write the three sweep notebooks of notebooks/ and execute them at their tiny default size.
+"""Write the three sweep notebooks of notebooks/ and execute them at their stored size, figures included.
 
-    python scripts/make_notebooks.py            # write + execute (stores outputs)
+    python scripts/make_notebooks.py            # write + execute at SIZE = "small" (stores outputs and figures)
     python scripts/make_notebooks.py --no-run   # write only
 
-Each notebook has one switch in its first code cell, ``PAPER_SIZE = False``: True selects the
-paper's sizes (N = 1000, long strains; hours to days on a CPU). CI executes the tiny versions
-(tests/test_notebooks.py).
+Each notebook has one switch in its first code cell, ``SIZE``: ``"small"`` (the stored outputs: a few
+minutes on one core, large enough for the figures to mean something), ``"tiny"`` (what CI executes:
+tests/test_notebooks.py runs every notebook top to bottom at this size and checks that the stored code
+cells are the ones this script writes) and ``"paper"`` (the paper's sizes: hours to days on a CPU).
+Figures are shown inline from the PNG each figure cell writes (``IPython.display.Image``).
 """
 
 from __future__ import annotations
@@ -23,48 +25,63 @@ QUICKSTART = [
 
 One `jaxsusp.Scene` (paper defaults: μ = 0.5, k_t = 0.9 k_n, δ = 1e-3, λ = 0.05 a; LF-DEM conventions),
 simulated with `jaxsusp.run`, which writes an HDF5 trajectory (schema: docs/conventions.md).
-`PAPER_SIZE = True` runs the paper's N = 1000 for 5 strain units instead of the tiny CI scene."""),
-    new_code_cell("""PAPER_SIZE = False
+`SIZE` picks the scene: `"small"` (stored here: N = 200 for 2 strain units with the compiled host engine),
+`"tiny"` (what CI executes), `"paper"` (N = 1000 for 5 strain units)."""),
+    new_code_cell("""SIZE = "small"  # "tiny" (CI), "small" (stored outputs, minutes), "paper" (hours)
 
 import jaxsusp
 from jaxsusp import Scene
+from jaxsusp.host_solver import available as numba_available
 
-if PAPER_SIZE:
-    scene, strain, chunk = Scene(n=1000, phi=0.78, sizes="bidisperse-normal-0.2", sigma=100.0, kn=2000.0), 5.0, 100
-else:
-    scene, strain, chunk = Scene(n=40, phi=0.74, sizes="bidisperse-normal-0.2", sigma=100.0), 0.05, 20
+# the compiled host engine where numba is installed (pip install -e ".[fast-cpu]"): same equations, ~10 x faster on a CPU
+fast = dict(solver="numba", preconditioner="clusters", engine="host", disp_max=2e-3, cg_rtol=1e-4) if numba_available() else {}
+twin = dict(sizes="bidisperse-normal-0.2", sigma=100.0, kn=2000.0)
+scene, strain, chunk = {
+    "tiny": (Scene(n=40, phi=0.74, **twin), 0.05, 20),
+    "small": (Scene(n=200, phi=0.78, **twin, **fast), 2.0, 50),
+    "paper": (Scene(n=1000, phi=0.78, **twin, **fast), 5.0, 100),
+}[SIZE]
 scene"""),
-    new_code_cell("""res = jaxsusp.run(scene, strain=strain, out="out/quickstart.h5", snapshot_interval=strain / 10, chunk=chunk,
-                  progress=False)
+    new_code_cell("""res = jaxsusp.run(scene, strain=strain, out="out/quickstart.h5", snapshot_interval=strain / 20, chunk=chunk,
+                  progress=False, resume=False)
 print(f"steady eta_r = {res.eta_r:.3g} ± {res.eta_r_err:.2g} over the second half of {res.strain:.3f} strain")
 print(f"{res.n_steps} steps, {res.steps_per_strain:.0f} steps per strain, {res.seconds:.1f} s")"""),
     new_code_cell("""import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from IPython.display import Image, display
 from analysis.trajectory import read_rheology, iter_snapshots
 
 rh = read_rheology(res.path)
-fig, ax = plt.subplots(1, 2, figsize=(8, 3))
-ax[0].plot(rh["strain"], rh["eta_r"], lw=0.6)
+s = rh["strain"]
+fig, ax = plt.subplots(1, 2, figsize=(9, 3.2))
+ax[0].plot(s, rh["eta_r"], lw=0.6, c="0.4", label=r"$\\eta_r$ per step")
+ax[0].axvspan(s[0] + 0.5 * (s[-1] - s[0]), s[-1], color="C0", alpha=0.12, label="averaging window (second half)")
+ax[0].axhline(res.eta_r, c="C3", label=rf"steady $\\eta_r$ = {res.eta_r:.3g} ± {res.eta_r_err:.2g}")
 ax[0].set(xlabel="strain", ylabel=r"$\\eta_r$", yscale="log")
-ax[1].plot(rh["strain"], rh["n_nonsliding"], label="non-sliding")
-ax[1].plot(rh["strain"], rh["n_sliding"], label="sliding")
+ax[0].legend(fontsize=7)
+ax[1].plot(s, rh["n_nonsliding"], label="non-sliding")
+ax[1].plot(s, rh["n_sliding"], label="sliding")
 ax[1].set(xlabel="strain", ylabel="contacts")
-ax[1].legend()
+ax[1].legend(fontsize=7)
+fig.suptitle(f"N = {scene.n}, φ = {scene.phi}, σ = {scene.sigma:g}, {scene.sizes}", fontsize=9)
 fig.tight_layout()
 fig.savefig("out/quickstart_rheology.png", dpi=100)
-print({k: float(np.mean(v)) for k, v in rh.items() if k in ("shear_rate", "n_contacts", "max_overlap")})"""),
+plt.close(fig)
+display(Image("out/quickstart_rheology.png"))"""),
     new_code_cell("""from jaxsusp import Box
-from jaxsusp.plotting import draw_configuration
+from analysis.snapshots import analyze_snapshot, plot_snapshot
 
 snap = list(iter_snapshots(res.path))[-1]
-colour = np.full(len(snap.radii), "lightgrey", dtype=object)
-for state, c in ((1, "tab:orange"), (2, "tab:blue")):
-    colour[snap.pairs[snap.states == state].ravel()] = c
-draw_configuration(snap.positions, snap.radii, Box(*snap.box), colors=list(colour), path="out/quickstart_snapshot.png",
-                   title="blue: non-sliding, orange: sliding contacts")
-print(f"snapshot at strain {snap.strain:.3f}: {len(snap.states)} contacts, {int(np.sum(snap.states == 2))} non-sliding")"""),
+rig = analyze_snapshot(snap.positions, snap.radii, snap.box, snap.pairs, snap.states)
+plot_snapshot(snap.positions, snap.radii, Box(*snap.box), rig, path="out/quickstart_snapshot.png",
+              title=f"N = {scene.n}, φ = {scene.phi}, σ = {scene.sigma:g}, strain {snap.strain:.2f}\\n"
+                    f"f_rig = {rig.f_rig:.3f} (boundary rule; in rigid clusters: {rig.f_rig_all:.3f})")
+plt.close("all")
+print(f"{len(snap.states)} frictional contacts, {int(np.sum(snap.states == 2))} non-sliding; "
+      f"largest rigid cluster {rig.largest_cluster} of {scene.n} particles")
+display(Image("out/quickstart_snapshot.png"))"""),
 ]
 
 PHI_SWEEP = [
@@ -73,20 +90,22 @@ PHI_SWEEP = [
 `jaxsusp.phi_sweep` runs the φ values as one vmapped ensemble (one compiled program, per-member time step and
 stress control) and writes one resumable HDF5 file per member plus `index.json`. The fit of
 η_r = (1 − φ/φ_J)^(−b) is `analysis.rheology.fit_maron_pierce` (optax L-BFGS, weighted by the block errors).
-`PAPER_SIZE = True`: the paper's N = 1000, σ = 25, k_n = 2000, φ = 0.70-0.80, 10 strain units (paper:
-φ_J = 0.8221 ± 0.0017, b = 2.0)."""),
-    new_code_cell("""PAPER_SIZE = False
+`SIZE`: `"small"` (stored here: N = 200, five φ, 2 strain units), `"tiny"` (CI), `"paper"` (N = 1000, σ = 25,
+k_n = 2000, φ = 0.70-0.79, 10 strain units; the paper: φ_J = 0.8221 ± 0.0017, b = 2.0)."""),
+    new_code_cell("""SIZE = "small"  # "tiny" (CI), "small" (stored outputs, minutes), "paper" (hours)
 
 import numpy as np
 import jaxsusp
 from jaxsusp import Scene
+from jaxsusp.host_solver import available as numba_available
 
-if PAPER_SIZE:
-    base = Scene(n=1000, sizes="normal-0.2", sigma=25.0, kn=2000.0)
-    phis, strain, transient, chunk = [0.70, 0.72, 0.74, 0.76, 0.77, 0.78, 0.79], 10.0, 2.0, 100
-else:
-    base = Scene(n=40, sizes="normal-0.2", sigma=25.0, kn=2000.0)
-    phis, strain, transient, chunk = [0.60, 0.66, 0.70, 0.74], 0.05, 0.02, 20"""),
+fast = dict(solver="numba", preconditioner="clusters", engine="host", disp_max=2e-3, cg_rtol=1e-4) if numba_available() else {}
+poly = dict(sizes="normal-0.2", sigma=25.0, kn=2000.0)
+base, phis, strain, transient, chunk = {
+    "tiny": (Scene(n=40, **poly), [0.62, 0.68, 0.74], 0.05, 0.02, 20),
+    "small": (Scene(n=200, **poly, **fast), [0.70, 0.72, 0.74, 0.76, 0.77], 2.0, 1.0, 50),
+    "paper": (Scene(n=1000, **poly, **fast), [0.70, 0.72, 0.74, 0.76, 0.77, 0.78, 0.79], 10.0, 2.0, 100),
+}[SIZE]"""),
     new_code_cell("""res = jaxsusp.phi_sweep(base, phis, strain, "out/phi_sweep", transient=transient, ensemble_size=8,
                         snapshot_interval=strain / 10, chunk=chunk, progress=False)
 print(res.table("phi"))"""),
@@ -98,14 +117,19 @@ err = np.array([r["eta_r_err"] for r in res.rows])
 ok = np.isfinite(eta) & np.isfinite(err) & (err > 0)
 fit = fit_maron_pierce(phi[ok], eta[ok], err[ok]) if ok.sum() >= 3 else fit_maron_pierce(phi, eta)
 print(f"phi_J = {fit.phi_J:.4f} ± {fit.phi_J_err:.4f}, b = {fit.b:.3f} ± {fit.b_err:.3f}")
-if not PAPER_SIZE:
-    print("(tiny CI scene: N = 40 and a few hundred steps; the numbers only show the pipeline works)")"""),
+if SIZE == "tiny":
+    print("(tiny CI scene: N = 40 and a few hundred steps; the numbers only show the pipeline works)")
+elif SIZE == "small":
+    print("(N = 200, 2 strain units: finite-size and short-run effects are large; the paper's N = 1000 gives 0.8221)")"""),
     new_code_cell("""import matplotlib
 matplotlib.use("Agg")
 from analysis.figures import plot_maron_pierce
 
-fig = plot_maron_pierce(phi, eta, fit, eta_err=err, path="out/phi_sweep_maron_pierce.png")
-print("figure: out/phi_sweep_maron_pierce.png")"""),
+from IPython.display import Image, display
+
+fig = plot_maron_pierce(phi, eta, fit, eta_err=err, path="out/phi_sweep_maron_pierce.png", label=f"N = {base.n}",
+                        title=f"{base.sizes}, σ = {base.sigma:g}, k_n = {base.kn:g}")
+display(Image("out/phi_sweep_maron_pierce.png"))"""),
 ]
 
 RIGIDITY = [
@@ -114,26 +138,32 @@ RIGIDITY = [
 A φ-sweep at σ = 100 (the paper's rigidity runs), each member's snapshots analysed with the (3,3) pebble game
 (non-sliding contacts 2 constraints, sliding 1): the rigid fraction f_rig, its susceptibility
 χ = N Var(f_rig) (the paper's Eq. 13 as written is reported too, ambiguity A1), and φ_c from the
-log χ parabola (`analysis.critical.fit_phi_c`). `PAPER_SIZE = True`: N = 1000, φ = 0.74-0.80, 10 strain
-units, snapshots every 0.05."""),
-    new_code_cell("""PAPER_SIZE = False
+log χ parabola (`analysis.critical.fit_phi_c`). `SIZE`: `"small"` (stored here: the normal α = 0.133 preset, N = 200,
+φ = 0.785-0.81, 2 strain units, snapshots every 0.02; a member that shear-jams is reported and left out), `"tiny"` (CI, the bidisperse twin), `"paper"` (N = 1000, φ = 0.78-0.82, 4 strain units, as results/rigidity/)."""),
+    new_code_cell("""SIZE = "small"  # "tiny" (CI), "small" (stored outputs, minutes), "paper" (hours)
 
 import numpy as np
 import jaxsusp
 from jaxsusp import Scene
+from jaxsusp.host_solver import available as numba_available
 
-if PAPER_SIZE:
-    base = Scene(n=1000, sizes="bidisperse-normal-0.2", sigma=100.0, kn=2000.0)
-    phis, strain, transient, every, chunk = [0.74, 0.75, 0.76, 0.765, 0.77, 0.775, 0.78, 0.79, 0.80], 10.0, 2.0, 0.05, 100
-else:
-    base = Scene(n=40, sizes="bidisperse-normal-0.2", sigma=100.0, kn=2000.0)
-    phis, strain, transient, every, chunk = [0.70, 0.74, 0.78, 0.80, 0.82], 0.04, 0.01, 0.004, 10"""),
+fast = dict(solver="numba", preconditioner="clusters", engine="host", disp_max=2e-3, cg_rtol=1e-4) if numba_available() else {}
+twin = dict(sizes="bidisperse-normal-0.2", sigma=100.0, kn=2000.0)
+poly = dict(sizes="normal-0.2", sigma=100.0, kn=2000.0)
+base, phis, strain, transient, every, chunk = {
+    "tiny": (Scene(n=40, **twin), [0.70, 0.74, 0.78, 0.80, 0.82], 0.04, 0.01, 0.004, 10),
+    "small": (Scene(n=200, **poly, **fast), [0.785, 0.79, 0.795, 0.80, 0.8025, 0.805, 0.81], 2.0, 0.5, 0.02, 50),
+    "paper": (Scene(n=1000, **poly, **fast), [0.78, 0.79, 0.795, 0.80, 0.8025, 0.805, 0.81, 0.82], 4.0, 1.0, 0.02, 50),
+}[SIZE]"""),
     new_code_cell("""res = jaxsusp.phi_sweep(base, phis, strain, "out/rigidity_sweep", transient=transient, snapshot_interval=every,
                         chunk=chunk, progress=False)
 print(res.table("phi"))"""),
     new_code_cell("""from analysis.cli import analyse_run
 
-rows = [analyse_run(f"out/rigidity_sweep/{r['file']}", transient=transient) for r in res.rows]
+for r in res.rows:
+    if r["status"] != "done":  # a member that shear-jammed has no steady window to analyse
+        print(f"phi = {r['scene']['phi']}: {r['status']} at strain {r.get('jammed_strain', float('nan')):.3f}, not analysed")
+rows = [analyse_run(f"out/rigidity_sweep/{r['file']}", transient=transient) for r in res.rows if r["status"] == "done"]
 print(f"{'phi':>6}{'f_rig':>9}{'err':>8}{'chi':>9}{'snapshots':>11}")
 for r in rows:
     print(f"{r['phi']:>6.3f}{r['f_rig']:>9.4f}{r['f_rig_err']:>8.4f}{r['chi']:>9.3f}{r['n_snapshots']:>11}")
@@ -155,9 +185,11 @@ else:
 matplotlib.use("Agg")
 from analysis.figures import plot_order_susceptibility
 
+from IPython.display import Image, display
+
 fig = plot_order_susceptibility(phi, f, chi, f_err=np.array([r["f_rig_err"] for r in rows]), critical=critical,
-                                path="out/rigidity_sweep.png")
-print("figure: out/rigidity_sweep.png")"""),
+                                path="out/rigidity_sweep.png", title=f"N = {base.n}, {base.sizes}, σ = {base.sigma:g}")
+display(Image("out/rigidity_sweep.png"))"""),
 ]
 
 NOTEBOOKS = {"quickstart.ipynb": QUICKSTART, "phi_sweep_maron_pierce.ipynb": PHI_SWEEP, "rigidity_sweep.ipynb": RIGIDITY}
@@ -171,10 +203,13 @@ def build(name: str):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--no-run", action="store_true")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-run", action="store_true", help="write the notebooks without executing them")
+    ap.add_argument("--only", default=None, help="just this notebook (file name)")
     args = ap.parse_args()
     for name in NOTEBOOKS:
+        if args.only and name != args.only:
+            continue
         nb = build(name)
         if not args.no_run:
             from nbclient import NotebookClient

@@ -337,6 +337,17 @@ def replicate_check(curves) -> dict:
     return out
 
 
+def _n_seeds(pts, fit) -> int:
+    """Independent seeds behind the curve's φ_c: the fewest seeds among the three flowing φ nearest φ_c (nearest
+    the χ maximum where φ_c is not fitted)."""
+    done = [(r, ser) for r, ser in pts if ser is not None]
+    if not done:
+        return 0
+    centre = fit["phi_c"] if fit.get("status") == "ok" else _f(max(done, key=lambda t: _f(t[0]["chi"]))[0]["phi"])
+    near = sorted(done, key=lambda t: abs(_f(t[0]["phi"]) - centre))[:3]
+    return min(len(str(r["seed"]).split("+")) for r, _ in near)
+
+
 def _twin_of(key):
     sizes = key.split("|", 1)[0]
     return None if sizes.startswith("bidisperse-") else key.replace(sizes, "bidisperse-" + sizes, 1)
@@ -362,6 +373,10 @@ def report(results: Path):
         }
         if fit.get("status") == "ok" and fit_lf.get("status") == "ok":
             entry["phi_c_shift_lfdem_labels"] = fit_lf["phi_c"] - fit["phi_c"]
+        ok_lf = fit_lf.get("status") == "ok"
+        entry["phi_c_lfdem"] = fit_lf["phi_c"] if ok_lf else None  # issue 27's flat keys (None: not bracketed)
+        entry["phi_c_lfdem_err"] = fit_lf["phi_c_err"] if ok_lf else None
+        entry["n_seeds"] = _n_seeds(pts, fit)
         fits[key] = entry
     for key in list(fits):
         twin = _twin_of(key)
@@ -739,7 +754,12 @@ def update_results_md(path: Path, table: Path) -> list[str]:
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
+    from jaxsusp.config import script_parser
+
+    args = script_parser(__doc__, [("results", {"nargs": "?", "default": None,
+                                                "help": "campaign folder (default: results/rigidity, which also "
+                                                        "updates RESULTS.md's marked blocks)"})]).parse_args(argv)
+    argv = [args.results] if args.results else []
     results = Path(argv[0]) if argv else ROOT / "results" / "rigidity"
     report(results)
     print(f"wrote {results}/fits.json, table.md, f_rig_chi.png, master.png")

@@ -133,7 +133,7 @@ def test_ensemble_overflow_is_recovered_for_all_members(tmp_path, monkeypatch):
     [
         (dict(n=50), "n = 50"),
         (dict(precision="float32"), "precision"),
-        (dict(kn=0.0), "force terms"),
+        (dict(contacts=False), "force terms"),
         (dict(sigma=None, shear_rate=1.0), "stress and rate"),
         (dict(h_cut=0.4), "h_cut"),
     ],

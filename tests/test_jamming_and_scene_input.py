@@ -171,3 +171,79 @@ def test_a_sweep_marks_the_jammed_member_and_goes_on(tmp_path):
     assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.h5")} == mtimes
     idx2 = json.loads((tmp_path / "index.json").read_text())
     assert {m["scene"]["phi"]: m["status"] for m in idx2["members"]} == {0.76: "done", 0.86: "jammed"}
+
+
+def test_jam_watch_floor_ends_a_run_jammed_from_its_first_step():
+    """A scene jammed at once never reaches a flowing γ̇: its running maximum stays at round-off, and without
+    the floor the window it sets (0.05 / 1e-15) never ends (issue 31: φ = 0.9 ran forever)."""
+    dt = np.full(50, 0.0014)
+    tiny = 1e-13 * (-1.0) ** np.arange(50)
+    w = _JamWatch(1e-4, 0.05, min_chunks=5)
+    assert not any(w.update(tiny, dt) for _ in range(200))  # the old rule: never
+    w = _JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)  # sigma = 100: floor 100 / 1e3
+    hits = [w.update(tiny, dt) for _ in range(12)]
+    # the window at the floor rate lasts 0.05 / 0.1 = 0.5 time units = 7.1 chunks of 0.07
+    assert hits.index(True) == 7 and "net strain" in w.reason
+    # a slow but flowing run (eta_r = 1e4, ten times the floor's) is not jammed
+    w = _JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)
+    assert not any(w.update(np.full(50, 100 / 1e4), dt, strain=0.01 * (k + 1)) for k in range(100))
+    # pushed backwards by the release of initial overlaps, then creeping forward: still jammed once a window has
+    # passed with the accumulated strain below zero
+    w = _JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)
+    out = [w.update(np.full(50, -0.5 if k == 0 else 1e-3), dt, strain=-0.035 + 7e-5 * k) for k in range(10)]
+    assert out.index(True) == 7 and "accumulated strain" in w.reason
+
+
+def test_jam_floor_is_the_rate_of_a_flowing_eta_r_1000():
+    """η_r = σ_int / (η₀ γ̇) with the internal stress σ/(6π) and η₀ = 1/(6π): the floor rate is σ / 1000."""
+    from jaxsusp.dynamics import ETA0
+    from jaxsusp.runner import JAM_FLOOR_ETA_R, jam_floor
+
+    sc = Scene(n=20, phi=0.5, sigma=25.0)
+    internal_sigma = float(sc.dynamics(None)[1].sigma)
+    assert jam_floor(sc) == pytest.approx(internal_sigma / (float(ETA0) * JAM_FLOOR_ETA_R), rel=1e-12)
+    assert jam_floor(Scene(n=20, phi=0.5, sigma=None, shear_rate=1.0)) == 0.0
+
+
+@pytest.mark.parametrize("phi", [0.90])
+def test_a_scene_jammed_at_once_ends_jammed(tmp_path, phi):
+    """Issue 31's scene: N = 50 at φ = 0.9 (the largest accepted) under stress control was still running after
+    120 s with the strain at -0.0049 and falling. It must end, as jammed, within a few windows."""
+    sc = Scene(n=50, phi=phi)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = run(sc, 1.0, tmp_path / "jam.h5")
+    assert res.outcome == "jammed" and res.strain < 0.01 and res.n_steps <= 1000
+    msgs = [w for w in rec if "shear jammed" in str(w.message)]
+    assert msgs and msgs[0].filename == __file__  # attributed to this call, not to a line inside jaxsusp
+    assert not (tmp_path / "jam.h5.lock").exists()
+
+
+def test_kn_zero_is_refused_and_no_contacts_is_explicit():
+    with pytest.raises(ValueError, match=r"kn must be > 0.*contacts=False"):
+        Scene(n=20, phi=0.5, kn=0)
+    sc = Scene(n=20, phi=0.5, contacts=False)
+    fm = sc.force_model()
+    assert not fm.contacts and not fm.friction and fm.repulsion
+    assert Scene.from_json(sc.to_json()) == sc
+    assert "contacts" not in json.loads(Scene(n=20, phi=0.5).to_json())  # old files and sweep hashes unchanged
+    legacy = json.loads(Scene(n=20, phi=0.5).to_json())
+    legacy["kn"] = 0.0  # a file written when kn = 0 meant no contacts reads back as contacts=False
+    assert Scene.from_dict(legacy).contacts is False
+
+
+@pytest.mark.parametrize("field,value", [("phi", "0.78"), ("sigma", "100"), ("mu", "0.5"), ("kn", "2000"),
+                                         ("disp_max", "1e-3"), ("phi", True), ("n", "200"), ("n", 200.0),
+                                         ("seed", "1"), ("seed", 1.5), ("einstein", "yes"), ("contacts", 1)])
+def test_numbers_in_a_scene_are_numbers(field, value):
+    with pytest.raises(ValueError, match=rf"^{field} must be"):
+        Scene(**{"n": 20, "phi": 0.5, field: value})
+
+
+def test_toml_strings_are_refused_by_field(tmp_path):
+    from jaxsusp.config import config_to_scene, load_toml
+
+    p = tmp_path / "run.toml"
+    p.write_text('[scene]\nn = 20\nphi = "0.78"\n[run]\nstrain = 0.1\nout = "x.h5"\n')
+    with pytest.raises(ValueError, match=r"phi must be a real number, got '0\.78'"):
+        config_to_scene(load_toml(p))

@@ -1,5 +1,10 @@
-"""The sweep notebooks execute top to bottom at their tiny default size (PAPER_SIZE = False)."""
+"""The stored notebooks: their code is what scripts/make_notebooks.py writes, they carry their figures, and the
+current code runs them top to bottom at the tiny size (SIZE = "tiny"). The stored outputs themselves are made at
+SIZE = "small" by ``python scripts/make_notebooks.py`` (minutes), the documented command that regenerates them."""
 
+import base64
+import importlib.util
+import re
 import shutil
 from pathlib import Path
 
@@ -8,16 +13,54 @@ import pytest
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
-NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS = ROOT / "notebooks"
+SWEEP_NOTEBOOKS = ["quickstart.ipynb", "phi_sweep_maron_pierce.ipynb", "rigidity_sweep.ipynb"]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["quickstart.ipynb", "phi_sweep_maron_pierce.ipynb", "rigidity_sweep.ipynb"])
-def test_notebook_executes(name, tmp_path):
+def _generator():
+    spec = importlib.util.spec_from_file_location("make_notebooks", ROOT / "scripts" / "make_notebooks.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _images(nb):
+    return [o["data"]["image/png"] for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+            if "data" in o and "image/png" in o["data"]]
+
+
+@pytest.mark.parametrize("name", SWEEP_NOTEBOOKS)
+def test_stored_notebook_is_the_generators_and_has_its_figures(name):
+    stored = nbformat.read(NOTEBOOKS / name, as_version=4)
+    fresh = _generator().build(name)
+    assert [(c.cell_type, c.source) for c in stored.cells] == [(c.cell_type, c.source) for c in fresh.cells], (
+        f"{name} is not what scripts/make_notebooks.py writes: run `python scripts/make_notebooks.py`")
+    assert 'SIZE = "small"' in stored.cells[1].source
+    errors = [o for c in stored.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
+    assert not errors
+    assert all(c.get("execution_count") for c in stored.cells if c.cell_type == "code"), "stored unexecuted"
+    images = _images(stored)
+    assert images and all(base64.b64decode(i)[:8] == b"\x89PNG\r\n\x1a\n" and len(i) > 20000 for i in images)
+
+
+def test_stored_fss_notebook_has_its_figure():
+    stored = nbformat.read(NOTEBOOKS / "fss_percolation.ipynb", as_version=4)
+    assert _images(stored)
+
+
+@pytest.mark.parametrize("name", SWEEP_NOTEBOOKS)
+def test_notebook_executes_at_the_tiny_size(name, tmp_path):
+    nb = nbformat.read(NOTEBOOKS / name, as_version=4)
+    first = nb.cells[1]
+    assert 'SIZE = "small"' in first.source
+    first.source = re.sub(r'SIZE = "small"', 'SIZE = "tiny"', first.source, count=1)
+    for c in nb.cells:
+        if c.cell_type == "code":
+            c.outputs = []
     shutil.copy(NOTEBOOKS / name, tmp_path / name)
-    nb = nbformat.read(tmp_path / name, as_version=4)
-    assert "PAPER_SIZE = False" in "".join(c.source for c in nb.cells if c.cell_type == "code")
     nbclient.NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
-    assert not errors
+    assert not errors, errors
     assert list((tmp_path / "out").glob("*.png")), "the notebook wrote no figure"
+    assert _images(nb), "the notebook displayed no figure"
