@@ -323,7 +323,7 @@ def check_run_file(path) -> None:
     except OSError as e:
         raise ValueError(f"{p}: cannot read this HDF5 file ({e})") from None
     if missing:
-        raise ValueError(f"{p}: an HDF5 file but not a jaxsusp run file (missing: {', '.join(missing)})")
+        raise ValueError(f"{p}: not a jaxsusp trajectory (an HDF5 file without {', '.join(missing)})")
 
 
 def _check_readable(path: Path):

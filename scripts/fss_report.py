@@ -69,6 +69,30 @@ def sizes_of(results: Path, family: str = FAMILY) -> dict:
     return dict(sorted(out.items()))
 
 
+def lfdem_label_sizes(sizes: dict) -> dict:
+    """The same sizes with φ_c(N) from the LF-DEM-style labels (f_rig_lfdem: sliding contacts relabelled
+    non-sliding at LF-DEM's measured rate), for the written-label transition's own extrapolation."""
+    return {n: (pts, rr._phi_c(pts, "f_rig_lfdem", n), xi) for n, (pts, _, xi) in sizes.items()}
+
+
+def lfdem_label_table(sizes_lf: dict, ext_lf: dict) -> list[str]:
+    lines = ["", "LF-DEM-style labels (the written-state artefact), per size:", "",
+             "| N | φ_c^LF(N) | window | status |", "|---|---|---|---|"]
+    for n, (_, f, _) in sizes_lf.items():
+        if f.get("status") == "ok":
+            lines.append(f"| {n} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['window'][0]:.4f}-{f['window'][1]:.4f} | ok |")
+        else:
+            lines.append(f"| {n} | – | | {f.get('status')} |")
+    for name in ("sqrt_N",):
+        for label, e in ext_lf.get(name, {}).items():
+            if e.get("status") == "ok":
+                lines.append(f"| ∞ ({name}, {label}) | {e['phi_c_inf']:.4f} ± {e['phi_c_inf_err']:.4f} | "
+                             f"χ²/dof {e['chi2_red']:.2f} | amplitude {e['amplitude']:.3g} ± {e['amplitude_err']:.2g} |")
+    if ext_lf.get("status") != "ok":
+        lines.append(f"| ∞ | – | | {ext_lf.get('status')} |")
+    return lines
+
+
 def collapse_data(sizes: dict, column: str, err_column: str) -> dict:
     """{L = √N: (φ, value, error)} over the finished points with a finite, positive error."""
     data = {}
@@ -195,7 +219,7 @@ def write_table(out: Path, ext: dict, col: dict) -> str:
     return text
 
 
-def figures(out: Path, sizes: dict, ext: dict, col: dict) -> None:
+def figures(out: Path, sizes: dict, ext: dict, col: dict, ext_lf: dict | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -216,7 +240,14 @@ def figures(out: Path, sizes: dict, ext: dict, col: dict) -> None:
             with np.errstate(divide="ignore"):
                 ax.plot(x, e["phi_c_inf"] + e["amplitude"] * x ** (1.0 / e["nu"]), "-",
                         label=f"φ_c∞ = {e['phi_c_inf']:.4f}, ν = {e['nu']:.2f}")
+        if ext_lf and ext_lf.get("phi_c_N"):
+            nl = np.array([float(k) for k in ext_lf["phi_c_N"]])
+            ax.errorbar(nl ** -0.5, [v["phi_c"] for v in ext_lf["phi_c_N"].values()],
+                        [v["phi_c_err"] for v in ext_lf["phi_c_N"].values()], fmt="o", mfc="none", color="C1",
+                        label="φ_c(N), LF-DEM-style labels")
+        ax.axhline(PAPER["phi_c_inf"], ls=":", c="0.5", lw=0.8, label=f"paper's φ_c∞ ≈ {PAPER['phi_c_inf']} (extrapolated)")
         ax.set_xlabel("1/√N"), ax.set_ylabel("φ_c"), ax.legend(fontsize=7)
+        ax.set_title("φ_c against size, normal α = 0.133, σ = 100", fontsize=9)
         fig.tight_layout()
         fig.savefig(out / "phi_c_L.png", dpi=120)
         plt.close(fig)
@@ -245,11 +276,17 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     sizes = sizes_of(Path(args.results), args.family)
     ext, col = extrapolations(sizes), collapses(sizes, n_boot=args.n_boot)
+    sizes_lf = lfdem_label_sizes(sizes)
+    ext_lf = extrapolations(sizes_lf)
     (out / "fits.json").write_text(json.dumps({"family": args.family, "sizes": sorted(sizes),
-                                               "extrapolation": ext, "collapses": col, "paper": PAPER},
+                                               "extrapolation": ext, "extrapolation_lfdem_labels": ext_lf,
+                                               "collapses": col, "paper": PAPER},
                                               indent=1, default=float))
-    print(write_table(out, ext, col))
-    figures(out, sizes, ext, col)
+    text = write_table(out, ext, col)
+    text += "\n".join(lfdem_label_table(sizes_lf, ext_lf)) + "\n"
+    (out / "table.md").write_text(text)
+    print(text)
+    figures(out, sizes, ext, col, ext_lf)
     print(f"wrote {out}/fits.json, table.md and figures ({len(sizes)} sizes: {sorted(sizes)})")
     return ext, col
 

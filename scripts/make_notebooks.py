@@ -175,8 +175,9 @@ chi = np.array([r["chi"] for r in rows])"""),
 critical = None
 if np.count_nonzero(chi > 0) >= 3:
     try:
-        critical = fit_phi_c(phi, chi, n_points=min(5, len(phi)))
-        print(f"phi_c = {critical.phi_c:.4f} ± {critical.phi_c_err:.4f}")
+        critical = fit_phi_c(phi, chi, n_points=min(5 if SIZE == "paper" else 4, len(phi)))  # points around the maximum
+        print(f"phi_c = {critical.phi_c:.4f} ± {critical.phi_c_err:.4f} (the parabola's error from one run; near phi_c "
+              "the scatter between independent seeds is several times larger: RESULTS.md)")
     except ValueError as e:  # no interior peak at this size / length
         print(f"no phi_c from these points: {e}")
 else:

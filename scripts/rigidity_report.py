@@ -417,7 +417,7 @@ def _pm(v, e, d=3):
     return f"{_f(v):.{d}f} ± {_f(e):.{d}f}"
 
 
-PAPER_BETA = "0.164 ± 0.025"  # pooled over all curves (Sec. IV B); φ_c only in the paper's figures
+PAPER_BETA = "0.164 ± 0.025"  # pooled over all curves (Sec. IV A, Fig. 7); φ_c only in the paper's figures
 
 
 def summary_table(fits) -> list[str]:

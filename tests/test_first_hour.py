@@ -67,10 +67,10 @@ def test_cli_errors_are_one_line_and_exit_2(tmp_path, capsys, small_run):
     cases = [
         (["analyse", str(tmp_path / "missing.h5")], "missing.h5: no such file"),
         (["analyse", str(not_h5)], "not an HDF5 file"),
-        (["analyse", str(foreign)], "not a jaxsusp run file (missing: attribute 'scene'"),
+        (["analyse", str(foreign)], "not a jaxsusp trajectory (an HDF5 file without attribute 'scene'"),
         (["analyse", str(tmp_path / "no_such_folder")], "no such file or folder"),
         (["analyse", str(run_file), "--transient", "5", "--out", str(tmp_path / "an")], "leaves no steady window"),
-        (["export", str(foreign), "--format", "lfdem"], "not a jaxsusp run file"),
+        (["export", str(foreign), "--format", "lfdem"], "not a jaxsusp trajectory"),
         (["demo", "--out", str(a_file)], "is an existing file; give a folder"),
         (["demo", "--out", str(tmp_path / "d"), "--phi", "1.5"], "phi must be in (0, 0.9]"),
     ]
