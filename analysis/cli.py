@@ -152,10 +152,10 @@ def analyse(paths, out="out/analysis", transient: float | None = None, lfdem_sta
 
 def _title(rows) -> str:
     """What the runs share, for a figure title: sizes (with α), N, σ."""
-    from jaxsusp.sizes import describe
+    from jaxsusp.presets import PRESETS, describe
 
     parts = []
-    for key, fmt in (("sizes", describe), ("n", lambda v: f"N = {v}"), ("sigma", lambda v: f"σ = {v:g}")):
+    for key, fmt in (("sizes", lambda v: describe(v) if v in PRESETS else str(v)), ("n", lambda v: f"N = {v}"), ("sigma", lambda v: f"σ = {v:g}")):
         vals = {r.get(key) for r in rows}
         if len(vals) == 1 and None not in vals:
             parts.append(fmt(vals.pop()))

@@ -11,6 +11,7 @@ handed to it through ``JAX_ENABLE_X64`` (read when JAX is imported); where it is
 
 import os as _os
 import sys as _sys
+import types as _types
 
 from ._heap import _from_environment as _keep_heap_from_environment
 
@@ -67,3 +68,16 @@ def __getattr__(name):
 
 def __dir__():
     return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(_types.ModuleType):
+    """``jaxsusp.sweep`` is the function, as it always was, although a submodule has the same name: importing
+    the submodule ``jaxsusp.sweep`` (which sets the package attribute to the module) keeps the function there."""
+
+    def __setattr__(self, name, value):
+        if name == "sweep" and isinstance(value, _types.ModuleType) and hasattr(value, "sweep"):
+            value = value.sweep
+        super().__setattr__(name, value)
+
+
+_sys.modules[__name__].__class__ = _Package

@@ -37,7 +37,7 @@ from jaxsusp.host_solver import available as numba_available
 fast = dict(solver="numba", preconditioner="clusters", engine="host", disp_max=2e-3, cg_rtol=1e-4) if numba_available() else {}
 twin = dict(sizes="bidisperse-normal-0.2", sigma=100.0, kn=2000.0)
 scene, strain, chunk = {
-    "tiny": (Scene(n=40, phi=0.74, **twin), 0.05, 20),
+    "tiny": (Scene(n=40, phi=0.74, **twin, **fast), 0.05, 20),
     "small": (Scene(n=200, phi=0.78, **twin, **fast), 2.0, 50),
     "paper": (Scene(n=1000, phi=0.78, **twin, **fast), 5.0, 100),
 }[SIZE]
@@ -102,7 +102,7 @@ from jaxsusp.host_solver import available as numba_available
 fast = dict(solver="numba", preconditioner="clusters", engine="host", disp_max=2e-3, cg_rtol=1e-4) if numba_available() else {}
 poly = dict(sizes="normal-0.2", sigma=25.0, kn=2000.0)
 base, phis, strain, transient, chunk = {
-    "tiny": (Scene(n=40, **poly), [0.62, 0.68, 0.74], 0.05, 0.02, 20),
+    "tiny": (Scene(n=40, **poly, **fast), [0.62, 0.68, 0.74], 0.05, 0.02, 20),
     "small": (Scene(n=200, **poly, **fast), [0.70, 0.72, 0.74, 0.76, 0.77], 2.0, 1.0, 50),
     "paper": (Scene(n=1000, **poly, **fast), [0.70, 0.72, 0.74, 0.76, 0.77, 0.78, 0.79], 10.0, 2.0, 100),
 }[SIZE]"""),
@@ -151,7 +151,7 @@ fast = dict(solver="numba", preconditioner="clusters", engine="host", disp_max=2
 twin = dict(sizes="bidisperse-normal-0.2", sigma=100.0, kn=2000.0)
 poly = dict(sizes="normal-0.2", sigma=100.0, kn=2000.0)
 base, phis, strain, transient, every, chunk = {
-    "tiny": (Scene(n=40, **twin), [0.70, 0.74, 0.78, 0.80, 0.82], 0.04, 0.01, 0.004, 10),
+    "tiny": (Scene(n=40, **twin, **fast), [0.70, 0.74, 0.78, 0.80, 0.82], 0.04, 0.01, 0.004, 10),
     "small": (Scene(n=200, **poly, **fast), [0.785, 0.79, 0.795, 0.80, 0.8025, 0.805, 0.81], 2.0, 0.5, 0.02, 50),
     "paper": (Scene(n=1000, **poly, **fast), [0.78, 0.79, 0.795, 0.80, 0.8025, 0.805, 0.81, 0.82], 4.0, 1.0, 0.02, 50),
 }[SIZE]"""),

@@ -21,13 +21,8 @@ def test_demo_packing_only_writes_results_and_figure(tmp_path):
     assert (tmp_path / "packing.png").stat().st_size > 1000
 
 
-def test_demo_simulation_small(tmp_path):
-    rc = main(["demo", "--out", str(tmp_path), "--n", "40", "--phi", "0.72", "--strain", "0.01"])
-    assert rc == 0
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert np.isfinite(summary["eta_r"]) and summary["eta_r"] > 1
-    for name in ("run.h5", "snapshot.png", "rheology.png"):
-        assert (tmp_path / name).stat().st_size > 1000
+# the demo's simulation (files, η_r, figures) is tested in tests/test_first_hour.py
+# (test_demo_figures_have_legends_titles_and_the_window), one run for both
 
 
 @pytest.mark.slow  # heavy (30-60 s); the path it drives is covered in the default run: CI's 20-minute budget

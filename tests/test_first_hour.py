@@ -212,6 +212,9 @@ def test_demo_figures_have_legends_titles_and_the_window(tmp_path, monkeypatch):
     labels = [t.get_text() for t in rh.get_legend().get_texts()]
     assert "averaging window" in labels and any(lbl.startswith("steady") and "±" in lbl for lbl in labels)
     summary = json.loads((tmp_path / "summary.json").read_text())
+    assert np.isfinite(summary["eta_r"]) and summary["eta_r"] > 1
+    for name in ("run.h5", "snapshot.png", "rheology.png"):
+        assert (tmp_path / name).stat().st_size > 1000
     steady = [ln for ln in rh.get_lines() if ln.get_label().startswith("steady")][0]
     assert np.allclose(steady.get_ydata(), summary["eta_r"])
     fig = saved["rheology.png"]

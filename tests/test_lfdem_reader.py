@@ -30,7 +30,7 @@ def test_analyse_reads_an_lfdem_folder_with_classified_labels(tmp_path, capsys):
     assert row["eta_r"] == pytest.approx(1101.25, abs=0.01)  # summary.json of the reference run
     assert 0.2 < row["f_rig"] < 0.4  # the raw column gives 0.84
     assert main(["analyse", str(SHARED / "phi0.80"), "--out", str(tmp_path), "--transient", "1",
-                 "--lfdem-states", "raw"]) == 0
+                 "--lfdem-states", "raw", "--overwrite"]) == 0  # the same folder again: said explicitly
     raw = json.loads((tmp_path / "table.json").read_text())[0]
     assert raw["f_rig"] == pytest.approx(0.844, abs=0.005) and "as written" in raw["labels"]["labels"]
 
