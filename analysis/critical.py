@@ -313,6 +313,7 @@ def fit_phi_c(
     window: tuple[float, float] | None = None,
     n_points: int = 5,
     resample: str = "auto",
+    seed_samples: Sequence | None = None,
     n_boot: int = DEFAULT_N_BOOT,
     block_length: int | str = "auto",
     seed=DEFAULT_SEED,
@@ -328,13 +329,33 @@ def fit_phi_c(
       snapshots at every φ, χ recomputed;
     * ``"points"``: parametric bootstrap log χ* ~ N(log χ, (χ_err/χ)²) when ``chi_err`` is
       given, else a residual bootstrap of the fit (needs >= 4 points);
-    * ``"both"``: snapshots, then the window jittered by one point on each side at random.
+    * ``"both"``: snapshots, then the window jittered by one point on each side at random;
+    * ``"seeds"`` (needs ``seed_samples``: per φ a list of the independent runs' snapshot fractions):
+      a two-level bootstrap — at every φ the k runs are drawn with replacement, each drawn run
+      moving-block resampled — then the window jittered as in ``"both"``. Near φ_c one run's snapshots
+      understate the scatter between independent runs; this level puts that scatter in the error (the
+      replicates' log χ* deviations scaled by √(k/(k−1)), the bootstrap's known shortfall with k runs). A φ
+      with one run only contributes its snapshot level (the error is then a lower bound there).
+      ``m_samples`` defaults to the runs concatenated.
 
     Replicates whose parabola has no maximum or whose vertex leaves the φ range of the data
     are dropped (counted in ``n_boot_ok``).
     """
     phi = _as_1d("phi", phi, min_len=3)
     samples = None
+    groups = None
+    if seed_samples is not None:
+        if len(seed_samples) != phi.shape[0]:
+            raise ValueError(f"seed_samples must hold one list of runs per phi ({phi.shape[0]}), got {len(seed_samples)}")
+        groups = []
+        for i, runs in enumerate(seed_samples):
+            if isinstance(runs, np.ndarray) and runs.ndim == 1:
+                runs = [runs]
+            if len(runs) < 1:
+                raise ValueError(f"seed_samples[{i}] holds no run")
+            groups.append([_as_1d(f"seed_samples[{i}][{j}]", r, min_len=2) for j, r in enumerate(runs)])
+        if m_samples is None:
+            m_samples = [np.concatenate(g) for g in groups]
     if m_samples is not None:
         if n_particles is None:
             raise ValueError("n_particles is required with m_samples")
@@ -352,6 +373,7 @@ def fit_phi_c(
     phi, chi = phi[order], chi[order]
     err = None if err is None else err[order]
     samples = None if samples is None else [samples[i] for i in order]
+    groups = None if groups is None else [groups[i] for i in order]
     idx = _select_window(phi, chi, window, n_points)
     if idx.size < 3:
         raise ValueError(f"window must contain at least 3 phi points, got {idx.size}")
@@ -359,12 +381,14 @@ def fit_phi_c(
         raise ValueError("chi must be > 0 inside the fit window (log chi is fitted)")
     if resample == "auto":
         resample = "snapshots" if samples is not None else "points"
-    if resample not in ("snapshots", "points", "both"):
+    if resample not in ("snapshots", "points", "both", "seeds"):
         raise ValueError(
-            f"resample must be 'auto', 'snapshots', 'points' or 'both', got {resample!r}"
+            f"resample must be 'auto', 'snapshots', 'points', 'both' or 'seeds', got {resample!r}"
         )
     if resample in ("snapshots", "both") and samples is None:
         raise ValueError(f"resample={resample!r} needs m_samples")
+    if resample == "seeds" and groups is None:
+        raise ValueError("resample='seeds' needs seed_samples (per phi, the runs' snapshot fractions)")
     n_boot = _check_n_boot(n_boot)
 
     with np.errstate(divide="ignore"):
@@ -404,6 +428,7 @@ def fit_phi_c(
             block_length,
             n_boot,
             _rng(seed),
+            groups,
         )
         good = reps[np.isfinite(reps) & (reps >= phi[0]) & (reps <= phi[-1])]
         if good.size < 2:
@@ -454,24 +479,53 @@ def _batch_vertex(u: np.ndarray, Y: np.ndarray, sig) -> np.ndarray:
     return np.where(C[:, 2] < 0, v, np.nan)
 
 
+def _seed_level_chi(runs, n_particles, block_length, n_boot, rng) -> np.ndarray:
+    """χ* of the two-level bootstrap at one φ: k runs drawn with replacement, each drawn run block-resampled
+    (an independent resample per draw position), the drawn runs concatenated."""
+    k = len(runs)
+    draws = rng.integers(0, k, size=(n_boot, k))
+    s1 = np.zeros(n_boot)
+    s2 = np.zeros(n_boot)
+    size = np.zeros(n_boot)
+    for pos in range(k):
+        for g, r in enumerate(runs):
+            sel = draws[:, pos] == g
+            if not np.any(sel):
+                continue
+            ii = _resample_indices(r.shape[0], int(sel.sum()), _block_length_arg(r, block_length), rng)
+            x = r[ii]
+            s1[sel] += x.sum(axis=1)
+            s2[sel] += (x * x).sum(axis=1)
+            size[sel] += r.shape[0]
+    mean = s1 / size
+    return n_particles * np.maximum(s2 / size - mean * mean, 0.0)
+
+
 def _phi_c_replicates(
-    phi, y, sig, idx, center, coeffs, samples, n_particles, resample, block_length, n_boot, rng
+    phi, y, sig, idx, center, coeffs, samples, n_particles, resample, block_length, n_boot, rng, groups=None
 ) -> np.ndarray:
-    if resample in ("snapshots", "both"):
-        ext = 1 if resample == "both" else 0
+    if resample in ("snapshots", "both", "seeds"):
+        ext = 0 if resample == "snapshots" else 1
         lo, hi = max(idx[0] - ext, 0), min(idx[-1] + ext, phi.shape[0] - 1)
         cols = np.arange(lo, hi + 1)
         Y = np.empty((n_boot, cols.size))
         for j, c in enumerate(cols):
-            s = samples[c]
-            ii = _resample_indices(s.shape[0], n_boot, _block_length_arg(s, block_length), rng)
             with np.errstate(divide="ignore"):
+                if resample == "seeds":
+                    runs = groups[c]
+                    ys = np.log(_seed_level_chi(runs, n_particles, block_length, n_boot, rng))
+                    if len(runs) > 1:  # the bootstrap of k runs has (k − 1)/k of their variance: undo that
+                        ys = y[c] + math.sqrt(len(runs) / (len(runs) - 1)) * (ys - y[c])
+                    Y[:, j] = ys
+                    continue
+                s = samples[c]
+                ii = _resample_indices(s.shape[0], n_boot, _block_length_arg(s, block_length), rng)
                 Y[:, j] = np.log(susceptibility(s[ii], n_particles, axis=1))
         Y[~np.isfinite(Y)] = np.nan
         u = phi[cols] - center
         if resample == "snapshots":
             return _rowwise_vertices(u, Y) + center
-        # "both": each replicate also moves each end of the window by -1, 0 or +1 point
+        # "both" / "seeds": each replicate also moves each end of the window by -1, 0 or +1 point
         a0, b0 = idx[0] - lo, idx[-1] - lo
         da = rng.integers(-1, 2, size=n_boot)
         db = rng.integers(-1, 2, size=n_boot)

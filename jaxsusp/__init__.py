@@ -48,10 +48,12 @@ _LAZY = {
     "SweepResult": (".sweep", "SweepResult"),
     "phi_sweep": (".sweep", "phi_sweep"),
     "sweep": (".sweep", "sweep"),
+    "sensitivity": (".tangent", "sensitivity"),
+    "Sensitivity": (".tangent", "Sensitivity"),
 }
 
 __all__ = ["sizes", "lees_edwards", "neighbours", "packing", "Box", "Scene", "run", "RunResult", "run_ensemble", "sweep",
-           "phi_sweep", "SweepResult", "x64_enabled", "__version__"]
+           "phi_sweep", "SweepResult", "sensitivity", "Sensitivity", "x64_enabled", "__version__"]
 
 
 def __getattr__(name):

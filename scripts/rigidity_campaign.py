@@ -257,8 +257,9 @@ def cmd_run(cfg, args):
             print("# --max-hours reached", flush=True)
             break
         h5 = st["runs"] / f"{name}.h5"
-        if not h5.exists() and committed(st, sc, strain) is not None:
-            print(f"# {name}: committed to strain {strain:g}, no run file here: skipped", flush=True)
+        if committed(st, sc, strain) is not None:  # done: re-analyse a kept run file with `analyse`
+            where = "" if h5.exists() else ", no run file here"
+            print(f"# {name}: committed to strain {strain:g}{where}: skipped", flush=True)
             continue
         print(f"# {name}: to strain {strain:g}", flush=True)
         w0 = time.perf_counter()

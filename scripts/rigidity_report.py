@@ -9,8 +9,9 @@ Reads ``points.csv`` and ``series/*.csv``; writes ``fits.json``, ``table.md`` an
 style, fitted log-χ parabola and φ_c) and ``master.png`` (Fig. 6 style, against φ − φ_c). Per curve
 (``"<sizes>|sigma=<σ>|kn=<k_n>|n=<N>"``): φ_c from the parabola in log χ around the χ maximum
 (``analysis.critical.fit_phi_c`` on the points within ±0.0075 of the maximum, or ±0.0105 when the
-grid there is still the coarse one; error: moving-block bootstrap of the snapshots and of the fit window,
-``resample="both"``; runs of other seeds at one φ are pooled) with the correct labels and with LF-DEM-style labels; β from f_rig above φ_c with
+grid there is still the coarse one; error: two-level bootstrap — the independent seeds at each φ, then
+their snapshots (moving blocks) — and the fit window, ``resample="seeds"``; runs of other seeds at one φ are
+pooled; where a point has one seed only its error is the snapshot level, a lower bound) with the correct labels and with LF-DEM-style labels; β from f_rig above φ_c with
 its window; and, per pair of a polydisperse curve and its bidisperse twin, Δφ_c in combined standard
 errors and the point-by-point z-scores of f_rig and χ. A curve whose χ maximum is at the edge of its φ
 range is reported as "peak not bracketed" (no φ_c) rather than extrapolated.
@@ -123,6 +124,11 @@ def _phi_c(pts, column, n):
     ok = [(r, s) for r, s in pts if s is not None]
     phi = np.array([_f(r["phi"]) for r, _ in ok])
     samples = [s[column] for _, s in ok]
+    # the independent runs behind each point (a pooled point keeps each seed's own series): the error's
+    # first level resamples them (resample="seeds"), the second their snapshots
+    runs = [[q[column] for q in r["_series_list"] if column in q] if "_series_list" in r else [s[column]]
+            for r, s in ok]
+    runs = [g if g else [samples[i]] for i, g in enumerate(runs)]
     chi = np.array([n * np.var(m) for m in samples])
     if len(phi) < 3:
         return {"status": f"{len(phi)} points: too few"}
@@ -144,11 +150,14 @@ def _phi_c(pts, column, n):
     else:
         return {"status": f"peak at phi = {phi[k]:.4f} not resolved: fewer than 3 points within ±{HALF_WIDTHS[-1]}"}
     try:
-        cp = fit_phi_c(phi, m_samples=samples, n_particles=n, window=(phi[near].min(), phi[near].max()),
-                       resample="both")
+        cp = fit_phi_c(phi, m_samples=samples, seed_samples=runs, n_particles=n,
+                       window=(phi[near].min(), phi[near].max()), resample="seeds")
     except ValueError as e:
         return {"status": f"fit failed: {e}"}
+    in_window = [len(g) for g, keep in zip(runs, near) if keep]
     return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
+            "seeds_in_window": in_window, "error_level": "seeds" if min(in_window) > 1 else
+            "snapshots at single-seed points: a lower bound",
             "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
             "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample}
 

@@ -23,3 +23,6 @@ def _release_compiled_programs():
     from jaxsusp import runner
 
     runner._snapshot_eval.clear()
+    from jaxsusp import tangent
+
+    tangent._steps.clear()

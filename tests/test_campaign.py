@@ -129,12 +129,13 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path, 
     with pytest.raises(RuntimeError):
         rc.cmd_run(cfg, args)
     assert ran == [0.80]  # 0.79 was skipped, 0.80 is the first point to simulate
-    # with a run file present the point resumes from it whatever points.csv says
+    # a committed point is skipped with its run file present too (no re-analysis, no new commit: the
+    # `analyse` command re-analyses kept run files)
     (st["runs"] / f"{rc.member_name(scenes[0])}.h5").write_bytes(b"")
     ran.clear()
     with pytest.raises(RuntimeError):
         rc.cmd_run(cfg, args)
-    assert ran == [0.79]
+    assert ran == [0.80]
 
 
 def test_report_from_committed_style_files(tmp_path):

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from scipy.signal import lfilter
 
 from analysis import critical as cr
+from analysis.critical import fit_phi_c
 
 
 def _ar1(rng, rho, n, reps, burn=2000):
@@ -352,3 +353,58 @@ def test_power_law_validation():
         cr.fit_gamma(phi, f, 0.79, side="left")
     with pytest.raises(ValueError, match="> 0"):
         cr.fit_beta(phi, f - 0.3, 0.781)
+
+
+def _synthetic_runs(rng, phi, phi_c, k=3, length=150, n=1000, ratio=2.0, rho=0.5):
+    """k independent runs per φ of AR(1) snapshot fractions around run means that scatter between runs
+    (between-run variance = ratio × within-run variance: the regime near φ_c); χ ∝ a peak at phi_c."""
+    shape = np.exp(-(((phi - phi_c) / 0.006) ** 2))
+    out = []
+    for j in range(phi.size):
+        v = 2.0 * (0.2 + shape[j]) / n / (1 + ratio)
+        runs = []
+        for _ in range(k):
+            mu = 0.5 + math.sqrt(ratio * v) * rng.standard_normal()
+            e = np.empty(length)
+            e[0] = rng.standard_normal()
+            z = rng.standard_normal(length)
+            for t in range(1, length):
+                e[t] = rho * e[t - 1] + math.sqrt(1 - rho**2) * z[t]
+            runs.append(mu + math.sqrt(v) * e)
+        out.append(runs)
+    return out
+
+
+def test_seed_bootstrap_covers_the_scatter_of_independent_realisations():
+    """Synthetic curves of known φ_c with runs that scatter between seeds: the two-level (seeds, then
+    snapshots) bootstrap error matches the spread of φ_c over independent realisations and covers ≈ 68 %;
+    the snapshot-only error ("both") of the same pooled data falls short."""
+    phi = 0.7925 + 0.0025 * np.arange(7)
+    rng = np.random.default_rng(1)
+    est, err = {"seeds": [], "both": []}, {"seeds": [], "both": []}
+    for r in range(120):
+        runs = _synthetic_runs(rng, phi, 0.8008)
+        for how in est:
+            try:
+                cp = fit_phi_c(phi, seed_samples=runs, n_particles=1000, window=(phi[1], phi[-2]), resample=how,
+                               n_boot=300, seed=r)
+            except ValueError:  # this realisation's parabola has no vertex inside the window
+                continue
+            est[how].append(cp.phi_c)
+            err[how].append(cp.phi_c_err)
+    e, s = np.array(est["seeds"]), np.array(err["seeds"])
+    assert e.size > 60
+    spread = e.std(ddof=1)
+    assert 0.8 < s.mean() / spread < 1.4
+    assert 0.6 < np.mean(np.abs(e - e.mean()) < s) < 0.85
+    assert np.mean(err["both"]) / spread < 0.8  # one level of resampling under-states it
+
+
+def test_seed_bootstrap_input_checks():
+    phi = np.array([0.79, 0.80, 0.81])
+    rng = np.random.default_rng(0)
+    m = [0.5 + sd * rng.standard_normal(50) for sd in (0.01, 0.05, 0.01)]
+    with pytest.raises(ValueError, match="resample='seeds' needs seed_samples"):
+        fit_phi_c(phi, m_samples=m, n_particles=100, n_points=3, resample="seeds")
+    with pytest.raises(ValueError, match="one list of runs per phi"):
+        fit_phi_c(phi, seed_samples=[[m[0]]], n_particles=100, n_points=3, resample="seeds")

@@ -81,6 +81,7 @@ def test_time_step_rule_limits_displacements():
     assert np.all(np.asarray(rec.dt) * np.asarray(rec.shear_rate) <= 1e-3 * (1 + 1e-12))
 
 
+@pytest.mark.slow  # 140 s; derivatives through frictional dynamics are pinned against finite differences by tests/test_tangent.py
 def test_gradient_through_a_short_frictionless_trajectory():
     rad = sizes.preset("normal-0.2", 40, 0)
     pos, box = random_packing(rad, 0.7, 0)

@@ -5,6 +5,7 @@ from dataclasses import replace
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import jaxsusp  # noqa: F401
 from jaxsusp import Scene
@@ -78,6 +79,7 @@ def test_spd_inverse():
     np.testing.assert_allclose(np.asarray(spd_inverse(jnp.asarray(a))), np.linalg.inv(a), rtol=1e-8, atol=1e-10)
 
 
+@pytest.mark.slow  # 90 s; the preconditioners' solves and iteration counts are pinned by test_mobility and test_host_solver
 def test_solves_agree_with_block_jacobi_in_fewer_iterations():
     sc, st, spec = _state(n=120)
     model, params = sc.dynamics(spec)

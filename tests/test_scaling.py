@@ -137,6 +137,7 @@ def test_fit_with_fixed_nu_and_other_error_rules():
     assert smin1.nu_err > 3 * fss.fit_collapse(data, "order", error_rule="curvature").nu_err
 
 
+@pytest.mark.slow  # 120 s; the collapse fit recovering known exponents runs by default in test_fss_report and the tests above
 def test_site_percolation_exponents():
     """2D site percolation (exact p_c = 0.59275, ν = 4/3, β/ν = 5/48) from small lattices.
 
@@ -240,6 +241,7 @@ def test_default_error_rule_covers_on_synthetic_data():
     assert 0.52 <= np.mean(hits) <= 0.84, np.mean(hits)
 
 
+@pytest.mark.slow  # 80 s; the default error rule is also exercised by test_smin1_interval_contains_the_optimum and test_fss_report
 def test_default_errors_are_not_the_curvature_rule_s_and_pull_sensibly():
     """Quick guard in the default suite: on 5 synthetic data sets the default (bootstrap) errors of φ_c are
     larger than the curvature rule's (which under-covers, 55 %), and the RMS pull is of order 1."""

@@ -33,6 +33,7 @@ def test_tiny_design_covers_the_corners():
         assert {(0.40, 1.0), (0.40, 1000.0), (0.86, 1.0), (0.86, 1000.0)} <= pts
 
 
+@pytest.mark.slow  # 100 s; jamming (test_jamming_and_scene_input) and the power balance (test_dynamics) run by default
 @pytest.mark.parametrize("phi, sigma, outcome", [(0.86, 1000.0, "jammed")])
 def test_corner_cells_finish_finite_with_a_closed_power_balance(tmp_path, phi, sigma, outcome):
     """The stiffest, densest corner (the others run in scripts/stability_grid.py; a flowing cell is any run test)."""
