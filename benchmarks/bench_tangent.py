@@ -40,6 +40,7 @@ ARGS = [
     ("--windows", dict(type=int, default=2, help="windows per call (vmapped)")),
     ("--steps", dict(default="50,200", help="window lengths in steps, comma-separated")),
     ("--wrt", dict(default="mu,kn,sigma", help="parameters, comma-separated")),
+    ("--strategy", dict(default="auto", help="windows: auto | vmap | sequential (jaxsusp.tangent.default_strategy)")),
     ("--repeats", dict(type=int, default=20, help="plain steps timed (median)")),
     ("--runs", dict(default="~/jaxsusp-runs/tangent", help="folder of the steady run")),
     ("--json", dict(default=None, help="write the rows here as JSON")),
@@ -83,18 +84,18 @@ def main(argv=None):
     rows = []
     for n_steps in (int(x) for x in a.steps.split(",")):
         tangent._steps.clear()  # a fresh compile for every window length
-        wd = tangent.window_derivatives(model, params, tangent._stack(starts), names, n_steps)
+        wd = tangent.window_derivatives(model, params, tangent._stack(starts), names, n_steps, strategy=a.strategy)
         lam = wd.lyapunov()
-        rows.append(dict(n=a.n, phi=a.phi, windows=a.windows, k=len(names), n_steps=n_steps,
+        rows.append(dict(n=a.n, phi=a.phi, windows=a.windows, k=len(names), n_steps=n_steps, strategy=a.strategy,
                          window_strain=float(np.mean(wd.strain)), compile_s=wd.compile_s,
                          tangent_step_s=wd.run_s / n_steps, plain_step_s=plain, plain_compile_s=plain_compile,
                          ratio=wd.run_s / n_steps / (a.windows * plain),
                          lyapunov=float(np.nanmean(lam)), sliding=float(wd.n_sliding.mean())))
-    print(f"\n| N | φ | windows × params | steps | strain | compile s (tangent / plain) | s per step (tangent / "
+    print(f"\n| N | φ | windows × params (strategy) | steps | strain | compile s (tangent / plain) | s per step (tangent / "
           f"plain) | tangent ÷ (windows × plain) | λ per strain |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['n']} | {r['phi']} | {r['windows']} × {r['k']} | {r['n_steps']} | {r['window_strain']:.3g} | "
+        print(f"| {r['n']} | {r['phi']} | {r['windows']} × {r['k']} ({r['strategy']}) | {r['n_steps']} | {r['window_strain']:.3g} | "
               f"{r['compile_s']:.0f} / {r['plain_compile_s']:.0f} | {r['tangent_step_s']:.3g} / "
               f"{r['plain_step_s']:.3g} | {r['ratio']:.2f} | {r['lyapunov']:.3g} |")
     if a.json:

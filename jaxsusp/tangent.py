@@ -6,7 +6,9 @@ function maps (state, T) → (state', T'), with T = ∂state/∂θ (positions, a
 the contact stretches, one column per parameter), and is driven by a host loop, so the compile time
 does not depend on the window length. Several windows run as one ``vmap``-ed ensemble; the neighbour
 list is rebuilt where a member's list is stale, the stretch tangents carried over by the same pair
-remapping as the stretches (:func:`jaxsusp.contact.remap_history`).
+remapping as the stretches (:func:`jaxsusp.contact.remap_history`). On a CPU the windows run one after the
+other through the same compiled single-window step instead (vmap on XLA:CPU costs more than the loop:
+:func:`default_strategy`).
 
 What is differentiated (the rule): the pathwise derivative of the window, with the number of steps
 fixed. The step is a continuous, piecewise smooth function of state and parameters — contact creation
@@ -60,8 +62,8 @@ from .dynamics import (
 )
 from .lees_edwards import Box
 
-__all__ = ["PARAMETERS", "OBSERVABLES", "SLIDING_MARGIN", "WindowDerivatives", "Sensitivity", "window_derivatives", "window_start",
-           "sensitivity"]
+__all__ = ["PARAMETERS", "OBSERVABLES", "SLIDING_MARGIN", "WindowDerivatives", "Sensitivity", "window_derivatives",
+           "window_start", "default_strategy", "sensitivity"]
 
 # name → (where in DynamicsParams, internal units per user unit): the user's units are the Scene's
 # (sigma in sigma_0 = paper units, internal = sigma / 6π; the others as in Scene / ForceParams)
@@ -267,14 +269,46 @@ def _check_errors(errors, overlap_max):
                            f"window is not returned")
 
 
+def _run_windows(step, states, k, params, theta0, n_steps, chunk):
+    """Drive the compiled tangent step over ``n_steps`` for one batch of windows; per-step host records."""
+    t = jax.tree.map(lambda v: jnp.zeros(v.shape + (k,), v.dtype), _diff(states))
+    recs, t_recs, growth, strain, n_sl = [], [], [], [], []
+    done = 0
+    while done < n_steps:
+        m = min(chunk, n_steps - done)
+        chunk_recs = []
+        for _ in range(m):
+            states, t, rec, t_rec = step(states, t, params, theta0)
+            norm = jnp.sqrt(jnp.sum(t["positions"] ** 2, axis=(1, 2)))  # (W, K)
+            chunk_recs.append((_record(rec), t_rec, jnp.log(norm), states.box.strain, rec.n_sliding, rec.errors))
+        host = jax.device_get(chunk_recs)
+        _check_errors([c[5] for c in host], float(params.overlap_max))
+        for r, tr, g, s, ns, _ in host:
+            recs.append(r)
+            t_recs.append(tr)
+            growth.append(g)
+            strain.append(s)
+            n_sl.append(ns)
+        done += m
+    return recs, t_recs, growth, strain, n_sl
+
+
+def default_strategy() -> str:
+    """``"sequential"`` on a CPU (one window at a time: at N = 200 two vmapped windows cost 4.2 × one,
+    BENCHMARKS.md "Derivatives"), ``"vmap"`` on an accelerator (the windows as one batched program)."""
+    return "sequential" if jax.default_backend() == "cpu" else "vmap"
+
+
 def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: SimState, wrt, n_steps: int, *,
-                       observable: str = "eta_r", chunk: int = 50) -> WindowDerivatives:
+                       observable: str = "eta_r", chunk: int = 50, strategy: str = "auto") -> WindowDerivatives:
     """Derivatives of ``observable`` over ``n_steps``-step windows started from ``states`` (a batch: leading
     axis W) with respect to the parameters ``wrt`` (names of :data:`PARAMETERS`), in the Scene's units.
 
     The start states are held fixed (their tangent is zero); the result is the exact derivative of each
     deterministic window (the rule in the module docstring) — compare it with a central finite difference
-    of the same window (tests/test_tangent.py).
+    of the same window (tests/test_tangent.py). ``strategy``: ``"vmap"`` (the windows as one batched
+    program), ``"sequential"`` (one compiled single-window program, the windows one after the other) or
+    ``"auto"`` (:func:`default_strategy`).
     """
     if model.engine != "jax":
         raise ValueError("derivatives need engine='jax': the host engine (engine='host') is compiled host code "
@@ -298,33 +332,29 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
     w = states.positions.shape[0]
     k = len(names)
+    if strategy == "auto":
+        strategy = default_strategy()
+    if strategy not in ("vmap", "sequential"):
+        raise ValueError(f"strategy must be 'auto', 'vmap' or 'sequential', got {strategy!r}")
     params = jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), params)
     theta0 = jnp.stack([jnp.asarray(_get(params, PARAMETERS[n][0]), jnp.float64) for n in names])
-    t = jax.tree.map(lambda v: jnp.zeros(v.shape + (k,), v.dtype), _diff(states))
+    batches = [states] if strategy == "vmap" else [jax.tree.map(lambda x: x[i:i + 1], states) for i in range(w)]
     t0 = time.perf_counter()
-    step = _compiled(model, names, states, t, params, theta0)
+    t = jax.tree.map(lambda v: jnp.zeros(v.shape + (k,), v.dtype), _diff(batches[0]))  # the start: T = 0
+    step = _compiled(model, names, batches[0], t, params, theta0)
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    recs, t_recs, growth, strain, n_sl = [], [], [], [], []
-    strain0 = np.asarray(states.box.strain)
-    done = 0
-    while done < n_steps:
-        m = min(chunk, n_steps - done)
-        chunk_recs = []
-        for _ in range(m):
-            states, t, rec, t_rec = step(states, t, params, theta0)
-            norm = jnp.sqrt(jnp.sum(t["positions"] ** 2, axis=(1, 2)))  # (W, K)
-            chunk_recs.append((_record(rec), t_rec, jnp.log(norm), states.box.strain, rec.n_sliding, rec.errors))
-        host = jax.device_get(chunk_recs)
-        _check_errors([c[5] for c in host], float(params.overlap_max))
-        for r, tr, g, s, ns, _ in host:
-            recs.append(r)
-            t_recs.append(tr)
-            growth.append(g)
-            strain.append(s)
-            n_sl.append(ns)
-        done += m
+    parts = [_run_windows(step, b, k, params, theta0, n_steps, chunk) for b in batches]
     run_s = time.perf_counter() - t0
+    # per batch: lists over steps; concatenate the batches along the window axis
+    recs = [{key: np.concatenate([p[0][i][key] for p in parts], axis=0) for key in parts[0][0][i]}
+            for i in range(n_steps)]
+    t_recs = [{key: np.concatenate([p[1][i][key] for p in parts], axis=0) for key in parts[0][1][i]}
+              for i in range(n_steps)]
+    growth = [np.concatenate([p[2][i] for p in parts], axis=0) for i in range(n_steps)]
+    strain = [np.concatenate([p[3][i] for p in parts], axis=0) for i in range(n_steps)]
+    n_sl = [np.concatenate([p[4][i] for p in parts], axis=0) for i in range(n_steps)]
+    strain0 = np.asarray(states.box.strain)
     rec = {key: np.stack([r[key] for r in recs], axis=1) for key in recs[0]}  # (W, S)
     t_rec = {key: np.stack([r[key] for r in t_recs], axis=1) for key in t_recs[0]}  # (W, S, K)
     value, deriv = _observable(observable, rec, t_rec)
@@ -431,7 +461,8 @@ class Sensitivity(Mapping):
 
 
 def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str = "eta_r",
-                transient: float | None = None, engine: str = "jax", chunk: int = 50) -> Sensitivity:
+                transient: float | None = None, engine: str = "jax", chunk: int = 50,
+                strategy: str = "auto") -> Sensitivity:
     """Derivative of the steady mean of ``observable`` with respect to each parameter in ``wrt``, from the
     steady snapshots of the run in ``run_file`` (ensemble sensitivity).
 
@@ -439,7 +470,8 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
     runner's rule) start one window each, evenly spread, at least ``window`` strain apart; each window
     runs ``n_steps`` steps, the number whose mean strain in the run's steady rheology is ``window``. The
     windows run as one ``vmap``-ed ensemble on the JAX engine whatever engine wrote the file (the same
-    physics). ``wrt``: names of :data:`PARAMETERS` in the Scene's units (``sigma`` in σ₀, ``F0`` the
+    physics), as one ``vmap``-ed batch on an accelerator and one after the other on a CPU (``strategy``,
+    :func:`default_strategy`). ``wrt``: names of :data:`PARAMETERS` in the Scene's units (``sigma`` in σ₀, ``F0`` the
     repulsion amplitude at fixed σ and k_n; alias ``repulsion``). ``engine="host"`` is refused: the host
     engine has no derivatives. Returns a :class:`Sensitivity` (``result["mu"] → (derivative, error)``;
     the error is the standard error over the windows, which are treated as independent).
@@ -488,5 +520,6 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
     jscene = replace(scene, engine="jax", solver="sequential" if scene.solver == "numba" else scene.solver,
                      precision="float64")
     model, params = jscene.dynamics(spec)
-    wd = window_derivatives(model, params, _stack(starts), wrt, n_steps, observable=observable, chunk=chunk)
+    wd = window_derivatives(model, params, _stack(starts), wrt, n_steps, observable=observable, chunk=chunk,
+                            strategy=strategy)
     return Sensitivity(wd, snap_strain[sel], time.perf_counter() - t_wall)

@@ -121,3 +121,13 @@ def test_refusals(tmp_path):
         tangent.window_derivatives(model, params, None, "nu", 10)
     with pytest.raises(ValueError, match="derivatives need engine='jax'"):
         tangent.window_derivatives(replace(model, engine="host", solver="numba"), params, None, "mu", 10)
+
+
+@pytest.mark.slow  # two compiles (≈ 100 s); the default test runs the CPU's strategy
+def test_vmap_and_sequential_windows_agree(tmp_path):
+    path = tmp_path / "steady.h5"
+    jaxsusp.run(SCENE, 0.14, path, snapshot_interval=0.01, progress=False)
+    a = jaxsusp.sensitivity(path, ("mu", "sigma"), window=0.004, windows=2, transient=0.1, strategy="vmap")
+    b = jaxsusp.sensitivity(path, ("mu", "sigma"), window=0.004, windows=2, transient=0.1, strategy="sequential")
+    np.testing.assert_allclose(a.windows.derivative, b.windows.derivative, rtol=1e-9)
+    np.testing.assert_allclose(a.windows.value, b.windows.value, rtol=1e-12)
