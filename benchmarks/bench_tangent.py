@@ -2,7 +2,7 @@
 plain step, and the tangent's growth rate, from a steady stress-controlled run.
 
     python benchmarks/bench_tangent.py [--n 200] [--phi 0.76] [--windows 2] [--steps 50,200]
-                                       [--wrt mu,kn,sigma] [--runs ~/jaxsusp-runs/tangent]
+                                       [--wrt mu,kn,sigma] [--runs ~/jaxsusp-runs/tangent] [--fd]
 
 The steady run (host engine where numba is installed, else the JAX engine) is made once under ``--runs``
 and reused. For each window length the tangent step's compile cache is cleared first, so every row's
@@ -43,6 +43,8 @@ ARGS = [
     ("--strategy", dict(default="auto", help="windows: auto | vmap | sequential (jaxsusp.tangent.default_strategy)")),
     ("--repeats", dict(type=int, default=20, help="plain steps timed (median)")),
     ("--runs", dict(default="~/jaxsusp-runs/tangent", help="folder of the steady run")),
+    ("--fd", dict(action="store_true", help="also a central difference of the first window (shortest length) per "
+                                           "parameter, run by the plain step (h = 1e-6 relative)")),
     ("--json", dict(default=None, help="write the rows here as JSON")),
 ]
 
@@ -98,6 +100,30 @@ def main(argv=None):
         print(f"| {r['n']} | {r['phi']} | {r['windows']} × {r['k']} ({r['strategy']}) | {r['n_steps']} | {r['window_strain']:.3g} | "
               f"{r['compile_s']:.0f} / {r['plain_compile_s']:.0f} | {r['tangent_step_s']:.3g} / "
               f"{r['plain_step_s']:.3g} | {r['ratio']:.2f} | {r['lyapunov']:.3g} |")
+    if a.fd:
+        n_steps = min(int(x) for x in a.steps.split(","))
+        wd = tangent.window_derivatives(model, params, tangent._stack(starts[:1]), names, n_steps)
+        user = {"mu": scene.mu, "kn": scene.kn, "sigma": scene.sigma, "F0": 1.0, "tau_n": scene.tau_n,
+                "kt_ratio": scene.kt_ratio, "delta": scene.delta, "debye_length": scene.debye_length}
+
+        def window_value(p):
+            st, num, den = starts[0], 0.0, 0.0
+            for _ in range(n_steps):
+                st, rec = step(st, p)
+                num += float(rec.sigma_xy) * float(rec.dt)
+                den += float(rec.shear_rate) * float(rec.dt)
+            return num / (den * float(tangent.ETA0))
+
+        print(f"\n| parameter | d eta_r / d theta (tangent) | central difference | relative difference | steps |")
+        print("|---|---|---|---|---|")
+        for k, name in enumerate(names):
+            h = 1e-6 * user[name]
+            scale = tangent.PARAMETERS[name][1]
+            v = [window_value(tangent._with(params, (name,), [(user[name] + sg * h) * scale])) for sg in (1, -1)]
+            fd = (v[0] - v[1]) / (2 * h)
+            ad = float(wd.derivative[0, k])
+            rows.append(dict(fd_parameter=name, ad=ad, fd=fd, rel=abs(ad - fd) / abs(fd), n_steps=n_steps))
+            print(f"| {name} | {ad:.8g} | {fd:.8g} | {abs(ad - fd) / abs(fd):.1e} | {n_steps} |")
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps(rows, indent=1))
