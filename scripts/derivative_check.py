@@ -1,0 +1,109 @@
+"""First check of a steady derivative: ensemble sensitivity (jaxsusp.sensitivity) against a finite
+difference of long steady runs, one scene, one parameter.
+
+    python scripts/derivative_check.py [--n 200] [--phi 0.76] [--param mu] [--rel 0.2] [--strain 8]
+                                       [--transient 2] [--windows 8] [--lengths 0.005,0.01,0.02,0.04]
+                                       [--runs ~/jaxsusp-runs/derivatives] [--out results/derivatives]
+
+Three steady runs from the same packing (host engine where numba is installed): θ(1 − rel), θ, θ(1 + rel);
+the finite-difference slope is the least-squares line through their steady η_r (block errors), its error
+propagated. At θ the ensemble sensitivity over ``--windows`` windows for each window length in
+``--lengths`` (strain). Writes ``check_<scene>.json`` and a markdown table (stdout). Run files stay under
+``--runs`` and are reused; the committed JSON is the result. This is issue 30 item 3's first point, not
+its study (several φ, seeds, the bias–variance curve).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jaxsusp  # noqa: E402
+from jaxsusp import Scene  # noqa: E402
+from jaxsusp.config import script_parser  # noqa: E402
+
+ARGS = [
+    ("--n", dict(type=int, default=200, help="particles")),
+    ("--phi", dict(type=float, default=0.76, help="area fraction")),
+    ("--sigma", dict(type=float, default=100.0, help="shear stress (sigma_0)")),
+    ("--param", dict(default="mu", help="parameter (a Scene field: mu, kn, sigma)")),
+    ("--rel", dict(type=float, default=0.2, help="relative step of the finite difference")),
+    ("--strain", dict(type=float, default=8.0, help="strain of each run")),
+    ("--transient", dict(type=float, default=2.0, help="strain discarded at the start of each run")),
+    ("--windows", dict(type=int, default=8, help="windows per length")),
+    ("--lengths", dict(default="0.005,0.01,0.02,0.04", help="window strains, comma-separated")),
+    ("--runs", dict(default="~/jaxsusp-runs/derivatives", help="folder of the run files")),
+    ("--out", dict(default="results/derivatives", help="folder of the committed JSON")),
+]
+
+
+def _host() -> dict:
+    try:
+        from jaxsusp.host_solver import available
+
+        return dict(engine="host", solver="numba") if available() else {}
+    except ImportError:
+        return {}
+
+
+def main(argv=None):
+    a = script_parser(__doc__, ARGS).parse_args(argv)
+    runs = Path(os.path.expanduser(a.runs))
+    runs.mkdir(parents=True, exist_ok=True)
+    base = Scene(n=a.n, phi=a.phi, sigma=a.sigma, **_host())
+    theta = float(getattr(base, a.param))
+    rows = []
+    for f in (1 - a.rel, 1.0, 1 + a.rel):
+        sc = replace(base, **{a.param: theta * f})
+        path = runs / f"n{a.n}_phi{a.phi:.4f}_sigma{a.sigma:g}_{a.param}{theta * f:.6g}.h5"
+        c0 = time.process_time()
+        res = jaxsusp.run(sc, a.strain, path, snapshot_interval=0.01, transient=a.transient, progress=False)
+        rows.append(dict(theta=theta * f, eta_r=res.eta_r, eta_r_err=res.eta_r_err, file=path.name,
+                         cpu_s=time.process_time() - c0))
+        print(f"# {a.param} = {theta * f:.4g}: eta_r {res.eta_r:.2f} ± {res.eta_r_err:.2f}", flush=True)
+    x = np.array([r["theta"] for r in rows])
+    y = np.array([r["eta_r"] for r in rows])
+    e = np.array([r["eta_r_err"] for r in rows])
+    w = 1.0 / e**2
+    xm = np.sum(w * x) / np.sum(w)
+    slope = float(np.sum(w * (x - xm) * y) / np.sum(w * (x - xm) ** 2))
+    slope_err = float(1.0 / math.sqrt(np.sum(w * (x - xm) ** 2)))
+    fd = dict(slope=slope, err=slope_err, points=rows)
+    print(f"# finite difference: d eta_r / d {a.param} = {slope:.1f} ± {slope_err:.1f}", flush=True)
+    centre = runs / rows[1]["file"]
+    sens = []
+    for length in (float(v) for v in a.lengths.split(",")):
+        c0 = time.process_time()
+        s = jaxsusp.sensitivity(centre, [a.param], window=length, windows=a.windows, transient=a.transient)
+        d, err = s[a.param]
+        lam = s.lyapunov
+        sens.append(dict(window=length, n_steps=s.n_steps, derivative=d, err=err, value=s.value,
+                         value_err=s.value_err, lyapunov=lam[0], lyapunov_err=lam[1],
+                         per_window=s.windows.derivative[:, 0].tolist(), cpu_s=time.process_time() - c0))
+        print(f"# window {length:g} ({s.n_steps} steps): {d:.1f} ± {err:.1f}; eta_r over windows {s.value:.1f}; "
+              f"tangent growth {lam[0]:.3g} ± {lam[1]:.2g} per strain; {sens[-1]['cpu_s']:.0f} CPU s", flush=True)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = f"check_n{a.n}_phi{a.phi:.4f}_sigma{a.sigma:g}_{a.param}.json"
+    (out / name).write_text(json.dumps(dict(scene=json.loads(base.to_json()), param=a.param, theta=theta,
+                                            finite_difference=fd, sensitivity=sens), indent=1))
+    print(f"\n| window (strain) | steps | d⟨η_r⟩/d{a.param} (ensemble, {a.windows} windows) | finite difference "
+          f"(±{a.rel:.0%}, strain {a.transient:g}-{a.strain:g}) | tangent growth per strain |")
+    print("|---|---|---|---|---|")
+    for r in sens:
+        print(f"| {r['window']:g} | {r['n_steps']} | {r['derivative']:.1f} ± {r['err']:.1f} | {slope:.1f} ± "
+              f"{slope_err:.1f} | {r['lyapunov']:.3g} ± {r['lyapunov_err']:.2g} |")
+    print(f"wrote {out / name}")
+
+
+if __name__ == "__main__":
+    main()
