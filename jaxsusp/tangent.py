@@ -422,7 +422,7 @@ class Sensitivity(Mapping):
     ``observable``, in the Scene's units. Also: ``value`` / ``value_err`` (the observable's mean over the
     windows and its error), ``windows`` (the per-window :class:`WindowDerivatives`), ``lyapunov`` (the
     tangent's growth rate per unit strain, mean and error over windows and parameters), ``window_strain``,
-    ``n_steps``, ``starts`` (the snapshots' strains), ``cpu_s`` (wall seconds of the computation)."""
+    ``n_steps``, ``starts`` (the snapshots' strains), ``wall_s`` (wall seconds of the computation)."""
 
     def __init__(self, windows: WindowDerivatives, starts, wall_s: float):
         self.windows = windows
