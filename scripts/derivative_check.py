@@ -3,11 +3,14 @@ difference of long steady runs, one scene, one parameter.
 
     python scripts/derivative_check.py [--n 200] [--phi 0.76] [--param mu] [--rel 0.2] [--strain 8]
                                        [--transient 2] [--windows 8] [--lengths 0.005,0.01,0.02,0.04]
+                                       [--sizes bidisperse-normal-0.2] [--radius-scale 1 | rms] [--seed 0]
                                        [--runs ~/jaxsusp-runs/derivatives] [--out results/derivatives]
 
 Three steady runs from the same packing (host engine where numba is installed): θ(1 − rel), θ, θ(1 + rel);
 the finite-difference slope is the least-squares line through their steady η_r (block errors), its error
-propagated. At θ the ensemble sensitivity over ``--windows`` windows for each window length in
+propagated; the three points also give the quadratic coefficient, whose term at ±rel is reported beside
+the slope error (the step rule: Δθ = rel·θ with rel = 0.2 unless that term exceeds the slope's error). A
+``--seed`` is an independent packing (and size sample), not a restart. At θ the ensemble sensitivity over ``--windows`` windows for each window length in
 ``--lengths`` (strain). Writes ``check_<scene>.json`` and a markdown table (stdout). Run files stay under
 ``--runs`` and are reused; the committed JSON is the result. This is issue 30 item 3's first point, not
 its study (several φ, seeds, the bias–variance curve).
@@ -41,6 +44,10 @@ ARGS = [
     ("--transient", dict(type=float, default=2.0, help="strain discarded at the start of each run")),
     ("--windows", dict(type=int, default=8, help="windows per length")),
     ("--lengths", dict(default="0.005,0.01,0.02,0.04", help="window strains, comma-separated")),
+    ("--sizes", dict(default="bidisperse-normal-0.2", help="size distribution preset")),
+    ("--radius-scale", dict(default="1", help="radius scale, or 'rms' for a = sqrt(<a^2>) of the preset")),
+    ("--seed", dict(type=int, default=0, help="packing seed (an independent start)")),
+    ("--dry-name", dict(action="store_true", help="print the result JSON's path and stop")),
     ("--runs", dict(default="~/jaxsusp-runs/derivatives", help="folder of the run files")),
     ("--out", dict(default="results/derivatives", help="folder of the committed JSON")),
 ]
@@ -57,14 +64,27 @@ def _host() -> dict:
 
 def main(argv=None):
     a = script_parser(__doc__, ARGS).parse_args(argv)
+    if a.radius_scale == "rms":
+        from jaxsusp.sizes import preset
+
+        r = np.asarray(preset(a.sizes, a.n, seed=a.seed), dtype=float)
+        scale = float(1.0 / np.sqrt(np.mean(r**2)))
+    else:
+        scale = float(a.radius_scale)
+    base = Scene(n=a.n, phi=a.phi, sigma=a.sigma, sizes=a.sizes, radius_scale=scale, seed=a.seed, **_host())
+    tag = ("" if a.sizes == "bidisperse-normal-0.2" else f"_{a.sizes}") + (f"_seed{a.seed}" if a.seed else "")
+    theta = float(getattr(base, a.param))
+    name = f"check_n{a.n}_phi{a.phi:.4f}_sigma{a.sigma:g}{tag}_{a.param}.json"
+    if a.dry_name:
+        print(Path(a.out) / name)
+        return
     runs = Path(os.path.expanduser(a.runs))
     runs.mkdir(parents=True, exist_ok=True)
-    base = Scene(n=a.n, phi=a.phi, sigma=a.sigma, **_host())
-    theta = float(getattr(base, a.param))
     rows = []
     for f in (1 - a.rel, 1.0, 1 + a.rel):
         sc = replace(base, **{a.param: theta * f})
-        path = runs / f"n{a.n}_phi{a.phi:.4f}_sigma{a.sigma:g}_{a.param}{theta * f:.6g}.h5"
+        label = "centre" if f == 1.0 else f"{a.param}{theta * f:.6g}"  # the centre run serves every parameter
+        path = runs / f"n{a.n}_phi{a.phi:.4f}_sigma{a.sigma:g}{tag}_{label}.h5"
         c0 = time.process_time()
         res = jaxsusp.run(sc, a.strain, path, snapshot_interval=0.01, transient=a.transient, progress=False)
         rows.append(dict(theta=theta * f, eta_r=res.eta_r, eta_r_err=res.eta_r_err, file=path.name,
@@ -77,7 +97,11 @@ def main(argv=None):
     xm = np.sum(w * x) / np.sum(w)
     slope = float(np.sum(w * (x - xm) * y) / np.sum(w * (x - xm) ** 2))
     slope_err = float(1.0 / math.sqrt(np.sum(w * (x - xm) ** 2)))
-    fd = dict(slope=slope, err=slope_err, points=rows)
+    # curvature: the quadratic through the three points; its term at the outer points against the slope error
+    c2 = float((y[0] - 2 * y[1] + y[2]) / (2 * (theta * a.rel) ** 2))
+    c2_err = float(math.sqrt(e[0] ** 2 + 4 * e[1] ** 2 + e[2] ** 2) / (2 * (theta * a.rel) ** 2))
+    fd = dict(slope=slope, err=slope_err, curvature=c2, curvature_err=c2_err, rel=a.rel, strain=a.strain,
+              transient=a.transient, seed=a.seed, points=rows)
     print(f"# finite difference: d eta_r / d {a.param} = {slope:.1f} ± {slope_err:.1f}", flush=True)
     centre = runs / rows[1]["file"]
     sens = []
@@ -93,7 +117,6 @@ def main(argv=None):
               f"tangent growth {lam[0]:.3g} ± {lam[1]:.2g} per strain; {sens[-1]['cpu_s']:.0f} CPU s", flush=True)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    name = f"check_n{a.n}_phi{a.phi:.4f}_sigma{a.sigma:g}_{a.param}.json"
     (out / name).write_text(json.dumps(dict(scene=json.loads(base.to_json()), param=a.param, theta=theta,
                                             finite_difference=fd, sensitivity=sens), indent=1))
     print(f"\n| window (strain) | steps | d⟨η_r⟩/d{a.param} (ensemble, {a.windows} windows) | finite difference "
