@@ -20,6 +20,11 @@ Per snapshot (steady state: strain ≥ ``transient``):
   rule) in bins of ``PAIR_BIN`` up to min(L/2, ``PAIR_RMAX``), with its ideal-gas normalisation, from
   which the paper's g(r) and its ξ follow (:func:`xi_from_pairs`; the campaign commits it as
   ``pairs/<member>.csv``, :func:`write_pairs_csv`).
+* ``cluster_sizes`` (``PointSeries.cluster_sizes``): the sizes (particles) of every rigid cluster of the
+  snapshot, from which the cluster-size distribution n_s and its exponent τ follow
+  (:mod:`analysis.cluster_exponents`); the campaign commits it summed over ``CLUSTER_BLOCKS`` consecutive
+  blocks of snapshots as ``clusters/<member>.csv`` (:func:`write_clusters_csv`), so that its errors can be
+  block-bootstrapped.
 
 Per point: means with errors from Sokal's τ_int (``analysis.critical``), χ = N Var(m) with a
 moving-block bootstrap error, Eq. 13 as written, η_r from the rheology (8 strain blocks), the
@@ -46,8 +51,9 @@ from .structure import (PairHistogram, SeriesCorrelationLength, concat_histogram
                         pair_correlation_from_histogram, pair_histogram, tail_window)
 from .trajectory import iter_snapshots, read_rheology
 
-__all__ = ["LFDEM_RELABEL", "PAIR_BIN", "PAIR_RMAX", "SERIES_COLUMNS", "PointSeries", "point_pairs", "point_series",
-           "point_row", "read_pairs_csv", "steady_eta", "write_pairs_csv", "xi_from_pairs", "xi_from_series"]
+__all__ = ["CLUSTER_BLOCKS", "ClusterBlocks", "LFDEM_RELABEL", "PAIR_BIN", "PAIR_RMAX", "SERIES_COLUMNS", "PointSeries",
+           "cluster_blocks", "point_cluster_sizes", "point_pairs", "point_series", "point_row", "read_clusters_csv",
+           "read_pairs_csv", "steady_eta", "write_clusters_csv", "write_pairs_csv", "xi_from_pairs", "xi_from_series"]
 
 LFDEM_RELABEL = 1.0 - 0.063 / 0.180  # ≈ 0.65: fraction of sliding contacts LF-DEM writes as non-sliding
 
@@ -68,6 +74,7 @@ class PointSeries(NamedTuple):
     columns: dict  # name -> (S,) array, SERIES_COLUMNS
     pairs: PairHistogram | None = None  # rigid-pair histogram per snapshot (rows as columns["strain"])
     a_rms: float = float("nan")  # rms radius of the particles (length unit of the positions)
+    cluster_sizes: list | None = None  # per snapshot, the sizes of its rigid clusters (particles)
 
 
 def _pair_edges(box: Box) -> np.ndarray:
@@ -91,12 +98,13 @@ def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL,
     """Per-snapshot rigidity series of a trajectory over strain ≥ ``transient``."""
     cols = {k: [] for k in SERIES_COLUMNS}
     n = None
-    hists, a_rms = [], float("nan")
+    hists, a_rms, sizes = [], float("nan"), []
     for k, snap in enumerate(iter_snapshots(path, min_strain=transient)):
         n = snap.radii.shape[0]
         a_rms = _a_rms(snap)
         r = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)
         hists.append(_rigid_pairs(snap, r))
+        sizes.append(np.asarray(r.cluster_sizes, dtype=np.int64))
         rng = np.random.default_rng([seed, k])
         r_lf = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, _relabel(snap.states, relabel_rate, rng))
         r_ns = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, _relabel(snap.states, 1.0, rng))
@@ -114,7 +122,8 @@ def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL,
             cols[key].append(v)
     if n is None:
         raise ValueError(f"{path}: no snapshot at strain >= {transient}")
-    return PointSeries(n, {k: np.asarray(v, dtype=float) for k, v in cols.items()}, concat_histograms(hists), a_rms)
+    return PointSeries(n, {k: np.asarray(v, dtype=float) for k, v in cols.items()}, concat_histograms(hists), a_rms,
+                       sizes)
 
 
 def _rigid_pairs(snap, r) -> PairHistogram:
@@ -173,6 +182,83 @@ def read_pairs_csv(path) -> tuple[np.ndarray, PairHistogram, float]:
     edges = np.array([b[0] for b in bins] + [bins[-1][1]])
     hist = PairHistogram(edges, data[:, 5:], data[:, 2], data[:, 3], data[:, 4], np.ones(data.shape[0]))
     return data[:, 0], hist, float(data[0, 1])
+
+
+CLUSTER_BLOCKS = 10  # consecutive blocks of snapshots in the committed cluster-size file
+
+
+class ClusterBlocks(NamedTuple):
+    """The committed cluster-size distribution of one point: ``n_particles``, per block of consecutive
+    snapshots ``strain_from``, ``strain_to``, ``n_snapshots`` (B,) and ``counts`` (B, N + 1): the number of
+    rigid clusters of each size (particles) summed over the block's snapshots."""
+
+    n_particles: int
+    strain_from: np.ndarray
+    strain_to: np.ndarray
+    n_snapshots: np.ndarray
+    counts: np.ndarray
+
+
+def cluster_blocks(strain, sizes, n_particles: int, n_blocks: int = CLUSTER_BLOCKS) -> ClusterBlocks:
+    """Sum per-snapshot cluster sizes (a list of integer arrays) over ``n_blocks`` consecutive blocks."""
+    strain = np.asarray(strain, float)
+    if len(sizes) != strain.size or strain.size == 0:
+        raise ValueError(f"sizes ({len(sizes)} snapshots) and strain ({strain.size}) must match and be non-empty")
+    edges = np.linspace(0, strain.size, min(n_blocks, strain.size) + 1).round().astype(int)
+    counts = np.zeros((edges.size - 1, n_particles + 1), np.int64)
+    for b in range(edges.size - 1):
+        for k in range(edges[b], edges[b + 1]):
+            s = np.asarray(sizes[k], np.int64)
+            if s.size and (s.min() < 1 or s.max() > n_particles):
+                raise ValueError(f"cluster sizes must lie in 1..{n_particles}, got {s.min()}..{s.max()}")
+            counts[b] += np.bincount(s, minlength=n_particles + 1)
+    return ClusterBlocks(n_particles, strain[edges[:-1]], strain[edges[1:] - 1], np.diff(edges), counts)
+
+
+def point_cluster_sizes(path, transient: float) -> tuple[np.ndarray, list, int]:
+    """(strain, per-snapshot rigid-cluster sizes, N) of a trajectory over strain ≥ ``transient`` (one pebble
+    game per snapshot), for run files analysed before the sizes were kept."""
+    strain, sizes, n = [], [], 0
+    for snap in iter_snapshots(path, min_strain=transient):
+        n = snap.radii.shape[0]
+        r = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, snap.states)
+        sizes.append(np.asarray(r.cluster_sizes, np.int64))
+        strain.append(snap.strain)
+    if not sizes:
+        raise ValueError(f"{path}: no snapshot at strain >= {transient}")
+    return np.asarray(strain, float), sizes, n
+
+
+def write_clusters_csv(path, blocks: ClusterBlocks) -> None:
+    """One row per block: ``strain_from, strain_to, n_snapshots, n_particles, counts`` with ``counts`` the
+    non-zero entries as ``size:count`` separated by spaces; the committed form of the cluster sizes."""
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["strain_from", "strain_to", "n_snapshots", "n_particles", "counts"])
+        for b in range(blocks.counts.shape[0]):
+            nz = np.flatnonzero(blocks.counts[b])
+            w.writerow([f"{blocks.strain_from[b]:.8g}", f"{blocks.strain_to[b]:.8g}", int(blocks.n_snapshots[b]),
+                        blocks.n_particles, " ".join(f"{k}:{blocks.counts[b, k]}" for k in nz)])
+
+
+def read_clusters_csv(path) -> ClusterBlocks:
+    """:func:`write_clusters_csv`'s file back as :class:`ClusterBlocks`."""
+    import csv
+
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or rows[0] != ["strain_from", "strain_to", "n_snapshots", "n_particles", "counts"] or len(rows) < 2:
+        raise ValueError(f"{path}: not a clusters file of write_clusters_csv")
+    n = int(rows[1][3])
+    counts = np.zeros((len(rows) - 1, n + 1), np.int64)
+    for b, row in enumerate(rows[1:]):
+        for item in row[4].split():
+            k, c = item.split(":")
+            counts[b, int(k)] = int(c)
+    col = np.array([[float(r[0]), float(r[1]), float(r[2])] for r in rows[1:]])
+    return ClusterBlocks(n, col[:, 0], col[:, 1], col[:, 2].astype(int), counts)
 
 
 def xi_from_pairs(hist: PairHistogram, a_rms: float) -> SeriesCorrelationLength:

@@ -371,6 +371,9 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
 # -- window starts from a run file ------------------------------------------------------------------
 
 
+_build = jax.jit(nb.build, static_argnums=0)  # one compile per spec (a fresh partial per call recompiled: 3 s each)
+
+
 def window_start(scene, spec: nb.NeighbourSpec, snapshot: h5py.Group) -> SimState:
     """The full state at a stored snapshot: positions, angles and box as stored, the neighbour list rebuilt,
     and the contact stretches recovered from the stored tangential forces: s = F_t / K_t for sticking
@@ -384,7 +387,7 @@ def window_start(scene, spec: nb.NeighbourSpec, snapshot: h5py.Group) -> SimStat
     radii = np.asarray(snapshot["radii"][()], np.float64)
     lx, ly, strain = (float(v) for v in snapshot["box"][()])
     box = Box(jnp.asarray(lx), jnp.asarray(ly), jnp.asarray(strain))
-    nlist = jax.jit(partial(nb.build, spec))(jnp.asarray(positions), jnp.asarray(radii), box)
+    nlist = _build(spec, jnp.asarray(positions), jnp.asarray(radii), box)
     if bool(nlist.overflow):
         raise RuntimeError("the pair list overflowed rebuilding a snapshot's neighbours: the run's capacity is too "
                            "small for this configuration")

@@ -2,7 +2,7 @@
 
     python scripts/fss_report.py [RESULTS] [--out results/fss] [--family KEY]
 
-RESULTS (default results/rigidity) holds the campaign's points.csv, series/ and pairs/. The FSS family
+RESULTS (default results/rigidity) holds the campaign's points.csv, series/, pairs/ and clusters/. The FSS family
 (default: the `normal-0.2` preset, α = 0.133, σ = 100, k_n = 2000, a = rms radius, the campaigns' first step setting) is
 every curve whose key equals ``--family`` once its ``|n=<N>`` is removed. Per size: φ_c(N) by the rigidity
 report's method (parabola in log χ, bootstrap over snapshots and window). Then:
@@ -16,6 +16,10 @@ report's method (parabola in log χ, bootstrap over snapshots and window). Then:
   Ising (1, 1/8, 7/4), φ_c∞ free: S of each, and which class the data prefer (ΔS = S_Ising − S_perc;
   𝒩 S is a χ² over the 𝒩 collapse terms, so 𝒩 ΔS is the likelihood-ratio statistic: below 1, neither).
   A fit that ends at the edge of its φ window or of a bound is flagged in the table (the fitter's warning).
+
+* exponents that do not go through χ's fit (``analysis.cluster_exponents``): the fractal dimension D of the
+  largest rigid cluster (M ∝ L^D, at φ = 0.805 and at φ_c(N)), τ of the cluster-size distribution where
+  cluster files are committed, and χ at its grid maximum against L with local slopes (γ/ν's effective value).
 
 Writes ``fits.json``, ``table.md``, ``phi_c_L.png`` and ``collapse_<quantity>.png`` under ``--out``. With
 fewer than 2 sizes it writes what it has and says what is missing.
@@ -263,6 +267,105 @@ def figures(out: Path, sizes: dict, ext: dict, col: dict, ext_lf: dict | None = 
         plt.close(fig)
 
 
+PHI_AT_PEAK = 0.805  # the grid point nearest every size's φ_c(N) (0.8041-0.8047): D is also read off here
+
+
+def _pooled_at(pts, phi):
+    for r, ser in pts:
+        if ser is not None and abs(rr._f(r["phi"]) - phi) < 1e-6:
+            return r, ser
+    return None, None
+
+
+def _largest_at_phi_c(pts, fit, n):
+    """⟨largest rigid cluster⟩ (particles) at φ_c(N): ln M linear in φ between the grid points either side,
+    its error from theirs and from φ_c(N)'s (the slope times φ_c_err): the last dominates near φ_c."""
+    rows = sorted(((rr._f(r["phi"]), rr._f(r.get("largest_cluster")) * n, rr._f(r.get("largest_cluster_err")) * n)
+                   for r, ser in pts if ser is not None), key=lambda t: t[0])
+    rows = [t for t in rows if math.isfinite(t[1]) and math.isfinite(t[2])]
+    pc, pe = fit["phi_c"], fit["phi_c_err"]
+    for (p0, m0, e0), (p1, m1, e1) in zip(rows, rows[1:]):
+        if p0 <= pc <= p1 and m0 > 0 and m1 > 0:
+            t = (pc - p0) / (p1 - p0)
+            slope = (math.log(m1) - math.log(m0)) / (p1 - p0)
+            m = math.exp((1 - t) * math.log(m0) + t * math.log(m1))
+            rel = math.sqrt(((1 - t) * e0 / m0) ** 2 + (t * e1 / m1) ** 2 + (slope * pe) ** 2)
+            return m, m * rel
+    return float("nan"), float("nan")
+
+
+def cluster_exponents(results: Path, sizes: dict) -> dict:
+    """Exponents that do not go through χ's fit: D from the largest rigid cluster at φ = PHI_AT_PEAK and at
+    φ_c(N); τ of n_s ∝ s^(−τ) from the committed cluster sizes (clusters/<member>.csv, block jackknife) at
+    PHI_AT_PEAK, for s_min = 10, 20, 50 up to N/10; χ at its grid maximum against L (γ/ν's effective value
+    between neighbouring sizes)."""
+    from analysis.cluster_exponents import D_PERCOLATION, TAU_PERCOLATION, fit_power_law, fit_tau
+    from analysis.points import read_clusters_csv
+
+    out = {"phi": PHI_AT_PEAK, "percolation": {"D": D_PERCOLATION, "tau": TAU_PERCOLATION}, "per_size": {}}
+    L, M, E, Lc, Mc, Ec, Lx, X, XE = ([] for _ in range(9))
+    for n, (pts, fit, _) in sizes.items():
+        entry = {}
+        r, ser = _pooled_at(pts, PHI_AT_PEAK)
+        if r is not None and math.isfinite(rr._f(r.get("largest_cluster"))):
+            m, e = rr._f(r["largest_cluster"]) * n, rr._f(r.get("largest_cluster_err")) * n
+            entry.update(largest=m, largest_err=e, seeds=str(r["seed"]))
+            L.append(math.sqrt(n)), M.append(m), E.append(e)
+            files = [results / "clusters" / Path(q.get("series", "")).name for q in r.get("_rows", [r])
+                     if q.get("series")]
+            files = [f for f in files if f.exists()]
+            entry["cluster_files"] = len(files)
+            if files:
+                blocks = [read_clusters_csv(f) for f in files]
+                counts = np.concatenate([b.counts for b in blocks], axis=0)
+                entry["tau"] = {}
+                for s_min in (10, 20, 50):
+                    if s_min < n // 10:
+                        t = fit_tau(counts, s_min, n // 10)
+                        entry["tau"][str(s_min)] = t._asdict()
+        if fit.get("status") == "ok":
+            m, e = _largest_at_phi_c(pts, fit, n)
+            if math.isfinite(m):
+                entry.update(largest_at_phi_c=m, largest_at_phi_c_err=e)
+                Lc.append(math.sqrt(n)), Mc.append(m), Ec.append(e)
+        done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr._f(r.get("chi_err")))]
+        if done:
+            r = max(done, key=lambda t: rr._f(t[0]["chi"]))[0]
+            entry.update(chi_max=rr._f(r["chi"]), chi_max_err=rr._f(r["chi_err"]), chi_max_phi=rr._f(r["phi"]))
+            Lx.append(math.sqrt(n)), X.append(rr._f(r["chi"])), XE.append(rr._f(r["chi_err"]))
+        out["per_size"][str(n)] = entry
+    for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE)}.items():
+        ok = [i for i in range(len(a)) if b[i] > 0 and c[i] > 0 and math.isfinite(c[i])]
+        if len(ok) >= 2:
+            out[name] = fit_power_law([a[i] for i in ok], [b[i] for i in ok], [c[i] for i in ok])._asdict()
+        else:
+            out[name] = {"status": f"{len(ok)} sizes: too few"}
+    return out
+
+
+def cluster_table(ce: dict) -> list[str]:
+    lines = ["", f"Cluster exponents and χ_max(L) (φ = {ce['phi']} is the grid point nearest every φ_c(N)):", "",
+             "| N | ⟨largest⟩ at φ | at φ_c(N) | χ max (at φ) | τ (s_min = 10 / 20 / 50, s ≤ N/10) |",
+             "|---|---|---|---|---|"]
+    for n, e in ce["per_size"].items():
+        tau = " / ".join(f"{t['tau']:.2f} ± {t['err']:.2f}" for t in e.get("tau", {}).values()) or "no cluster file"
+        lines.append(f"| {n} | {e.get('largest', float('nan')):.0f} ± {e.get('largest_err', float('nan')):.0f} | "
+                     f"{e.get('largest_at_phi_c', float('nan')):.0f} ± {e.get('largest_at_phi_c_err', float('nan')):.0f} | "
+                     f"{e.get('chi_max', float('nan')):.0f} ± {e.get('chi_max_err', float('nan')):.0f} "
+                     f"({e.get('chi_max_phi', float('nan')):.4f}) | {tau} |")
+    for name, what in (("D_at_phi", "D (largest cluster at φ)"), ("D_at_phi_c", "D (largest cluster at φ_c(N))"),
+                       ("gamma_over_nu_chi_max", "γ/ν (χ at its grid maximum)")):
+        f = ce[name]
+        if "D" not in f:
+            lines.append(f"| {what} | {f['status']} | | | |")
+            continue
+        local = ", ".join(f"{s:.2f} ± {e:.2f}" for _, _, s, e in f["local"])
+        lines.append(f"| {what} | {f['D']:.2f} ± {f['err']:.2f} | χ²/dof {f['chi2']:.1f}/{f['dof']} | "
+                     f"local: {local} | |")
+    lines.append(f"| 2D percolation | D = {ce['percolation']['D']:.3f} | | γ/ν = 1.792 | τ = {ce['percolation']['tau']:.3f} |")
+    return lines
+
+
 def main(argv=None):
     from jaxsusp.config import script_parser
 
@@ -278,12 +381,13 @@ def main(argv=None):
     ext, col = extrapolations(sizes), collapses(sizes, n_boot=args.n_boot)
     sizes_lf = lfdem_label_sizes(sizes)
     ext_lf = extrapolations(sizes_lf)
+    ce = cluster_exponents(Path(args.results), sizes)
     (out / "fits.json").write_text(json.dumps({"family": args.family, "sizes": sorted(sizes),
                                                "extrapolation": ext, "extrapolation_lfdem_labels": ext_lf,
-                                               "collapses": col, "paper": PAPER},
+                                               "collapses": col, "cluster_exponents": ce, "paper": PAPER},
                                               indent=1, default=float))
     text = write_table(out, ext, col)
-    text += "\n".join(lfdem_label_table(sizes_lf, ext_lf)) + "\n"
+    text += "\n".join(lfdem_label_table(sizes_lf, ext_lf) + cluster_table(ce)) + "\n"
     (out / "table.md").write_text(text)
     print(text)
     figures(out, sizes, ext, col, ext_lf)

@@ -43,7 +43,8 @@ from jaxsusp import Scene, run, sizes as jsizes
 from jaxsusp.config import load_toml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from analysis.points import SERIES_COLUMNS, point_pairs, point_row, point_series, write_pairs_csv  # noqa: E402
+from analysis.points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_pairs, point_row,  # noqa: E402
+                             point_series, write_clusters_csv, write_pairs_csv)
 
 ROOT = Path(__file__).resolve().parents[1]
 KEY_COLUMNS = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale"]
@@ -208,6 +209,9 @@ def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
                      for k in SERIES_COLUMNS} for i in range(cols["strain"].shape[0])])
         (res_dir / "pairs").mkdir(parents=True, exist_ok=True)
         write_pairs_csv(res_dir / "pairs" / f"{name}.csv", cols["strain"], ser.pairs, ser.a_rms)
+        (res_dir / "clusters").mkdir(parents=True, exist_ok=True)
+        write_clusters_csv(res_dir / "clusters" / f"{name}.csv",
+                           cluster_blocks(cols["strain"], ser.cluster_sizes, ser.n_particles))
         if ser.columns["strain"].shape[0] >= 2:
             row.update(point_row(ser, h5, st["transient"]))
     else:
@@ -302,8 +306,9 @@ def cmd_analyse(cfg, args):
 
 def cmd_backfill(cfg, args):
     """For every finished point recorded before they existed: write its rigid-pair histogram
-    (``pairs/<member>.csv``) and add the ``xi2_*`` columns to its series (the other columns and
-    points.csv are left as they are; the report recomputes both correlation lengths from these files)."""
+    (``pairs/<member>.csv``), its cluster sizes (``clusters/<member>.csv``) and add the ``xi2_*`` columns to
+    its series (the other columns and points.csv are left as they are; the report recomputes both
+    correlation lengths and the cluster exponents from these files)."""
     st = settings(cfg)
     import csv
 
@@ -318,11 +323,24 @@ def cmd_backfill(cfg, args):
         with open(series, newline="") as f:
             rows = list(csv.DictReader(f))
         missing_xi2 = bool(rows) and "xi2_num" not in rows[0]
-        if out.exists() and not missing_xi2:
-            continue
+        clusters = st["results"] / "clusters" / f"{name}.csv"
         with h5py.File(h5, "r") as f:
             if str(f["checkpoint"].attrs.get("outcome", "done")) != "done":
                 continue
+        if not clusters.exists():
+            try:
+                strain, sizes, n = point_cluster_sizes(h5, st["transient"])
+            except ValueError:
+                strain = None
+            if strain is not None and strain.size == len(rows) and np.allclose(
+                    strain, [float(r["strain"]) for r in rows], atol=1e-6):
+                clusters.parent.mkdir(parents=True, exist_ok=True)
+                write_clusters_csv(clusters, cluster_blocks(strain, sizes, n))
+                print(f"# backfilled cluster sizes of {name}: {strain.size} snapshots", flush=True)
+                if args.commit:
+                    commit(st, f"{st['name']}: cluster sizes of {name}")
+        if out.exists() and not missing_xi2:
+            continue
         try:
             strain, hist, a_rms, xi2 = point_pairs(h5, st["transient"])
         except ValueError:

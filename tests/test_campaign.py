@@ -78,6 +78,26 @@ def test_point_series_and_row(tmp_path):
     np.testing.assert_allclose(h3.norm, h.norm, rtol=1e-9)
     np.testing.assert_allclose(s3, strain, rtol=1e-7)  # as the series files (8 significant digits)
     assert a3 == pytest.approx(np.sqrt(np.mean(snap.radii**2)), rel=1e-7)
+    # cluster sizes: per snapshot they account for every rigid-cluster particle and the largest cluster; the
+    # blocks sum them without loss, point_cluster_sizes gives the same, the committed CSV round-trips
+    from analysis.points import cluster_blocks, point_cluster_sizes, read_clusters_csv, write_clusters_csv
+
+    for k, sz in enumerate(ser.cluster_sizes):
+        assert (sz.max() if sz.size else 0) == c["largest_cluster"][k]
+    s4, sizes4, n4 = point_cluster_sizes(out, 0.1)
+    assert n4 == n and all(np.array_equal(a, b) for a, b in zip(sizes4, ser.cluster_sizes))
+    blocks = cluster_blocks(c["strain"], ser.cluster_sizes, n, n_blocks=3)
+    assert blocks.counts.shape == (3, n + 1) and blocks.n_snapshots.sum() == c["strain"].size
+    total = np.bincount(np.concatenate(ser.cluster_sizes), minlength=n + 1)
+    np.testing.assert_array_equal(blocks.counts.sum(axis=0), total)
+    assert blocks.strain_from[0] == c["strain"][0] and blocks.strain_to[-1] == c["strain"][-1]
+    write_clusters_csv(tmp_path / "clusters.csv", blocks)
+    back = read_clusters_csv(tmp_path / "clusters.csv")
+    np.testing.assert_array_equal(back.counts, blocks.counts)
+    np.testing.assert_array_equal(back.n_snapshots, blocks.n_snapshots)
+    assert back.n_particles == n
+    with pytest.raises(ValueError, match="must lie in 1..80"):
+        cluster_blocks([0.1], [np.array([81])], n)
 
 
 def test_config_expansion_orders_points_and_takes_the_longest_strain():

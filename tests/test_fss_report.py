@@ -37,7 +37,19 @@ def _write_family(root: Path, rng, sizes=(500, 1000, 2000), n_samples=300):
             rows.append(dict(sizes="normal-0.2", sigma=100, kn=2000, n=n, phi=round(phi, 4), seed=0,
                              radius_scale=0.6608, outcome="done", series=f"series/{name}.csv", f_rig=m.mean(),
                              f_rig_err=m.std() / math.sqrt(n_samples), chi=c, chi_err=c * math.sqrt(2 / n_samples),
-                             n_snapshots=n_samples, n_independent=n_samples, cpu_seconds=1.0))
+                             n_snapshots=n_samples, n_independent=n_samples, cpu_seconds=1.0,
+                             largest_cluster=m.mean(), largest_cluster_err=m.std() / math.sqrt(n_samples)))
+            if n == sizes[-1] and abs(phi - 0.805) < 1e-9:  # one cluster-size file: n_s ∝ s^(−2.05) exactly
+                from analysis.points import ClusterBlocks, write_clusters_csv
+
+                (root / "clusters").mkdir(exist_ok=True)
+                s = np.arange(10, n // 10 + 1)
+                p = s**-2.05 / np.sum(s**-2.05)
+                counts = np.zeros((10, n + 1), np.int64)
+                for b in range(10):
+                    counts[b] += np.bincount(rng.choice(s, size=300, p=p), minlength=n + 1)
+                write_clusters_csv(root / "clusters" / f"{name}.csv",
+                                   ClusterBlocks(n, np.arange(10.0), np.arange(10.0) + 0.9, np.full(10, 30), counts))
     with open(root / "points.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
@@ -69,6 +81,16 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
     assert out["sizes"] == [500, 1000, 2000]
     assert (tmp_path / "fss" / "collapse_chi.png").exists() and (tmp_path / "fss" / "phi_c_L.png").exists()
     assert "prefers" in (tmp_path / "fss" / "table.md").read_text()
+    # exponents beside the collapses: the largest cluster M = f N read at φ_c(N) grows as L^(2 − β/ν) (the
+    # percolation D); τ from the one cluster file; χ's grid maximum grows as L^(γ/ν) (coarse grid: loosely)
+    ce = out["cluster_exponents"]
+    d = ce["D_at_phi_c"]
+    assert abs(d["D"] - (2 - BN)) < max(3 * d["err"], 0.05), d
+    t = ce["per_size"]["2000"]["tau"]["10"]
+    assert abs(t["tau"] - 2.05) < 3 * t["err"] and t["blocks"] == 10
+    assert "tau" not in ce["per_size"]["500"] and ce["per_size"]["500"]["cluster_files"] == 0
+    assert abs(ce["gamma_over_nu_chi_max"]["D"] - GN) < 0.3
+    assert "Cluster exponents" in (tmp_path / "fss" / "table.md").read_text()
 
 
 def test_fss_report_with_one_size_says_what_is_missing(tmp_path):
