@@ -213,3 +213,54 @@ def bootstrap(
     samples = np.asarray(statistic(x[idx], axis=-1), dtype=np.float64)
     value = float(statistic(x, axis=-1))
     return BootstrapResult(value, float(samples.std(ddof=1)), samples, b)
+
+
+class ThirdsCheck(NamedTuple):
+    """The first, middle and last third of a series: ``means`` (3,), ``errs`` (3,), ``chi2`` of the thirds
+    about their weighted mean, its calibrated ``p`` value and ``tau_int``. The errors use τ_int
+    and the variance of the series with each third's mean removed: the raw series' τ_int would absorb a drift
+    as a long correlation and hide it, and a third's own τ_int (50 points) is too noisy."""
+
+    means: np.ndarray
+    errs: np.ndarray
+    chi2: float
+    p: float
+    tau_int: float
+
+
+def _thirds_chi2(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    parts = np.array_split(x, 3)
+    means = np.array([p.mean() for p in parts])
+    within = np.concatenate([p - p.mean() for p in parts])
+    tau = autocorrelation_time(within).tau_int
+    var = float(np.mean(within**2))
+    errs = np.array([math.sqrt(2.0 * tau * var / p.size) for p in parts])
+    if not np.all(errs > 0):
+        return means, errs, 0.0, tau
+    w = 1 / errs**2
+    m = float(np.sum(w * means) / np.sum(w))
+    return means, errs, float(np.sum(w * (means - m) ** 2)), tau
+
+
+def thirds_check(x, *, n_null: int = 200, seed: int = 0) -> ThirdsCheck:
+    """Do the thirds of a steady window agree within their errors? A small ``p`` (< 0.01, say) flags a drift
+    (a transient left in, or a fluctuation slower than the window) that τ_int errors of the whole do not
+    cover. ``p`` is calibrated, not read off χ²₂: τ_int from ~50 points per third is biased low, so the null
+    distribution of the statistic is simulated (``n_null`` AR(1) series of the same length and τ_int, the
+    same estimator applied); tests/test_correlated.py checks the false-alarm rate on AR(1) series and the
+    detection of drifts."""
+    x = _as_1d("x", x, min_len=9)
+    means, errs, chi2, tau = _thirds_chi2(x)
+    if not np.all(errs > 0):
+        return ThirdsCheck(means, errs, 0.0, 1.0, tau)
+    a = (2 * tau - 1) / (2 * tau + 1)  # AR(1) coefficient with this τ_int
+    rng = np.random.default_rng(seed)
+    n = x.shape[0]
+    z = np.empty((n_null, n))
+    z[:, 0] = rng.standard_normal(n_null) / math.sqrt(max(1 - a * a, 1e-12))
+    eps = rng.standard_normal((n_null, n))
+    for t in range(1, n):
+        z[:, t] = a * z[:, t - 1] + eps[:, t]
+    null = np.array([_thirds_chi2(row)[2] for row in z])
+    p = float((1 + np.sum(null >= chi2)) / (1 + n_null))
+    return ThirdsCheck(means, errs, chi2, p, tau)

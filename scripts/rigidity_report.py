@@ -311,6 +311,29 @@ def transient_check(curves) -> dict:
     return out
 
 
+def thirds_flags(curves, p_flag: float = 0.01) -> dict:
+    """Issue 27 item 5: per run, f_rig in the first, middle and last third of its steady window
+    (``analysis.correlated.thirds_check``: errors from τ_int, p calibrated on AR(1) series of the same τ_int);
+    the runs with p < ``p_flag`` are the candidates for a longer run (strain 8)."""
+    from analysis.correlated import thirds_check
+
+    flagged, n_runs = [], 0
+    for key, pts in curves.items():
+        for r, s in pts:
+            if s is None:
+                continue
+            for k, s1 in enumerate(r.get("_series_list", [s])):
+                row = r.get("_rows", [r])[k]
+                if s1["strain"].size < 30:
+                    continue
+                n_runs += 1
+                t = thirds_check(s1["f_rig"], seed=n_runs)
+                if t.p < p_flag:
+                    flagged.append({"curve": key, "phi": _f(row["phi"]), "seed": str(row["seed"]), "p": t.p,
+                                    "thirds": t.means.tolist(), "errs": t.errs.tolist(), "tau_int": t.tau_int})
+    return {"n_runs": n_runs, "p_flag": p_flag, "flagged": sorted(flagged, key=lambda d: d["p"])}
+
+
 REPLICATE_COLUMNS = ("f_rig", "chi", "z", "eta_r")
 
 
@@ -416,8 +439,9 @@ def report(results: Path):
               for k, v in fits.items()}
     tc = public["transient_check"] = transient_check(curves)
     rc = public["replicate_check"] = replicate_check(curves)
+    public["thirds_check"] = thirds_flags(curves)
     (results / "fits.json").write_text(json.dumps(public, indent=1, default=float))
-    write_table(results, curves, fits, tc, rc)
+    write_table(results, curves, fits, tc, rc, public["thirds_check"])
     figures(results, curves, fits)
     return fits
 
@@ -466,7 +490,7 @@ def summary_table(fits) -> list[str]:
     return out
 
 
-def write_table(results, curves, fits, tc=None, rc=None):
+def write_table(results, curves, fits, tc=None, rc=None, th=None):
     out = summary_table(fits) + [""] + ["| curve | φ | outcome | strain | snapshots (indep.) | f_rig | f_rig (all) | χ | χ (Eq. 13) | Z | sliding | "
            "largest cluster | η_r | f_rig, LF-DEM labels | CPU h |", "|" + "---|" * 15]
     for key, pts in curves.items():
@@ -526,6 +550,16 @@ def write_table(results, curves, fits, tc=None, rc=None):
         for c, t in rc.items():
             out.append(f"| {names[c]} | {t['points']} | {t['dof']} | {t['chi2_per_dof']:.2f} | {t['birge_ratio']:.2f} | "
                        f"{t['p_value']:.3f} |")
+    if th:
+        out += ["", f"Thirds check (f_rig in the first / middle / last third of each run's steady window; p calibrated "
+                f"on AR(1) series of the run's τ_int): {len(th['flagged'])} of {th['n_runs']} runs with p < "
+                f"{th['p_flag']:g} (expected by chance ≈ {th['p_flag'] * th['n_runs']:.1f})", ""]
+        if th["flagged"]:
+            out += ["| curve | φ | seed | thirds | their errors | τ_int (snapshots) | p |", "|---|---|---|---|---|---|---|"]
+            for d in th["flagged"]:
+                out.append(f"| {label(d['curve'])} | {d['phi']:.4f} | {d['seed']} | "
+                           f"{' / '.join(f'{v:.3f}' for v in d['thirds'])} | {' / '.join(f'{v:.3f}' for v in d['errs'])} | "
+                           f"{d['tau_int']:.1f} | {d['p']:.3f} |")
     xs = [(k, f["xi"]) for k, f in fits.items() if f.get("xi")]
     if xs:
         out += ["", "| curve | φ | ξ, finite rigid clusters (2nd moment) | ξ, g(r) tail at g − 1 = 0.01 (± τ_int / "

@@ -215,6 +215,8 @@ def test_report_from_committed_style_files(tmp_path):
     assert f["phi_c"]["status"] == "ok" and abs(f["phi_c"]["phi_c"] - 0.80) < 0.004
     assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
     assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
+    th = json.loads((tmp_path / "fits.json").read_text())["thirds_check"]  # stationary series: no drift flagged
+    assert th["n_runs"] == 6 and len(th["flagged"]) <= 1 and "Thirds check" in (tmp_path / "table.md").read_text()
     assert not (tmp_path / "f_rig_chi_other.png").exists()  # only N = 1000 at the campaign's reading here
     comp = f["poly_vs_twin"]  # a jammed point is named as such, not given a z of nan
     assert comp["z_scores"] == {"0.8000": {"f_rig": 0.0, "chi": 0.0}} and comp["jammed"] == {"0.8200": ["twin"]}

@@ -1,0 +1,42 @@
+"""analysis.correlated.thirds_check on series of known truth: stationary AR(1) series raise the alarm at or
+below the nominal rate, a drift of the size seen in campaign points is flagged."""
+
+import numpy as np
+import pytest
+
+from analysis.correlated import thirds_check
+
+
+def _ar1(rng, n, a, size):
+    x = np.empty((size, n))
+    x[:, 0] = rng.standard_normal(size) / np.sqrt(1 - a * a)
+    for t in range(1, n):
+        x[:, t] = a * x[:, t - 1] + rng.standard_normal(size)
+    return x
+
+
+@pytest.mark.parametrize("a, alarms", [(0.0, 0.06), (0.8, 0.08), (0.95, 0.25)])
+def test_stationary_series_raise_few_false_alarms(a, alarms):
+    # measured (200 series of 150 points, 200 null series each): p < 0.01 in 0.5 % (tau_int 0.5) and 0.5 %
+    # (4.5) of them, 6 % at 100 null series; at tau_int = 19.5 (eight independent samples in the window) 13 %:
+    # such a window cannot be judged by its thirds
+    rng = np.random.default_rng(int(a * 100))
+    p = np.array([thirds_check(x, n_null=100).p for x in _ar1(rng, 150, a, 100)])
+    assert np.mean(p < 0.01) <= alarms, np.mean(p < 0.01)
+
+
+def test_a_drift_is_flagged_and_a_noise_sized_one_is_not_always():
+    rng = np.random.default_rng(1)
+    x = 0.1 * np.sqrt(1 - 0.64) * _ar1(rng, 150, 0.8, 60)  # sd 0.1, tau_int 4.5
+    strong = 0.45 - 0.4 * np.linspace(0, 1, 150)  # four sds across the window
+    assert np.mean([thirds_check(strong + s, n_null=100).p < 0.01 for s in x]) > 0.5  # measured 0.67
+    weak = 0.34 - 0.2 * np.linspace(0, 1, 150)  # two sds: thirds about 1.6 errors apart, often not flagged
+    assert np.mean([thirds_check(weak + s, n_null=100).p < 0.01 for s in x]) < 0.6
+    r = thirds_check(strong)
+    assert r.means[0] > r.means[1] > r.means[2]
+
+
+def test_thirds_check_refuses_short_series_and_is_quiet_on_constants():
+    with pytest.raises(ValueError):
+        thirds_check(np.ones(5))
+    assert thirds_check(np.ones(30)).p == 1.0
