@@ -7,21 +7,22 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 commit=${1:-}
+L3="--lengths 0.01,0.04,0.16"  # three window lengths over a factor 16: bias against variance
 checks=(
-  "--phi 0.76 --param mu"
-  "--phi 0.76 --param kn"
-  "--phi 0.76 --param sigma"
-  "--phi 0.70 --param mu"
-  "--phi 0.78 --param mu"
-  "--phi 0.76 --param mu --seed 1"
-  "--phi 0.76 --param mu --sizes normal-0.2 --radius-scale rms"
-  "--phi 0.70 --param kn"
-  "--phi 0.70 --param sigma"
-  "--phi 0.78 --param kn"
-  "--phi 0.78 --param sigma"
-  "--phi 0.76 --param mu --seed 2"
-  "--phi 0.70 --param mu --sizes normal-0.2 --radius-scale rms"
-  "--phi 0.78 --param mu --sizes normal-0.2 --radius-scale rms"
+  "--phi 0.76 --param mu --lengths 0.005,0.01,0.02,0.04,0.08,0.16"
+  "--phi 0.76 --param kn $L3"
+  "--phi 0.76 --param sigma $L3"
+  "--phi 0.70 --param mu $L3"
+  "--phi 0.78 --param mu $L3"
+  "--phi 0.76 --param mu --seed 1 $L3"
+  "--phi 0.76 --param mu --sizes normal-0.2 --radius-scale rms $L3"
+  "--phi 0.70 --param kn $L3"
+  "--phi 0.70 --param sigma $L3"
+  "--phi 0.78 --param kn $L3"
+  "--phi 0.78 --param sigma $L3"
+  "--phi 0.76 --param mu --seed 2 $L3"
+  "--phi 0.70 --param mu --sizes normal-0.2 --radius-scale rms $L3"
+  "--phi 0.78 --param mu --sizes normal-0.2 --radius-scale rms $L3"
 )
 for c in "${checks[@]}"; do
   out=$(python scripts/derivative_check.py $c --dry-name)
