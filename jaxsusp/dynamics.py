@@ -20,148 +20,29 @@ Stress units: internal F₀/a² (per unit area of the monolayer); the paper's σ
 
 from __future__ import annotations
 
-import enum
-from dataclasses import dataclass
 from functools import partial
-from typing import Literal, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from . import neighbours as nb
-from .contact import advance_stretch, contact_forces, pair_virial, remap_history
+from .contact import advance_stretch, contact_forces, pair_virial
 from .geometry import pair_geometry
-from .lees_edwards import Box, wrap
+from .lees_edwards import wrap
 from .lubrication import pair_coefficients
 from .linalg import cg
 from .mobility import _preconditioner, solve_many, solve_velocities
 from .model import ForceModel, ForceParams
 from .repulsion import repulsive_forces
 from .resistance import _blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets, velocity_stresslets
+from .state import (ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, flag_overflow,  # noqa: F401
+                    init_state, refresh, refresh_jitted, stack_records)
+
+# the names these had before jaxsusp.state existed (tangent, ensemble and tests use them)
+_refresh, _refresh_jitted, _flag_overflow = refresh, refresh_jitted, flag_overflow
 
 __all__ = ["ErrorCode", "DynamicsModel", "DynamicsParams", "SimState", "StepRecord", "Evaluation", "evaluate", "make_step", "init_state", "run_chunk", "jitted_step", "stack_records", "ETA0"]
-
-ETA0 = 1.0 / (6.0 * jnp.pi)  # solvent viscosity in internal units (6πη₀ = 1)
-
-
-class ErrorCode(enum.IntFlag):
-    NONE = 0
-    PAIR_OVERFLOW = 1
-    CG_NOT_CONVERGED = 2
-    NONFINITE = 4
-    OVERLAP_TOO_LARGE = 8
-
-
-@dataclass(frozen=True)
-class DynamicsModel:
-    """Static description of the dynamics.
-
-    control: "stress" (paper) or "rate". einstein: add the paper's η₀·2.5φ to
-    the solvent term of Eq. 7 (False = LF-DEM: η₀ only). engine: "jax" (this
-    module, differentiable, any device) or "host" (the same step as compiled
-    host code, :mod:`jaxsusp.host_step`: CPU, float64, single systems; needs
-    solver="numba"; :func:`run_chunk` dispatches on it). solver: the two
-    velocity solves as two CG runs ("sequential") or as one fused two-RHS CG
-    ("fused": one loop for both vectors). preconditioner: block-Jacobi on
-    particles, or on clusters of ≤ 2 ("pairs") / ≤ 4 ("clusters") particles
-    joined by their stiffest pair blocks (:mod:`jaxsusp.preconditioners`).
-    """
-
-    force: ForceModel
-    spec: nb.NeighbourSpec
-    control: Literal["stress", "rate"] = "stress"
-    einstein: bool = False
-    cg_maxiter: int = 2000
-    solver: Literal["sequential", "fused", "numba"] = "sequential"
-    preconditioner: Literal["block_jacobi", "pairs", "clusters"] = "block_jacobi"
-    engine: Literal["jax", "host"] = "jax"
-
-    def __post_init__(self):
-        if self.engine not in ("jax", "host"):
-            raise ValueError(f"engine must be 'jax' or 'host', got {self.engine!r}")
-        if self.engine == "host" and self.solver != "numba":
-            raise ValueError(f"engine='host' runs the host CG: it needs solver='numba', got solver={self.solver!r}")
-
-
-class DynamicsParams(NamedTuple):
-    """Dynamic parameters of the dynamics (stackable for ensembles).
-
-    sigma: target shear stress in internal units F₀/a² (paper σ / 6π);
-    shear_rate: imposed γ̇ (rate control); disp_max: largest non-affine or
-    sliding displacement per step (LF-DEM 1e-3, in radius units); spring_dt:
-    factor on the contact relaxation bound (0 disables it); overlap_max: the
-    largest overlap/min radius tolerated before ``OVERLAP_TOO_LARGE``;
-    cg_rtol: CG relative tolerance; dt_max: upper bound on dt.
-    """
-
-    force: ForceParams
-    sigma: float = 100.0 / (6.0 * 3.141592653589793)
-    shear_rate: float = 1.0
-    disp_max: float = 1e-3
-    spring_dt: float = 1.0
-    overlap_max: float = 0.1
-    cg_rtol: float = 1e-8
-    dt_max: float = 1e-2
-
-
-class SimState(NamedTuple):
-    positions: jax.Array  # (N, 2)
-    angles: jax.Array  # (N,)
-    radii: jax.Array  # (N,)
-    box: Box
-    time: jax.Array
-    step: jax.Array
-    stretch: jax.Array  # (P,)
-    nlist: nb.NeighbourList
-    u_rate: jax.Array  # (N, 3) warm start: rate-proportional solution at unit rate
-    u_0: jax.Array  # (N, 3) warm start: rate-independent solution
-    shear_rate: jax.Array
-    errors: jax.Array  # uint32 bitmask (sticky)
-
-
-class StepRecord(NamedTuple):
-    """Per-step observables (one value per step; stresses internal units, components xy)."""
-
-    strain: jax.Array
-    time: jax.Array
-    dt: jax.Array
-    shear_rate: jax.Array
-    sigma_xy: jax.Array  # total shear stress
-    sigma_hydro_xy: jax.Array  # rate-proportional part (solvent + lubrication + dashpots)
-    sigma_contact_xy: jax.Array  # contact-spring virial
-    sigma_repulsion_xy: jax.Array  # repulsion virial
-    sigma_gu_xy: jax.Array  # −R_SU R_FU⁻¹ (F_c + F_r) term of Eq. 8
-    n1: jax.Array  # σ_xx − σ_yy
-    n2: jax.Array  # σ_yy − σ_zz
-    eta_r: jax.Array
-    n_contacts: jax.Array
-    n_sliding: jax.Array
-    n_nonsliding: jax.Array
-    max_overlap: jax.Array  # max overlap / min(a_i, a_j)
-    cg_iterations: jax.Array
-    errors: jax.Array
-
-
-def init_state(positions, radii, box: Box, spec: nb.NeighbourSpec, nlist: nb.NeighbourList) -> SimState:
-    positions = jnp.asarray(positions)
-    dt = positions.dtype
-    n = positions.shape[0]
-    nlist = nlist._replace(reference=jnp.asarray(nlist.reference, dt), reference_strain=jnp.asarray(nlist.reference_strain, dt))
-    return SimState(
-        positions=positions,
-        angles=jnp.zeros(n, dt),
-        radii=jnp.asarray(radii, dt),
-        box=Box(jnp.asarray(box.lx, dt), jnp.asarray(box.ly, dt), jnp.asarray(box.strain, dt)),
-        time=jnp.asarray(0.0, dt),
-        step=jnp.asarray(0, jnp.int32),
-        stretch=jnp.zeros(spec.capacity, dt),
-        nlist=nlist,
-        u_rate=jnp.zeros((n, 3), dt),
-        u_0=jnp.zeros((n, 3), dt),
-        shear_rate=jnp.asarray(0.0, dt),
-        errors=jnp.asarray(0, jnp.uint32),
-    )
-
 
 def _tensor(s):
     """(xx, xy, yy, zz) sums → (xy, N1, N2)."""
@@ -372,28 +253,6 @@ def _make_advance(model: DynamicsModel):
     return advance
 
 
-def _refresh(spec: nb.NeighbourSpec, state: SimState) -> SimState:
-    """Rebuild the neighbour list at ``state`` and carry the contact history over."""
-    new = nb.build(spec, state.positions, state.radii, state.box)
-    return state._replace(nlist=new, stretch=remap_history(state.nlist, new, state.stretch))
-
-
-_jitted_refresh: dict = {}
-
-
-def _refresh_jitted(spec: nb.NeighbourSpec):
-    """``jax.jit(partial(_refresh, spec))``, cached per spec (the host engine's list rebuild)."""
-    f = _jitted_refresh.get(spec)
-    if f is None:
-        f = _jitted_refresh[spec] = jax.jit(partial(_refresh, spec))
-    return f
-
-
-def _flag_overflow(state: SimState, rec: StepRecord):
-    bit = jnp.where(state.nlist.overflow, jnp.uint32(ErrorCode.PAIR_OVERFLOW), jnp.uint32(0))
-    return state._replace(errors=state.errors | bit), rec._replace(errors=rec.errors | bit)
-
-
 def make_step(model: DynamicsModel):
     """Return ``step(state, params) -> (state, StepRecord)`` (pure; jit it, or scan it for small N)."""
     advance = _make_advance(model)
@@ -418,25 +277,18 @@ def jitted_step(model: DynamicsModel):
     return f
 
 
-@jax.jit
-def stack_records(recs):
-    """A list of per-step records → one record of stacked arrays (leading axis: steps)."""
-    return jax.tree.map(lambda *x: jnp.stack(x), *recs)
-
-
 def run_chunk(model: DynamicsModel, state: SimState, params: DynamicsParams, n_steps: int):
     """``n_steps`` jitted steps; returns the final state and the stacked records.
 
     The steps are dispatched from a host loop (asynchronously: no device sync per step), not as one
     ``lax.scan``: XLA:CPU (jaxlib 0.10) deadlocks on a scan whose body holds the CG while loops once
     the system is large (N = 8000, or an 8 × 1000 ensemble). The loop costs nothing measurable
-    (BENCHMARKS.md) and gives the same numbers. ``model.engine == "host"``: the steps run as compiled host
-    code (:func:`jaxsusp.host_step.run_chunk`), with the same records.
+    (BENCHMARKS.md) and gives the same numbers. This is the JAX engine's chunk; a model of either engine
+    goes through :func:`jaxsusp.engines.run_chunk`, which chooses.
     """
-    if model.engine == "host":
-        from . import host_step
-
-        return host_step.run_chunk(model, state, params, n_steps)
+    if model.engine != "jax":
+        raise ValueError(f"dynamics.run_chunk is the JAX engine's; a model with engine={model.engine!r} goes "
+                         f"through jaxsusp.engines.run_chunk")
     step = jitted_step(model)
     recs = []
     for _ in range(int(n_steps)):

@@ -21,7 +21,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from .dynamics import ETA0, DynamicsModel, DynamicsParams, SimState, evaluate
+from .dynamics import evaluate
+from .state import ETA0, DynamicsModel, DynamicsParams, SimState
 from .lubrication import pair_coefficients
 from .model import ForceModel
 from .resistance import _blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets

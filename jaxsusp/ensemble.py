@@ -45,16 +45,8 @@ import numpy as np
 from . import neighbours as nb
 from ._warnings import warn as _warn
 from .contact import remap_history
-from .dynamics import (
-    DynamicsModel,
-    DynamicsParams,
-    ErrorCode,
-    SimState,
-    _flag_overflow,
-    _make_advance,
-    _refresh,
-    stack_records,
-)
+from .dynamics import _make_advance
+from .state import DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, refresh, stack_records
 from .runner import (RunResult, _recovery_log, _check_jam, _check_overlap_max, _JamWatch, jam_floor, _outcome, prepare_output, _grow_for_overflow, _init_member, _OverlapWatch, _overlap_hint, _snapshot, _summarise,
                      _write_atomic, run)
 from .scene import Scene
@@ -116,9 +108,9 @@ def _step_body(model: DynamicsModel, states: SimState, params: DynamicsParams, a
     """One step of every member; members with ``active`` False keep their state."""
     new, rec, stale = jax.vmap(_make_advance(model))(states, params)
     stale = stale & active
-    refresh = jax.vmap(partial(_refresh, model.spec))
-    new = jax.lax.cond(jnp.any(stale), lambda s: _select(stale, refresh(s), s), lambda s: s, new)
-    new, rec = jax.vmap(_flag_overflow)(new, rec)
+    refresh_all = jax.vmap(partial(refresh, model.spec))
+    new = jax.lax.cond(jnp.any(stale), lambda s: _select(stale, refresh_all(s), s), lambda s: s, new)
+    new, rec = jax.vmap(flag_overflow)(new, rec)
     return _select(active, new, states), rec
 
 

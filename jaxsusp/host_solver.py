@@ -33,12 +33,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .linalg import CGInfo
+from .linalg import RESTART_DRIFT, CGInfo
 
 __all__ = ["available", "solve_pair", "pcg", "grouping"]
 
 _STABILISE_EVERY = 10  # as jaxsusp.linalg.cg's default
-_RESTART_DRIFT = 0.1  # as jaxsusp.linalg._RESTART_DRIFT
+_RESTART_DRIFT = RESTART_DRIFT  # a module global: numba compiles it in as a constant
 
 
 def available() -> bool:
@@ -393,7 +393,8 @@ def _kernels():
                                  cluster_inverses=cluster_inverses, pcg=pcg, prepare=prepare)
 
 
-_CLUSTER_SIZE = {"block_jacobi": 1, "pairs": 2, "clusters": 4}
+CLUSTER_SIZE = {"block_jacobi": 1, "pairs": 2, "clusters": 4}  # largest preconditioner cluster per name
+_CLUSTER_SIZE = CLUSTER_SIZE
 
 
 class _Preconditioner(NamedTuple):

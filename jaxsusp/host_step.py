@@ -6,7 +6,8 @@ R_FU blocks, forcing, stresses) and the callback into the host (BENCHMARKS.md, "
 fast-setting step goes"). This module is a second implementation of :func:`jaxsusp.dynamics.make_step`'s
 advance — the same equations, term by term, in the same order of decisions — as loops compiled by numba,
 driven by a host loop that calls JAX only to rebuild the neighbour list when the Verlet criterion asks
-(:func:`jaxsusp.dynamics._refresh`, the same function the JAX step calls). The JAX step stays the
+(:func:`jaxsusp.state.refresh`, the same function the JAX step calls; both engines take their types from
+:mod:`jaxsusp.state` and neither imports the other). The JAX step stays the
 reference: every output of :func:`advance` is tested against it (``tests/test_host_step.py``), for each
 force-model switch.
 
@@ -24,15 +25,22 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import host_solver
+from .contact import CONE_RTOL_ULPS
+from .host_solver import CLUSTER_SIZE
+from .state import ETA0, ErrorCode, StepRecord, refresh_jitted
 
 __all__ = ["available", "advance", "run_chunk"]
 
 available = host_solver.available
 
-_CLUSTER_SIZE = {"block_jacobi": 1, "pairs": 2, "clusters": 4}
-_ETA0 = 1.0 / (6.0 * math.pi)
+# module globals from their one definition (numba compiles them in as constants)
+_CLUSTER_SIZE = CLUSTER_SIZE
+_ETA0 = ETA0
 _EPS = float(np.finfo(np.float64).eps)
-_CONE_RTOL_ULPS = 64.0  # as jaxsusp.contact.CONE_RTOL_ULPS
+_CONE_RTOL_ULPS = CONE_RTOL_ULPS
+_CG_BIT = int(ErrorCode.CG_NOT_CONVERGED)
+_NONFINITE_BIT = int(ErrorCode.NONFINITE)
+_OVERLAP_BIT = int(ErrorCode.OVERLAP_TOO_LARGE)
 
 
 def _flags(model):
@@ -483,11 +491,11 @@ def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref,
     # --- diagnostics and the record
     err = errors
     if not (ok1 and ok0):
-        err |= 2
+        err |= _CG_BIT
     if not finite:
-        err |= 4
+        err |= _NONFINITE_BIT
     if max_ov > overlap_max:
-        err |= 8
+        err |= _OVERLAP_BIT
     sig = np.empty(4)
     for c in range(4):
         sig[c] = gdot * st1[c] + st0[c]
@@ -582,8 +590,6 @@ def _one(flags, prm, hs, out):
 def _record_types(model, state, params):
     """The JAX step's record dtypes (tests/test_host_step.py compares them field by field): floats in the
     state's precision, counts in JAX's default integer, CG iterations int32, error bits uint32."""
-    from .dynamics import StepRecord
-
     f = np.asarray(state.positions).dtype
     count = jax.dtypes.canonicalize_dtype(jnp.int64)
     kinds = {"n_contacts": count, "n_sliding": count, "n_nonsliding": count, "cg_iterations": np.int32,
@@ -594,8 +600,6 @@ def _record_types(model, state, params):
 def advance(model, state, params):
     """One host step without the neighbour refresh: ``(state, record, stale, contact_states)`` with the
     fields of :func:`jaxsusp.dynamics._make_advance`'s advance (tests compare them term by term)."""
-    from .dynamics import StepRecord
-
     _check(model, state)
     hs = _HostState(state)
     out = np.zeros(17)
@@ -608,10 +612,9 @@ def advance(model, state, params):
 
 
 def run_chunk(model, state, params, n_steps: int):
-    """``n_steps`` host steps with the neighbour list rebuilt (by :func:`jaxsusp.dynamics._refresh`) when the
+    """``n_steps`` host steps with the neighbour list rebuilt (by :func:`jaxsusp.state.refresh`) when the
     Verlet criterion asks and an overflow flagged as the JAX step flags it; returns the final state and
     the stacked records, as :func:`jaxsusp.dynamics.run_chunk`."""
-    from .dynamics import ErrorCode, StepRecord, _refresh_jitted
 
     _check(model, state)
     flags = _flags(model)
@@ -620,7 +623,7 @@ def run_chunk(model, state, params, n_steps: int):
     n_steps = int(n_steps)
     rows = np.zeros((n_steps, 18))
     out = np.zeros(17)
-    refresh = _refresh_jitted(model.spec)
+    refresh = refresh_jitted(model.spec)
     overflow = bool(state.nlist.overflow)
     for s in range(n_steps):
         strain0, time0, stale = _one(flags, prm, hs, out)

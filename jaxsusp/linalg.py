@@ -71,7 +71,8 @@ __all__ = [
 _STRATEGIES = ("sequential", "unroll", "vmap")
 # Relative change of r at a true-residual recompute above which CG restarts.
 # 0.3 still let float32 solves diverge in tests; 0.01..0.1 behaved the same.
-_RESTART_DRIFT = 0.1
+RESTART_DRIFT = 0.1  # CG restarts when the updated residual drifts this far from the true one (also the host CG's)
+_RESTART_DRIFT = RESTART_DRIFT
 
 
 class CGInfo(NamedTuple):

@@ -37,7 +37,8 @@ import numpy as np
 from . import neighbours as nb
 from ._warnings import warn as _warn
 from .contact import contact_forces, remap_history
-from .dynamics import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, init_state, run_chunk
+from .engines import run_chunk
+from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, init_state
 from .geometry import pair_geometry
 from .lees_edwards import Box
 from .packing import pack

@@ -12,7 +12,7 @@ import numpy as np
 from . import neighbours as nb
 from . import sizes as _sizes
 from ._validation import check_finite, check_n, check_phi
-from .dynamics import DynamicsModel, DynamicsParams
+from .state import DynamicsModel, DynamicsParams, check_engine
 from .model import ForceModel, ForceParams, check_params
 
 __all__ = ["Scene", "SIGMA0_FACTOR", "KN_PER_SIGMA_MIN"]
@@ -145,8 +145,6 @@ class Scene:
                 raise ValueError(f"{name} must be in ({lo}, {hi}], got {v}")
         if self.preconditioner not in ("block_jacobi", "pairs", "clusters"):
             raise ValueError(f"preconditioner must be 'block_jacobi', 'pairs' or 'clusters', got {self.preconditioner!r}")
-        if self.solver not in ("sequential", "fused", "numba"):
-            raise ValueError(f"solver must be 'sequential', 'fused' or 'numba', got {self.solver!r}")
         if self.solver == "numba":
             from .host_solver import available
 
@@ -154,13 +152,7 @@ class Scene:
                 raise ValueError("solver='numba' needs the optional numba package: pip install 'jaxsusp[fast-cpu]'")
         if self.precision not in ("float64", "float32"):
             raise ValueError(f"precision must be 'float64' or 'float32', got {self.precision!r}")
-        if self.engine not in ("jax", "host"):
-            raise ValueError(f"engine must be 'jax' or 'host', got {self.engine!r}")
-        if self.engine == "host":
-            if self.solver != "numba":
-                raise ValueError(f"engine='host' runs the host CG: it needs solver='numba', got solver={self.solver!r}")
-            if self.precision != "float64":
-                raise ValueError(f"engine='host' runs in float64 only, got precision={self.precision!r}")
+        check_engine(self.engine, self.solver, self.precision)
         if self.contacts and self.kn <= 0:
             raise ValueError(f"kn must be > 0 (contact stiffness, units F0/a), got {self.kn:g}; for a run without "
                              f"contact forces (lubrication and repulsion only) give contacts=False")

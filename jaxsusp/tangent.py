@@ -49,17 +49,8 @@ import numpy as np
 
 from . import neighbours as nb
 from .contact import SLIDING, remap_history
-from .dynamics import (
-    ETA0,
-    DynamicsModel,
-    DynamicsParams,
-    ErrorCode,
-    SimState,
-    _flag_overflow,
-    _make_advance,
-    _refresh,
-    init_state,
-)
+from .dynamics import _make_advance
+from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, init_state, refresh
 from .lees_edwards import Box
 
 __all__ = ["PARAMETERS", "OBSERVABLES", "SLIDING_MARGIN", "WindowDerivatives", "Sensitivity", "window_derivatives",
@@ -174,16 +165,16 @@ def _make_tangent_step(model: DynamicsModel, names: tuple):
 
     def step(states, t, params, theta0):
         new, t_new, rec, t_rec, stale = jax.vmap(one, in_axes=(0, 0, None, None))(states, t, params, theta0)
-        refresh = jax.vmap(partial(_refresh, spec))
+        refresh_all = jax.vmap(partial(refresh, spec))
 
         def rebuilt(args):
             s, tn = args
-            r = refresh(s)
+            r = refresh_all(s)
             tr = dict(tn, stretch=jax.vmap(remap_history)(s.nlist, r.nlist, tn["stretch"]))
             return _select(stale, r, s), _select(stale, tr, tn)
 
         new, t_new = jax.lax.cond(jnp.any(stale), rebuilt, lambda a: a, (new, t_new))
-        new, rec = jax.vmap(_flag_overflow)(new, rec)
+        new, rec = jax.vmap(flag_overflow)(new, rec)
         return new, t_new, rec, t_rec
 
     return jax.jit(step)

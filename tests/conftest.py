@@ -16,10 +16,10 @@ def _release_compiled_programs():
     them grows large enough that XLA:CPU crashed compiling a late one (segfault seen once in CI)."""
     yield
     jax.clear_caches()
-    from jaxsusp import dynamics
+    from jaxsusp import dynamics, state
 
     dynamics._jitted_steps.clear()
-    dynamics._jitted_refresh.clear()
+    state._jitted_refresh.clear()
     from jaxsusp import runner
 
     runner._snapshot_eval.clear()

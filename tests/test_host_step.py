@@ -15,6 +15,7 @@ from _scenes import random_velocities, scene
 pytest.importorskip("numba")
 from jaxsusp import Scene, host_step  # noqa: E402
 from jaxsusp import dynamics as dyn  # noqa: E402
+from jaxsusp.engines import run_chunk  # noqa: E402
 from jaxsusp import neighbours as nb  # noqa: E402
 from jaxsusp.contact import NON_SLIDING, SLIDING  # noqa: E402
 from jaxsusp.model import ForceModel, ForceParams  # noqa: E402
@@ -122,7 +123,7 @@ def test_a_host_chunk_rebuilds_the_list_where_the_jax_chunk_does():
     model = dyn.DynamicsModel(force=ForceModel(), spec=spec, solver="numba", preconditioner="clusters",
                               engine="host")
     p = dyn.DynamicsParams(force=ForceParams(), cg_rtol=1e-12, disp_max=5e-3)
-    hs, hr = dyn.run_chunk(model, st, p, 40)
+    hs, hr = run_chunk(model, st, p, 40)
     adv, _ = _jax_advance(model)
     refresh = dyn._refresh_jitted(spec)
     js, recs, rebuilt = st, [], []
@@ -154,7 +155,7 @@ def test_an_overflowing_list_is_flagged_as_by_the_jax_step():
     assert bool(nl.overflow)
     st = dyn.init_state(st.positions, st.radii, st.box, small, nl)
     model = dyn.DynamicsModel(force=ForceModel(), spec=small, solver="numba", engine="host")
-    hs, hr = dyn.run_chunk(model, st, dyn.DynamicsParams(force=ForceParams(), cg_rtol=1e-8), 2)
+    hs, hr = run_chunk(model, st, dyn.DynamicsParams(force=ForceParams(), cg_rtol=1e-8), 2)
     assert int(hs.errors) & dyn.ErrorCode.PAIR_OVERFLOW
     assert all(int(e) & dyn.ErrorCode.PAIR_OVERFLOW for e in np.asarray(hr.errors))
 
