@@ -1,4 +1,4 @@
-"""Write the three sweep notebooks of notebooks/ and execute them at their stored size, figures included.
+"""Write the four generated notebooks of notebooks/ and execute them at their stored size, figures included.
 
     python scripts/make_notebooks.py            # write + execute at SIZE = "small" (stores outputs and figures)
     python scripts/make_notebooks.py --no-run   # write only
@@ -193,7 +193,106 @@ fig = plot_order_susceptibility(phi, f, chi, f_err=np.array([r["f_rig_err"] for 
 display(Image("out/rigidity_sweep.png"))"""),
 ]
 
-NOTEBOOKS = {"quickstart.ipynb": QUICKSTART, "phi_sweep_maron_pierce.ipynb": PHI_SWEEP, "rigidity_sweep.ipynb": RIGIDITY}
+CALIBRATE = [
+    new_markdown_cell("""# Calibrating friction (and stiffness) from viscosity: gradient descent on sensitivities vs a derivative-free fit
+
+A 'material' with hidden μ and k_n (a scene we pretend not to know) gives its steady η_r at three φ (the target:
+three packings pooled per φ, their own seeds, as independent samples of a measurement would be). We recover μ with k_n known, and separately
+k_n with μ known, two ways: **gradient descent with optax** on χ²(θ) whose gradient comes from
+`jaxsusp.sensitivity` (ensemble sensitivity over windows started from each run's steady snapshots), and a
+**derivative-free** Brent search (scipy) on plain runs. Both report θ ± 1/√F (F: the fit's Fisher information)
+and the CPU seconds of every run and window they made (`analysis/calibration.py`). `SIZE`: `"small"` (stored:
+N = 100, three φ, three packings each for target and model, 3 strain units per run; about half an hour on one core), `"tiny"` (what CI executes: μ only, a few
+hundred steps, only shows the pipeline works), `"paper"` (N = 500, four φ, 10 strain units: a day on one core)."""),
+    new_code_cell("""SIZE = "small"  # "tiny" (CI), "small" (stored outputs, about an hour), "paper" (a day)
+
+import json
+from dataclasses import replace
+
+import numpy as np
+from jaxsusp import Scene
+from jaxsusp.host_solver import available as numba_available
+from analysis import calibration as cal
+
+fast = dict(solver="numba", preconditioner="clusters", engine="host", disp_max=2e-3, cg_rtol=1e-4) if numba_available() else {}
+cfg = {
+    "tiny": dict(n=40, phis=[0.70, 0.73, 0.76], strain=0.3, transient=0.1, window=0.01, windows=2, steps=2, maxiter=3,
+                 seeds=1),
+    "small": dict(n=100, phis=[0.70, 0.73, 0.76], strain=3.0, transient=1.0, window=0.02, windows=6, steps=8, maxiter=8,
+                  seeds=3),
+    "paper": dict(n=500, phis=[0.70, 0.72, 0.74, 0.76], strain=10.0, transient=2.0, window=0.02, windows=16, steps=8,
+                  maxiter=14, seeds=4),
+}[SIZE]
+# the material: bidisperse twin of the alpha = 0.133 preset at sigma = 100; its mu and k_n are the unknowns
+hidden = Scene(n=cfg["n"], phi=cfg["phis"][0], sizes="bidisperse-normal-0.2", sigma=100.0, mu=0.4, kn=1500.0,
+               seed=1, **fast)
+model = replace(hidden, seed=0)
+# independent packings: the target's odd seeds, the model's even ones (no shared noise), pooled per phi; the
+# errors then carry the packing-to-packing scatter of eta_r, which one run's block error does not
+target_seeds = [2 * k + 1 for k in range(cfg["seeds"])]
+model_seeds = [2 * k for k in range(cfg["seeds"])]
+# starts and brackets: far from the hidden values, inside the range where every phi flows (at N = 100, mu = 1
+# shear-jams phi = 0.78; a theta that jams some phi has chi2 = inf and both routes step back from it)
+problems = {"mu": dict(theta0=0.9, bounds=(0.1, 1.0)), "kn": dict(theta0=4000.0, bounds=(800.0, 6000.0))}
+if SIZE == "tiny":
+    problems = {"mu": problems["mu"]}
+runs = f"out/calibrate_{SIZE}"
+run_kw = dict(strain=cfg["strain"], transient=cfg["transient"], runs=runs)"""),
+    new_code_cell("""target = cal.reference(hidden, cfg["phis"], seeds=target_seeds, **run_kw)
+for phi, e, de in zip(*target):
+    print(f"target phi = {phi:.3f}: eta_r = {e:.1f} ± {de:.1f}")"""),
+    new_code_cell("""fits = {}
+for p, pr in problems.items():
+    g = cal.gradient_fit(model, p, target, pr["theta0"], window=cfg["window"], windows=cfg["windows"],
+                         steps=cfg["steps"], bounds=pr["bounds"], seeds=model_seeds, **run_kw)
+    d = cal.derivative_free_fit(model, p, target, pr["bounds"], maxiter=cfg["maxiter"], seeds=model_seeds, **run_kw)
+    fits[p] = dict(gradient=g, derivative_free=d)
+    for f in (g, d):
+        path = " -> ".join(f"{h.theta:.4g}" for h in f.history)
+        print(f"{p} [{f.method}]: {f.theta:.4g} ± {f.theta_err:.2g} (hidden {getattr(hidden, p):g}); "
+              f"{len(f.history)} evaluations, {f.cpu_s / 3600:.3f} CPU-h, converged {f.converged}\\n    path {path}")"""),
+    new_code_cell("""summary = {p: {k: dict(theta=f.theta, theta_err=f.theta_err, err_sensitivity=f.err_sensitivity,
+                      err_secant=f.err_secant, hidden=getattr(hidden, p), cpu_h=f.cpu_s / 3600,
+                      evaluations=len(f.history), converged=f.converged,
+                      path=[dict(theta=h.theta, chi2=h.chi2, cpu_s=h.cpu_s, eta_r=h.eta_r.tolist(),
+                                 eta_r_err=h.eta_r_err.tolist(), derivative=h.derivative.tolist(),
+                                 derivative_err=h.derivative_err.tolist()) for h in f.history])
+               for k, f in v.items()} for p, v in fits.items()}
+summary["target"] = dict(phi=target.phi.tolist(), eta_r=target.eta_r.tolist(), eta_r_err=target.eta_r_err.tolist())
+summary["config"] = dict(cfg, size=SIZE, scene=json.loads(model.to_json()))
+with open(f"out/calibrate_friction_{SIZE}.json", "w") as fh:
+    json.dump(summary, fh, indent=1)
+print("| parameter | route | answer | error with J from sensitivities / from the evaluations | hidden | "
+      "(answer - hidden) / error | evaluations | CPU-h |")
+print("|---|---|---|---|---|---|---|---|")
+for p, v in fits.items():
+    for f in v.values():
+        h = getattr(hidden, p)
+        print(f"| {p} | {f.method} | {f.theta:.4g} ± {f.theta_err:.2g} | {f.err_sensitivity:.2g} / {f.err_secant:.2g} | "
+              f"{h:g} | {(f.theta - h) / f.theta_err:+.1f} | {len(f.history)} | {f.cpu_s / 3600:.3f} |")"""),
+    new_code_cell("""import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+from IPython.display import Image, display
+
+fig, axes = plt.subplots(1, len(fits), figsize=(4.6 * len(fits), 3.4), squeeze=False)
+for ax, (p, v) in zip(axes[0], fits.items()):
+    for f, c in zip(v.values(), ("C0", "C1")):
+        cpu = np.cumsum([h.cpu_s for h in f.history]) / 3600
+        ax.plot(cpu, [h.theta for h in f.history], "o-", c=c, ms=4, label=f"{f.method}: {f.theta:.3g} ± {f.theta_err:.2g}")
+        ax.axhspan(f.theta - f.theta_err, f.theta + f.theta_err, color=c, alpha=0.12)
+    ax.axhline(getattr(hidden, p), c="k", ls="--", lw=0.8, label=f"hidden {p} = {getattr(hidden, p):g}")
+    ax.set(xlabel="CPU hours spent", ylabel=p, title=f"recovering {p} from eta_r at phi = {', '.join(map(str, cfg['phis']))}")
+    ax.legend(fontsize=7)
+fig.suptitle(f"N = {model.n}, {model.sizes}, sigma = {model.sigma:g} ({SIZE})", fontsize=9)
+fig.tight_layout()
+fig.savefig("out/calibrate_friction.png", dpi=100)
+plt.close(fig)
+display(Image("out/calibrate_friction.png"))"""),
+]
+
+NOTEBOOKS = {"quickstart.ipynb": QUICKSTART, "phi_sweep_maron_pierce.ipynb": PHI_SWEEP, "rigidity_sweep.ipynb": RIGIDITY,
+             "calibrate_friction.ipynb": CALIBRATE}
 
 
 def build(name: str):

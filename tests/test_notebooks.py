@@ -15,7 +15,7 @@ nbclient = pytest.importorskip("nbclient")
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = ROOT / "notebooks"
-SWEEP_NOTEBOOKS = ["quickstart.ipynb", "phi_sweep_maron_pierce.ipynb", "rigidity_sweep.ipynb"]
+SWEEP_NOTEBOOKS = ["quickstart.ipynb", "phi_sweep_maron_pierce.ipynb", "rigidity_sweep.ipynb", "calibrate_friction.ipynb"]
 
 
 def _generator():
