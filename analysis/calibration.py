@@ -101,14 +101,13 @@ def _pool(values, errs):
     return mean, np.where(np.isfinite(mean), np.maximum(comb, scatter), np.inf)
 
 
-_cost: dict = {}
 _COST_ATTR = "calibration_cpu_s"  # the CPU seconds that made a run file, kept in it so that a reuse costs the same
 
 
 def _costed_run(sc: Scene, strain: float, path: Path, snapshot_interval: float, transient: float):
-    """:func:`jaxsusp.run`, with the CPU seconds of making the file added to ``_cost`` — measured when the run
-    simulates, read back from the file's attribute when it is reused (a rerun of a finished fit is free, but
-    reports the cost the fit had)."""
+    """:func:`jaxsusp.run` and the CPU seconds of making the file — measured when the run simulates, read back
+    from the file's attribute when it is reused (a rerun of a finished fit is free, but reports the cost the
+    fit had)."""
     import h5py
 
     def steps(f):
@@ -125,8 +124,7 @@ def _costed_run(sc: Scene, strain: float, path: Path, snapshot_interval: float, 
         advanced = steps(f) != steps_before  # a finished file reused: nothing simulated, its cost as recorded
         total = done_before + spent if advanced or done_before == 0.0 else done_before
         f.attrs[_COST_ATTR] = total
-    _cost["cpu_s"] = _cost.get("cpu_s", 0.0) + total
-    return res
+    return res, total
 
 
 def steady_runs(scene: Scene, param: str, theta: float, phis, *, strain: float, transient: float, runs,
@@ -139,13 +137,14 @@ def steady_runs(scene: Scene, param: str, theta: float, phis, *, strain: float, 
         raise ValueError("seeds must name at least one packing seed")
     runs = Path(runs).expanduser()
     runs.mkdir(parents=True, exist_ok=True)
-    eta, err, files = np.zeros((len(seeds), len(phis))), np.zeros((len(seeds), len(phis))), []
+    eta, err, files, cpu = np.zeros((len(seeds), len(phis))), np.zeros((len(seeds), len(phis))), [], 0.0
     for j, phi in enumerate(phis):
         files.append([])
         for i, seed in enumerate(seeds):
             sc = replace(scene, phi=float(phi), seed=seed, **{param: float(theta)})
             path = _run_file(runs, sc, param, theta, phi)
-            res = _costed_run(sc, strain, path, snapshot_interval, transient)
+            res, spent = _costed_run(sc, strain, path, snapshot_interval, transient)
+            cpu += spent
             if res.outcome == "jammed":  # shear-jammed: η_r is infinite there; the fits step back from it
                 eta[i, j] = err[i, j] = math.inf
             elif res.outcome != "done":
@@ -154,7 +153,7 @@ def steady_runs(scene: Scene, param: str, theta: float, phis, *, strain: float, 
                 eta[i, j], err[i, j] = res.eta_r, res.eta_r_err
             files[-1].append(path)
     m, e = _pool(eta, err)
-    return np.asarray(m), np.asarray(e), files, _cost.pop("cpu_s", 0.0)
+    return np.asarray(m), np.asarray(e), files, cpu
 
 
 def reference(scene: Scene, phis, *, strain: float, transient: float, runs, seeds=None) -> Target:

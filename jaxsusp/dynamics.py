@@ -39,9 +39,6 @@ from .resistance import _blocks, pair_modes, resistance_operator, strain_forcing
 from .state import (ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, flag_overflow,  # noqa: F401
                     init_state, refresh, refresh_jitted, stack_records)
 
-# the names these had before jaxsusp.state existed (tangent, ensemble and tests use them)
-_refresh, _refresh_jitted, _flag_overflow = refresh, refresh_jitted, flag_overflow
-
 __all__ = ["ErrorCode", "DynamicsModel", "DynamicsParams", "SimState", "StepRecord", "Evaluation", "evaluate", "make_step", "init_state", "run_chunk", "jitted_step", "stack_records", "ETA0"]
 
 def _tensor(s):
@@ -260,8 +257,8 @@ def make_step(model: DynamicsModel):
     def step(state: SimState, p: DynamicsParams):
         new, rec, stale = advance(state, p)
         # unbatched predicate: the cond stays a real branch
-        new = jax.lax.cond(stale, partial(_refresh, model.spec), lambda s: s, new)
-        return _flag_overflow(new, rec)
+        new = jax.lax.cond(stale, partial(refresh, model.spec), lambda s: s, new)
+        return flag_overflow(new, rec)
 
     return step
 

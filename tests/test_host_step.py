@@ -16,6 +16,7 @@ pytest.importorskip("numba")
 from jaxsusp import Scene, host_step  # noqa: E402
 from jaxsusp import dynamics as dyn  # noqa: E402
 from jaxsusp.engines import run_chunk  # noqa: E402
+from jaxsusp.state import flag_overflow, refresh_jitted  # noqa: E402
 from jaxsusp import neighbours as nb  # noqa: E402
 from jaxsusp.contact import NON_SLIDING, SLIDING  # noqa: E402
 from jaxsusp.model import ForceModel, ForceParams  # noqa: E402
@@ -125,14 +126,14 @@ def test_a_host_chunk_rebuilds_the_list_where_the_jax_chunk_does():
     p = dyn.DynamicsParams(force=ForceParams(), cg_rtol=1e-12, disp_max=5e-3)
     hs, hr = run_chunk(model, st, p, 40)
     adv, _ = _jax_advance(model)
-    refresh = dyn._refresh_jitted(spec)
+    refresh = refresh_jitted(spec)
     js, recs, rebuilt = st, [], []
     for k in range(40):
         js, rec, stale = adv(js, p)
         if bool(stale):
             js = refresh(js)
             rebuilt.append(k)
-        js, rec = dyn._flag_overflow(js, rec)
+        js, rec = flag_overflow(js, rec)
         recs.append(rec)
     jr = dyn.stack_records(recs)
     assert len(rebuilt) >= 2
@@ -148,7 +149,7 @@ def test_a_host_chunk_rebuilds_the_list_where_the_jax_chunk_does():
 
 def test_an_overflowing_list_is_flagged_as_by_the_jax_step():
     """A list built past its capacity: every step's record and the state carry PAIR_OVERFLOW (the runner
-    then grows the list and repeats the chunk), as :func:`jaxsusp.dynamics._flag_overflow` does."""
+    then grows the list and repeats the chunk), as :func:`jaxsusp.state.flag_overflow` does."""
     spec, st = _state(swell=1.0)
     small = replace(spec, capacity=64)
     nl = nb.build(small, st.positions, st.radii, st.box)
