@@ -48,12 +48,21 @@ _LAZY = {
     "SweepResult": (".sweep", "SweepResult"),
     "phi_sweep": (".sweep", "phi_sweep"),
     "sweep": (".sweep", "sweep"),
+    "initial_state": (".runner", "initial_state"),
+    "make_step": (".dynamics", "make_step"),
+    "evaluate": (".dynamics", "evaluate"),
+    "SimState": (".state", "SimState"),
+    "StepRecord": (".state", "StepRecord"),
+    "DynamicsModel": (".state", "DynamicsModel"),
+    "DynamicsParams": (".state", "DynamicsParams"),
+    "pair_physics": (".pair_physics", None),
     "sensitivity": (".tangent", "sensitivity"),
     "Sensitivity": (".tangent", "Sensitivity"),
 }
 
 __all__ = ["sizes", "lees_edwards", "neighbours", "packing", "Box", "Scene", "run", "RunResult", "run_ensemble", "sweep",
-           "phi_sweep", "SweepResult", "sensitivity", "Sensitivity", "x64_enabled", "__version__"]
+           "phi_sweep", "SweepResult", "sensitivity", "Sensitivity", "initial_state", "make_step", "evaluate", "SimState",
+           "StepRecord", "DynamicsModel", "DynamicsParams", "pair_physics", "x64_enabled", "__version__"]
 
 
 def __getattr__(name):

@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from .geometry import PairGeometry
+from .pair_physics import coulomb, spring_stiffness
 from .model import ForceModel, ForceParams
 from .neighbours import NeighbourList
 
@@ -65,8 +66,7 @@ class ContactForces(NamedTuple):
 
 
 def _normal_stiffness(model: ForceModel, params: ForceParams, geom: PairGeometry):
-    a = geom.a_mean
-    return params.kn * (a if model.spring_scaling == "lfdem" else 1.0 / a)
+    return spring_stiffness(params.kn, geom.a_mean, model.spring_scaling == "lfdem")
 
 
 def contact_forces(
@@ -81,14 +81,10 @@ def contact_forces(
     if model.friction:
         k_t = params.kt_ratio * k_n
         s = jnp.where(touching, stretch, 0.0)
-        f_trial = k_t * s
-        limit = params.mu * f_n
         # on the cone within a few ulps counts as sliding: a stretch rescaled onto the cone by the
         # previous evaluation stays SLIDING when re-evaluated (snapshot, restart, dt = 0 step)
-        at_cone = (jnp.abs(f_trial) >= limit * (1.0 - CONE_RTOL_ULPS * jnp.finfo(f_n.dtype).eps)) & (limit > 0)
-        slides = touching & ((jnp.abs(f_trial) > limit) | at_cone)
-        f_t = jnp.where(slides, jnp.sign(f_trial) * limit, f_trial)
-        s = jnp.where(slides, f_t / jnp.where(k_t > 0, k_t, 1.0), s)
+        f_t, s, slides = coulomb(s, k_t, params.mu * f_n, CONE_RTOL_ULPS * jnp.finfo(f_n.dtype).eps)
+        slides = touching & slides
         state = jnp.where(touching, jnp.where(slides, SLIDING, NON_SLIDING), NO_CONTACT)
     else:
         f_t, s = zero, zero

@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from . import neighbours as nb
+from . import pair_physics as _pp
 from .contact import advance_stretch, contact_forces, pair_virial
 from .geometry import pair_geometry
 from .lees_edwards import wrap
@@ -177,14 +178,13 @@ def _make_advance(model: DynamicsModel):
         u2 = jnp.max(jnp.sum(u[:, :2] ** 2, axis=-1))
         umax = jnp.sqrt(jnp.where(u2 > 0, u2, 1.0)) * (u2 > 0)
         vmax = jnp.maximum(umax, jnp.max(jnp.where(touching, slip_rate, 0.0)))
-        dt = jnp.minimum(p.disp_max / jnp.maximum(vmax, 1e-300), p.disp_max / jnp.maximum(jnp.abs(gdot), 1e-300))
-        dt = jnp.minimum(dt, p.dt_max)
+        dt = _pp.step_length(vmax, gdot, p.disp_max, p.dt_max)
         if fm.contacts:
             modes = pair_modes(fm, fp, geom)
             coef = pair_coefficients(geom.a_i, geom.a_j)
-            zeta = coef.XA[:, 0] * modes.m_x + jnp.minimum(geom.a_i, geom.a_j)
-            stiff = fp.kn * (geom.a_mean if fm.spring_scaling == "lfdem" else 1.0 / geom.a_mean)
-            relax = jnp.min(jnp.where(touching, zeta / stiff, jnp.inf))
+            stiff = _pp.spring_stiffness(fp.kn, geom.a_mean, fm.spring_scaling == "lfdem")
+            tau = _pp.relaxation_time(coef.XA[:, 0], modes.m_x, geom.a_i, geom.a_j, stiff)
+            relax = jnp.min(jnp.where(touching, tau, jnp.inf))
             dt = jnp.where(p.spring_dt > 0, jnp.minimum(dt, p.spring_dt * relax), dt)
         # --- advance
         x = state.positions
@@ -197,7 +197,7 @@ def _make_advance(model: DynamicsModel):
             stretch = advance_stretch(cf.stretch, geom, u_rot, gdot * geom.dy, dt)
         stale = nb.needs_rebuild(spec, state.nlist, x_new, new_box)
         # --- diagnostics
-        overlap = jnp.where(touching, (geom.a_i + geom.a_j - geom.r) / jnp.minimum(geom.a_i, geom.a_j), 0.0)
+        overlap = jnp.where(touching, _pp.relative_overlap(geom.a_i, geom.a_j, geom.r), 0.0)
         max_ov = jnp.max(overlap)
         err = state.errors
         err = err | jnp.where(info1.converged & info0.converged, jnp.uint32(0), jnp.uint32(ErrorCode.CG_NOT_CONVERGED))

@@ -19,12 +19,13 @@ three preconditioners of the host CG. Not covered: derivatives (use the JAX engi
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import host_solver
+from . import _numba_physics, host_solver, pair_physics
 from .contact import CONE_RTOL_ULPS
 from .host_solver import CLUSTER_SIZE
 from .state import ETA0, ErrorCode, StepRecord, refresh_jitted
@@ -43,17 +44,62 @@ _NONFINITE_BIT = int(ErrorCode.NONFINITE)
 _OVERLAP_BIT = int(ErrorCode.OVERLAP_TOO_LARGE)
 
 
-def _flags(model):
-    """The static switches as integers (numba specialises nothing on them: branches are cheap)."""
+class HostFlags(NamedTuple):
+    """The static switches of a model as the host kernel reads them (numba specialises nothing on them:
+    branches are cheap). Built by :func:`_flags` from the model."""
+
+    lubrication: int  # 2 tangential, 1 normal, 0 none
+    contacts: bool
+    friction: bool
+    repulsion: bool
+    relaxation: bool  # contact_damping == "relaxation"
+    lfdem_spring: bool  # spring_scaling == "lfdem"
+    lfdem_repulsion: bool  # repulsion_convention == "lfdem"
+    yh_stresslet: bool  # rotational_stresslet == "YH"
+    stress_control: bool
+    einstein: bool
+    cluster_size: int  # the preconditioner's block size (host_solver.CLUSTER_SIZE)
+    cg_maxiter: int
+
+
+class HostParams(NamedTuple):
+    """The dynamic parameters of a step, by name (:class:`~jaxsusp.state.DynamicsParams` and its
+    :class:`~jaxsusp.model.ForceParams`, plus the neighbour spec's cut-off and skin)."""
+
+    sigma: float
+    shear_rate: float
+    disp_max: float
+    spring_dt: float
+    overlap_max: float
+    cg_rtol: float
+    dt_max: float
+    delta: float
+    h_cut: float
+    kn: float
+    kt_ratio: float
+    mu: float
+    tau_n: float
+    F0: float
+    lam: float
+    a_ref: float
+    r_cut_max: float
+    skin: float
+
+
+def _flags(model) -> HostFlags:
     fm = model.force
-    return np.array([
-        {"tangential": 2, "normal": 1, "none": 0}[fm.lubrication],
-        int(fm.contacts), int(fm.friction), int(fm.repulsion),
-        int(fm.contact_damping == "relaxation"), int(fm.spring_scaling == "lfdem"),
-        int(fm.repulsion_convention == "lfdem"), int(fm.rotational_stresslet == "YH"),
-        int(model.control == "stress"), int(model.einstein), _CLUSTER_SIZE[model.preconditioner],
-        int(model.cg_maxiter),
-    ], np.int64)
+    return HostFlags(
+        {"tangential": 2, "normal": 1, "none": 0}[fm.lubrication], bool(fm.contacts), bool(fm.friction),
+        bool(fm.repulsion), fm.contact_damping == "relaxation", fm.spring_scaling == "lfdem",
+        fm.repulsion_convention == "lfdem", fm.rotational_stresslet == "YH", model.control == "stress",
+        bool(model.einstein), int(_CLUSTER_SIZE[model.preconditioner]), int(model.cg_maxiter))
+
+
+def _params(model, p) -> HostParams:
+    fp = p.force
+    return HostParams(*(float(v) for v in (
+        p.sigma, p.shear_rate, p.disp_max, p.spring_dt, p.overlap_max, p.cg_rtol, p.dt_max, fp.delta, fp.h_cut,
+        fp.kn, fp.kt_ratio, fp.mu, fp.tau_n, fp.F0, fp.lam, fp.a_ref, model.spec.r_cut_max, model.spec.skin)))
 
 
 try:
@@ -70,113 +116,41 @@ njit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
 @njit
-def g(b, o):
-    """Leading coefficients g(β) (:func:`jaxsusp.lubrication._g`) in the order XA11, YA11, YB11, YC11,
-    YC12, XG11, YG11, YH11, YH12, XM11, XM12, YM11, YM12."""
-    q = 1.0 + b
-    q2 = q * q
-    q3 = q2 * q
-    o[0] = 2 * b * b / q3
-    o[1] = (4 / 15) * b * (2 + b + 2 * b * b) / q3
-    o[2] = -(1 / 5) * b * (4 + b) / q2
-    o[3] = (2 / 5) * b / q
-    o[4] = (4 / 5) * b * b / (q2 * q2)
-    o[5] = 3 * b * b / q3
-    o[6] = (1 / 10) * b * (4 - b + 7 * b * b) / q3
-    o[7] = (1 / 10) * b * (2 - b) / q2
-    o[8] = (1 / 20) * b * b * (1 + 7 * b) / q2
-    o[9] = (6 / 5) * b * b / q3
-    o[10] = (6 / 5) * b * b * b / q3
-    o[11] = (6 / 25) * b * (1 - b + 4 * b * b) / q3
-    o[12] = (3 / 50) * b * b * (7 - 10 * b + 7 * b * b) / q3
-
-@njit
-def coefficients(ai, aj, gi, gj, c):
-    """Pair scalars (:func:`jaxsusp.lubrication.pair_coefficients`) into c (9, 4): rows XA, YA, YB, YC,
-    XG, YG, YH, XM, YM; columns 11, 12, 21, 22."""
-    g(aj / ai, gi)
-    g(ai / aj, gj)
-    ai2, aj2 = ai * ai, aj * aj
-    ai3, aj3 = ai2 * ai, aj2 * aj
-    xa = ai * gi[0]
-    c[0, 0], c[0, 1], c[0, 2], c[0, 3] = xa, -xa, -xa, aj * gj[0]
-    ya = ai * gi[1]
-    c[1, 0], c[1, 1], c[1, 2], c[1, 3] = ya, -ya, -ya, aj * gj[1]
-    ybi, ybj = (2 / 3) * ai2 * gi[2], (2 / 3) * aj2 * gj[2]
-    c[2, 0], c[2, 1], c[2, 2], c[2, 3] = ybi, -ybi, ybj, -ybj
-    s = ai + aj
-    yc12 = s * s * s / 6 * gi[4]
-    c[3, 0], c[3, 1], c[3, 2], c[3, 3] = (4 / 3) * ai3 * gi[3], yc12, yc12, (4 / 3) * aj3 * gj[3]
-    xgi, xgj = (2 / 3) * ai2 * gi[5], (2 / 3) * aj2 * gj[5]
-    c[4, 0], c[4, 1], c[4, 2], c[4, 3] = xgi, -xgi, xgj, -xgj
-    ygi, ygj = (2 / 3) * ai2 * gi[6], (2 / 3) * aj2 * gj[6]
-    c[5, 0], c[5, 1], c[5, 2], c[5, 3] = ygi, -ygi, ygj, -ygj
-    c[6, 0], c[6, 1] = (4 / 3) * ai3 * gi[7], (4 / 3) * ai3 * gi[8]
-    c[6, 2], c[6, 3] = (4 / 3) * aj3 * gj[8], (4 / 3) * aj3 * gj[7]
-    xm12 = (10 / 9) * ai3 * gi[10]
-    c[7, 0], c[7, 1], c[7, 2], c[7, 3] = (10 / 9) * ai3 * gi[9], xm12, xm12, (10 / 9) * aj3 * gj[9]
-    ym12 = (10 / 9) * ai3 * gi[12]
-    c[8, 0], c[8, 1], c[8, 2], c[8, 3] = (10 / 9) * ai3 * gi[11], ym12, ym12, (10 / 9) * aj3 * gj[11]
-
-@njit
 def slot_coefficients(radii, pi_, pj_, coef):
-    """The pair scalars of every listed slot (they depend on the two radii only: computed when the list is
-    built, not every step); padded slots (index ≥ N) are left at zero."""
+    """The pair scalars (:func:`jaxsusp.pair_physics.pair_scalars`, rows XA, YA, YB, YC, XG, YG, YH, XM, YM;
+    columns 11, 12, 21, 22) of every listed slot into coef (P, 9, 4): they depend on the two radii only, so
+    they are computed when the list is built, not every step; padded slots (index ≥ N) are left at zero."""
     n = radii.shape[0]
-    gi = np.empty(13)
-    gj = np.empty(13)
     for p in range(pi_.shape[0]):
-        for r in range(9):
-            for q in range(4):
-                coef[p, r, q] = 0.0
         if pi_[p] < n:
-            coefficients(radii[pi_[p]], radii[pj_[p]], gi, gj, coef[p])
+            rows = pair_physics.pair_scalars(radii[pi_[p]], radii[pj_[p]])
+            for r in range(9):
+                row = rows[r]
+                for q in range(4):
+                    coef[p, r, q] = row[q]
+        else:
+            for r in range(9):
+                for q in range(4):
+                    coef[p, r, q] = 0.0
 
 
 @njit
 def block(c, mx, my, nx, ny, tangential, k):
-    """The 6 × 6 pair block K_p (:func:`jaxsusp.resistance._blocks`) into k."""
-    tx, ty = -ny, nx
-    for al in range(2):
-        for be in range(2):
-            q = 2 * al + be
-            x = c[0, q] * mx
-            y = c[1, q] * my if tangential else 0.0
-            r, s = 3 * al, 3 * be
-            k[r, s] = x * nx * nx + y * tx * tx
-            k[r, s + 1] = x * nx * ny + y * tx * ty
-            k[r + 1, s] = x * ny * nx + y * ty * tx
-            k[r + 1, s + 1] = x * ny * ny + y * ty * ty
-    if tangential:
-        b11, b12, b21, b22 = c[2, 0] * my, c[2, 1] * my, c[2, 2] * my, c[2, 3] * my
-        c11, c12, c21, c22 = c[3, 0] * my, c[3, 1] * my, c[3, 2] * my, c[3, 3] * my
-    else:
-        b11 = b12 = b21 = b22 = c11 = c12 = c21 = c22 = 0.0
-    k[0, 2], k[1, 2], k[0, 5], k[1, 5] = -b11 * tx, -b11 * ty, -b21 * tx, -b21 * ty
-    k[2, 0], k[2, 1], k[2, 2], k[2, 3], k[2, 4], k[2, 5] = -b11 * tx, -b11 * ty, c11, -b12 * tx, -b12 * ty, c12
-    k[3, 2], k[4, 2], k[3, 5], k[4, 5] = -b12 * tx, -b12 * ty, -b22 * tx, -b22 * ty
-    k[5, 0], k[5, 1], k[5, 2], k[5, 3], k[5, 4], k[5, 5] = -b21 * tx, -b21 * ty, c21, -b22 * tx, -b22 * ty, c22
+    """The 6 × 6 pair block K_p (:func:`jaxsusp.pair_physics.pair_block`) into k."""
+    rows = pair_physics.pair_block(c[0], c[1], c[2], c[3], mx, my, nx, ny, tangential)
+    for r in range(6):
+        row = rows[r]
+        for q in range(6):
+            k[r, q] = row[q]
+
 
 @njit
 def stresslet(c, cx, cy, yr_row, nx, ny, ui, uj, s):
-    """s += −R_SU·U' of one lubricating pair, both particles (:func:`velocity_stresslets`)."""
-    tx, ty = -ny, nx
-    xga, xgb = (c[4, 0] + c[4, 2]) * cx, (c[4, 1] + c[4, 3]) * cx
-    yga, ygb = (c[5, 0] + c[5, 2]) * cy, (c[5, 1] + c[5, 3]) * cy
-    yra, yrb = (c[yr_row, 0] + c[yr_row, 2]) * cy, (c[yr_row, 1] + c[yr_row, 3]) * cy
-    nui = nx * ui[0] + ny * ui[1]
-    nuj = nx * uj[0] + ny * uj[1]
-    xs = xga * nui + xgb * nuj
-    rs = yra * ui[2] + yrb * uj[2]
-    third = 1.0 / 3.0
-    # tshape(v) = n v + v n − 2 nn (n·v): (xx, xy, yy)
-    s[0] -= xs * (nx * nx - third) + yga * (2 * nx * ui[0] - 2 * nx * nx * nui) \
-        + ygb * (2 * nx * uj[0] - 2 * nx * nx * nuj) + rs * 2 * nx * tx
-    s[1] -= xs * nx * ny + yga * (nx * ui[1] + ny * ui[0] - 2 * nx * ny * nui) \
-        + ygb * (nx * uj[1] + ny * uj[0] - 2 * nx * ny * nuj) + rs * (nx * ty + ny * tx)
-    s[2] -= xs * (ny * ny - third) + yga * (2 * ny * ui[1] - 2 * ny * ny * nui) \
-        + ygb * (2 * ny * uj[1] - 2 * ny * ny * nuj) + rs * 2 * ny * ty
-    s[3] -= -xs * third
+    """s += −R_SU·U' of one lubricating pair, both particles (:func:`jaxsusp.pair_physics.velocity_stresslet`)."""
+    si, sj = pair_physics.velocity_stresslet(c[4], c[5], c[yr_row], cx, cy, nx, ny, ui, uj)
+    for q in range(4):
+        s[q] += si[q] + sj[q]
+
 
 @njit
 def virial(rx, ry, fx, fy, s):
@@ -197,19 +171,22 @@ def minimum_image(dx, dy, lx, ly, offset):
 @njit
 def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref, ref_strain, u1, u0, errors,
                    blocks, new_x, new_ang, new_stretch, out, state_out):
-    """One step without the neighbour refresh. ``prm``: sigma, shear_rate, disp_max, spring_dt, overlap_max,
-    cg_rtol, dt_max, delta, h_cut, kn, kt_ratio, mu, tau_n, F0, lam, a_ref, r_cut_max, skin; ``box``: lx,
+    """One step without the neighbour refresh. ``flags``: :class:`HostFlags`; ``prm``: :class:`HostParams`;
+    ``box``: lx,
     ly, strain, time. Writes the new positions, angles, stretches, warm starts (u1, u0 in place), the
     contact states and ``out``: dt, γ̇, σ_xy, σ_hydro_xy, σ_contact_xy, σ_repulsion_xy, σ_GU_xy, N1, N2,
     η_r, contacts, sliding, non-sliding, max overlap, CG iterations, errors, stale."""
-    lub_kind, contacts, friction, repulsion = flags[0], flags[1], flags[2], flags[3]
-    relaxation, lfdem_spring, lfdem_rep, yh = flags[4], flags[5], flags[6], flags[7]
-    stress_control, einstein, kmax, maxiter = flags[8], flags[9], flags[10], flags[11]
+    lub_kind, contacts, friction, repulsion = flags.lubrication, flags.contacts, flags.friction, flags.repulsion
+    relaxation, lfdem_spring, lfdem_rep, yh = flags.relaxation, flags.lfdem_spring, flags.lfdem_repulsion, \
+        flags.yh_stresslet
+    stress_control, einstein, kmax, maxiter = flags.stress_control, flags.einstein, flags.cluster_size, \
+        flags.cg_maxiter
     tangential = lub_kind == 2
-    (sigma, rate, disp_max, spring_dt, overlap_max, rtol, dt_max, delta, h_cut, kn, kt_ratio, mu, tau_n,
-     f0, lam, a_ref, r_cut_max, skin) = (prm[0], prm[1], prm[2], prm[3], prm[4], prm[5], prm[6], prm[7],
-                                          prm[8], prm[9], prm[10], prm[11], prm[12], prm[13], prm[14],
-                                          prm[15], prm[16], prm[17])
+    sigma, rate, disp_max, spring_dt, overlap_max = prm.sigma, prm.shear_rate, prm.disp_max, prm.spring_dt, \
+        prm.overlap_max
+    rtol, dt_max, delta, h_cut, kn, kt_ratio, mu = prm.cg_rtol, prm.dt_max, prm.delta, prm.h_cut, prm.kn, \
+        prm.kt_ratio, prm.mu
+    tau_n, f0, lam, a_ref, r_cut_max, skin = prm.tau_n, prm.F0, prm.lam, prm.a_ref, prm.r_cut_max, prm.skin
     lx, ly, strain = box[0], box[1], box[2]
     n = x.shape[0]
     npair = pi_.shape[0]
@@ -239,8 +216,6 @@ def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref,
     s_strain = np.zeros(4)
     s_contact = np.zeros(4)
     s_rep = np.zeros(4)
-    log_delta = -math.log(delta)
-    third = 1.0 / 3.0
     n_contacts = 0
     n_sl = 0
     n_ns = 0
@@ -277,15 +252,14 @@ def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref,
             lub = h > 0 and h < h_cut
         else:
             lub = h < h_cut
-        hp = max(h, 0.0) + delta
-        cx = 1.0 / hp if lub else 0.0
-        cy = (-math.log(hp) if hp < 1.0 else 0.0) if (lub and tangential) else 0.0
+        c_x, c_y = pair_physics.gap_multipliers(h, delta)
+        cx = c_x if lub else 0.0
+        cy = c_y if (lub and tangential) else 0.0
         mx, my = cx, cy
         in_contact = contacts and h <= 0
         if in_contact:
-            stiff = kn * (am if lfdem_spring else 1.0 / am)
-            mx = 4.0 * tau_n * stiff / am if relaxation else 1.0 / delta
-            my = log_delta if tangential else 0.0
+            stiff = pair_physics.spring_stiffness(kn, am, lfdem_spring)
+            mx, my = pair_physics.dashpot_multipliers(stiff, am, tau_n, delta, relaxation, tangential)
         dash[p] = in_contact
         lubp[p] = lub
         cxs[p], cys[p] = cx, cy
@@ -293,51 +267,33 @@ def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref,
         block(c, mx, my, nx, ny, tangential, kd)
         # strain forcing and strain stresslets of lubricating pairs (cx = cy = 0 elsewhere)
         if lub:
-            nen = nx * ny
-            enx, eny = 0.5 * ny, 0.5 * nx
-            tgx, tgy = enx - nen * nx, eny - nen * ny
-            tshape = 0.5 * (nx * nx - ny * ny)
-            xga, xgb = (c[4, 0] + c[4, 2]) * cx, (c[4, 1] + c[4, 3]) * cx
-            yga, ygb = (c[5, 0] + c[5, 2]) * cy, (c[5, 1] + c[5, 3]) * cy
-            b1[i, 0] += xga * nen * nx + 2 * yga * tgx
-            b1[i, 1] += xga * nen * ny + 2 * yga * tgy
-            b1[i, 2] += 2 * (c[6, 0] + c[6, 2]) * cy * tshape
-            b1[j, 0] += xgb * nen * nx + 2 * ygb * tgx
-            b1[j, 1] += xgb * nen * ny + 2 * ygb * tgy
-            b1[j, 2] += 2 * (c[6, 1] + c[6, 3]) * cy * tshape
-            xm = (c[7, 0] + c[7, 1] + c[7, 2] + c[7, 3]) * cx
-            ym = (c[8, 0] + c[8, 1] + c[8, 2] + c[8, 3]) * cy
-            sx = 1.5 * nen
-            s_strain[0] += xm * sx * (nx * nx - third) + ym * (2 * nx * enx - 2 * nx * nx * nen)
-            s_strain[1] += xm * sx * nx * ny + ym * (nx * eny + ny * enx - 2 * nx * ny * nen)
-            s_strain[2] += xm * sx * (ny * ny - third) + ym * (2 * ny * eny - 2 * ny * ny * nen)
-            s_strain[3] += xm * sx * (-third)
+            f = pair_physics.strain_forcing(c[4], c[5], c[6], cx, cy, nx, ny)
+            b1[i, 0] += f[0]
+            b1[i, 1] += f[1]
+            b1[i, 2] += f[2]
+            b1[j, 0] += f[3]
+            b1[j, 1] += f[4]
+            b1[j, 2] += f[5]
+            si, sj = pair_physics.strain_stresslet(c[7], c[8], cx, cy, nx, ny)
+            for q in range(4):
+                s_strain[q] += si[q] + sj[q]
         if in_contact:  # −K_dash · u∞ (affine relative motion dy e_x, Ω∞ = −1/2)
             for r in range(3):
                 b1[i, r] -= kd[r, 2] * (-0.5) + kd[r, 3] * dy + kd[r, 5] * (-0.5)
                 b1[j, r] -= kd[r + 3, 2] * (-0.5) + kd[r + 3, 3] * dy + kd[r + 3, 5] * (-0.5)
         if h < 0:  # overlapping: counted and measured whatever the model (as the JAX step)
             n_contacts += 1
-            max_ov = max(max_ov, (ai + aj - rr) / min(ai, aj))
+            max_ov = max(max_ov, pair_physics.relative_overlap(ai, aj, rr))
         if contacts and h < 0:
             ov = ai + aj - rr
-            kn_p = kn * (am if lfdem_spring else 1.0 / am)
+            kn_p = pair_physics.spring_stiffness(kn, am, lfdem_spring)
             f_n = kn_p * ov
             f_t = 0.0
             s = 0.0
             st = 1
             if friction:
-                k_t = kt_ratio * kn_p
-                s = stretch[p]
-                f_trial = k_t * s
-                limit = mu * f_n
-                at_cone = abs(f_trial) >= limit * (1.0 - _CONE_RTOL_ULPS * _EPS) and limit > 0
-                slides = abs(f_trial) > limit or at_cone
-                if slides:
-                    f_t = (1.0 if f_trial > 0 else (-1.0 if f_trial < 0 else 0.0)) * limit
-                    s = f_t / (k_t if k_t > 0 else 1.0)
-                else:
-                    f_t = f_trial
+                f_t, s, slides = pair_physics.coulomb(stretch[p], kt_ratio * kn_p, mu * f_n,
+                                                      _CONE_RTOL_ULPS * _EPS)
                 st = 1 if slides else 2
             state_out[p] = st
             if st == 1:
@@ -354,13 +310,7 @@ def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref,
             b0[j, 2] += aj * f_t
             virial(rr * nx, rr * ny, fx, fy, s_contact)
         if repulsion and h < h_cut:
-            if lfdem_rep:
-                amp = f0 * ai * aj / (ai + aj)
-                arg = (rr - ai - aj) / lam
-            else:
-                amp = 2.0 * f0 * ai * aj / (a_ref * (ai + aj))
-                arg = h / lam
-            mag = amp * math.exp(-max(arg, 0.0))
+            mag = pair_physics.repulsion_magnitude(f0, lam, a_ref, ai, aj, rr, h, lfdem_rep)
             fx, fy = mag * nx, mag * ny
             b0[i, 0] -= fx
             b0[i, 1] -= fy
@@ -449,11 +399,10 @@ def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref,
         if not contacts:
             continue
         am = 0.5 * (ai + aj)
-        stiff = kn * (am if lfdem_spring else 1.0 / am)
-        mx = 4.0 * tau_n * stiff / am if relaxation else 1.0 / delta
-        relax = min(relax, (coef[p, 0, 0] * mx + min(ai, aj)) / stiff)
-    dt = min(disp_max / max(vmax, 1e-300), disp_max / max(abs(gdot), 1e-300))
-    dt = min(dt, dt_max)
+        stiff = pair_physics.spring_stiffness(kn, am, lfdem_spring)
+        mx, _ = pair_physics.dashpot_multipliers(stiff, am, tau_n, delta, relaxation, tangential)
+        relax = min(relax, pair_physics.relaxation_time(coef[p, 0, 0], mx, ai, aj, stiff))
+    dt = pair_physics.step_length(vmax, gdot, disp_max, dt_max)
     if contacts and spring_dt > 0:
         dt = min(dt, spring_dt * relax)
     # --- advance (forward Euler), wrap into the new box
@@ -509,6 +458,10 @@ def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref,
 
 
 
+# numba's cache follows this file only: recompile when pair_physics, _numba_physics or host_solver changed
+_numba_physics.flush_if_stale([slot_coefficients, block, stresslet, virial, minimum_image, advance_kernel],
+                              "host_step", host_solver)
+
 _FIELDS = ("dt", "shear_rate", "sigma_xy", "sigma_hydro_xy", "sigma_contact_xy", "sigma_repulsion_xy",
            "sigma_gu_xy", "n1", "n2", "eta_r", "n_contacts", "n_sliding", "n_nonsliding", "max_overlap",
            "cg_iterations", "errors")
@@ -519,13 +472,6 @@ def _check(model, state):
         raise ValueError(f"host_step needs a model with engine='host', got {model.engine!r}")
     if np.asarray(state.positions).dtype != np.float64:
         raise ValueError("engine='host' runs in float64 only (precision='float64')")
-
-
-def _params_vector(model, p):
-    fp = p.force
-    return np.array([p.sigma, p.shear_rate, p.disp_max, p.spring_dt, p.overlap_max, p.cg_rtol, p.dt_max,
-                     fp.delta, fp.h_cut, fp.kn, fp.kt_ratio, fp.mu, fp.tau_n, fp.F0, fp.lam, fp.a_ref,
-                     model.spec.r_cut_max, model.spec.skin], np.float64)
 
 
 class _HostState:
@@ -603,7 +549,7 @@ def advance(model, state, params):
     _check(model, state)
     hs = _HostState(state)
     out = np.zeros(17)
-    strain0, time0, stale = _one(_flags(model), _params_vector(model, params), hs, out)
+    strain0, time0, stale = _one(_flags(model), _params(model, params), hs, out)
     types_ = _record_types(model, state, params)
     vals = dict(zip(_FIELDS, out[:16]))
     rec = StepRecord(strain=strain0, time=time0, **vals)
@@ -618,7 +564,7 @@ def run_chunk(model, state, params, n_steps: int):
 
     _check(model, state)
     flags = _flags(model)
-    prm = _params_vector(model, params)
+    prm = _params(model, params)
     hs = _HostState(state)
     n_steps = int(n_steps)
     rows = np.zeros((n_steps, 18))

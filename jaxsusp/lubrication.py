@@ -26,6 +26,9 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from . import pair_physics as _pp
+from .pair_physics import leading_g, pair_scalars
+
 __all__ = [
     "COEFFICIENT_NAMES",
     "leading_coefficients",
@@ -40,23 +43,12 @@ COEFFICIENT_NAMES = (
 )  # fmt: skip
 
 
+_G_ORDER = ("XA11", "YA11", "YB11", "YC11", "YC12", "XG11", "YG11", "YH11", "YH12", "XM11", "XM12",
+            "YM11", "YM12")  # the order of pair_physics.leading_g
+
+
 def _g(beta):
-    b = beta
-    return {
-        "XA11": 2 * b**2 / (1 + b) ** 3,
-        "YA11": (4 / 15) * b * (2 + b + 2 * b**2) / (1 + b) ** 3,
-        "YB11": -(1 / 5) * b * (4 + b) / (1 + b) ** 2,
-        "YC11": (2 / 5) * b / (1 + b),
-        "YC12": (4 / 5) * b**2 / (1 + b) ** 4,
-        "XG11": 3 * b**2 / (1 + b) ** 3,
-        "YG11": (1 / 10) * b * (4 - b + 7 * b**2) / (1 + b) ** 3,
-        "YH11": (1 / 10) * b * (2 - b) / (1 + b) ** 2,
-        "YH12": (1 / 20) * b**2 * (1 + 7 * b) / (1 + b) ** 2,
-        "XM11": (6 / 5) * b**2 / (1 + b) ** 3,
-        "XM12": (6 / 5) * b**3 / (1 + b) ** 3,
-        "YM11": (6 / 25) * b * (1 - b + 4 * b**2) / (1 + b) ** 3,
-        "YM12": (3 / 50) * b**2 * (7 - 10 * b + 7 * b**2) / (1 + b) ** 3,
-    }
+    return dict(zip(_G_ORDER, leading_g(beta)))
 
 
 def leading_coefficients(beta) -> dict[str, object]:
@@ -100,44 +92,11 @@ def pair_coefficients(a_i, a_j) -> PairCoefficients:
 
     Dimensional forms (LF-DEM's, docs/conventions.md): A: a_i g; B, G: (2/3)a_i² g;
     C, H: (4/3)a_i³ g (YC12: (a_i+a_j)³/6 g); M: (10/9)a_i³ g. "22" and "21"
-    terms follow from β → 1/β and the J&O symmetry rules.
+    terms follow from β → 1/β and the J&O symmetry rules. The formulas are
+    :func:`jaxsusp.pair_physics.pair_scalars` (shared with the host engine).
     """
-    a_i = jnp.asarray(a_i)
-    a_j = jnp.asarray(a_j)
-    b = a_j / a_i
-    gi = _g(b)
-    gj = _g(1.0 / b)
-    s = jnp.stack
-    xa = a_i * gi["XA11"]
-    ya = a_i * gi["YA11"]
-    yb_i = (2 / 3) * a_i**2 * gi["YB11"]
-    yb_j = (2 / 3) * a_j**2 * gj["YB11"]
-    yc12 = (a_i + a_j) ** 3 / 6 * gi["YC12"]
-    xg_i = (2 / 3) * a_i**2 * gi["XG11"]
-    xg_j = (2 / 3) * a_j**2 * gj["XG11"]
-    yg_i = (2 / 3) * a_i**2 * gi["YG11"]
-    yg_j = (2 / 3) * a_j**2 * gj["YG11"]
-    xm12 = (10 / 9) * a_i**3 * gi["XM12"]
-    ym12 = (10 / 9) * a_i**3 * gi["YM12"]
-    return PairCoefficients(
-        XA=s([xa, -xa, -xa, a_j * gj["XA11"]], axis=-1),
-        YA=s([ya, -ya, -ya, a_j * gj["YA11"]], axis=-1),
-        YB=s([yb_i, -yb_i, yb_j, -yb_j], axis=-1),
-        YC=s([(4 / 3) * a_i**3 * gi["YC11"], yc12, yc12, (4 / 3) * a_j**3 * gj["YC11"]], axis=-1),
-        XG=s([xg_i, -xg_i, xg_j, -xg_j], axis=-1),
-        YG=s([yg_i, -yg_i, yg_j, -yg_j], axis=-1),
-        YH=s(
-            [
-                (4 / 3) * a_i**3 * gi["YH11"],
-                (4 / 3) * a_i**3 * gi["YH12"],
-                (4 / 3) * a_j**3 * gj["YH12"],
-                (4 / 3) * a_j**3 * gj["YH11"],
-            ],
-            axis=-1,
-        ),
-        XM=s([(10 / 9) * a_i**3 * gi["XM11"], xm12, xm12, (10 / 9) * a_j**3 * gj["XM11"]], axis=-1),
-        YM=s([(10 / 9) * a_i**3 * gi["YM11"], ym12, ym12, (10 / 9) * a_j**3 * gj["YM11"]], axis=-1),
-    )
+    rows = pair_scalars(jnp.asarray(a_i), jnp.asarray(a_j))
+    return PairCoefficients(*(jnp.stack(r, axis=-1) for r in rows))
 
 
 def gap_multipliers(h, delta):
@@ -145,8 +104,6 @@ def gap_multipliers(h, delta):
 
     c_X = 1/(h + δ), c_Y = log(1/(h + δ)) where 1/(h + δ) > 1, else 0. For
     overlapping pairs (h < 0) the value at h = 0 is used (1/δ, log(1/δ)).
+    (:func:`jaxsusp.pair_physics.gap_multipliers`, shared with the host engine.)
     """
-    hp = jnp.maximum(h, 0.0) + delta
-    c_x = 1.0 / hp
-    c_y = jnp.where(hp < 1.0, -jnp.log(hp), 0.0)
-    return c_x, c_y
+    return _pp.gap_multipliers(h, delta)

@@ -16,6 +16,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from . import pair_physics as _pp
 from .geometry import PairGeometry
 from .model import ForceModel, ForceParams
 
@@ -30,15 +31,10 @@ class RepulsiveForces(NamedTuple):
 
 def repulsion_magnitude(model: ForceModel, params: ForceParams, geom: PairGeometry):
     """|F_R| per pair slot (0 outside the cutoff and in padded slots)."""
-    a_i, a_j = geom.a_i, geom.a_j
-    if model.repulsion_convention == "lfdem":
-        amp = params.F0 * a_i * a_j / (a_i + a_j)
-        arg = (geom.r - a_i - a_j) / params.lam
-    else:
-        amp = 2.0 * params.F0 * a_i * a_j / (params.a_ref * (a_i + a_j))
-        arg = geom.h / params.lam
+    mag = _pp.repulsion_magnitude(params.F0, params.lam, params.a_ref, geom.a_i, geom.a_j, geom.r, geom.h,
+                                  model.repulsion_convention == "lfdem")
     active = geom.valid & (geom.h < params.h_cut)
-    return jnp.where(active, amp * jnp.exp(-jnp.maximum(arg, 0.0)), 0.0)
+    return jnp.where(active, mag, 0.0)
 
 
 def repulsive_forces(model: ForceModel, params: ForceParams, geom: PairGeometry, n_particles: int) -> RepulsiveForces:

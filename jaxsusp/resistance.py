@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import pair_physics as _pp
 from .geometry import PairGeometry
 from .lubrication import PairCoefficients, gap_multipliers, pair_coefficients
 from .model import ForceModel, ForceParams
@@ -45,8 +46,6 @@ __all__ = [
     "drag_diagonal",
 ]
 
-# index order of the 4-component coefficient arrays
-_11, _12, _21, _22 = 0, 1, 2, 3
 
 
 class PairModes(NamedTuple):
@@ -66,15 +65,13 @@ class PairModes(NamedTuple):
     cy: jax.Array
 
 
-def _spring_length(model: ForceModel, a_mean):
-    return a_mean if model.spring_scaling == "lfdem" else 1.0 / a_mean
-
-
 def pair_modes(model: ForceModel, params: ForceParams, geom: PairGeometry) -> PairModes:
-    """Which pairs lubricate / carry dashpots, and with which multipliers."""
+    """Which pairs lubricate / carry dashpots, and with which multipliers
+    (:mod:`jaxsusp.pair_physics`' gap and dashpot multipliers)."""
     h = geom.h
     zero = jnp.zeros_like(h)
     in_contact = geom.valid & (h <= 0)
+    tangential = model.lubrication == "tangential"
     if model.lubrication == "none":
         lub = jnp.zeros_like(geom.valid)
     elif model.contacts:
@@ -83,58 +80,29 @@ def pair_modes(model: ForceModel, params: ForceParams, geom: PairGeometry) -> Pa
         lub = geom.valid & (h < params.h_cut)
     c_x, c_y = gap_multipliers(h, params.delta)
     cx = jnp.where(lub, c_x, zero)
-    cy = jnp.where(lub, c_y, zero) if model.lubrication == "tangential" else zero
+    cy = jnp.where(lub, c_y, zero) if tangential else zero
     m_x, m_y = cx, cy
     dash = jnp.zeros_like(geom.valid)
     if model.contacts:
         dash = in_contact
-        if model.contact_damping == "relaxation":
-            stiff = params.kn * _spring_length(model, geom.a_mean)
-            mx_d = 4.0 * params.tau_n * stiff / geom.a_mean
-        else:
-            mx_d = 1.0 / params.delta + zero
-        my_d = -jnp.log(params.delta) + zero if model.lubrication == "tangential" else zero
+        stiff = _pp.spring_stiffness(params.kn, geom.a_mean, model.spring_scaling == "lfdem")
+        mx_d, my_d = _pp.dashpot_multipliers(stiff, geom.a_mean, params.tau_n, params.delta,
+                                              model.contact_damping == "relaxation", tangential)
         m_x = jnp.where(dash, mx_d, m_x)
         m_y = jnp.where(dash, my_d, m_y)
     return PairModes(lub, dash, m_x, m_y, cx, cy)
 
 
 def _blocks(coef: PairCoefficients, m_x, m_y, n, t, tangential: bool = True):
-    """(P, 6, 6) pair blocks K_p in the order (u_x, u_y, ω)_i, (u_x, u_y, ω)_j.
+    """(P, 6, 6) pair blocks K_p in the order (u_x, u_y, ω)_i, (u_x, u_y, ω)_j
+    (:func:`jaxsusp.pair_physics.pair_block` over the slots; ``t`` is e_z × n, implied by ``n``).
 
     ``tangential=False`` (static) builds the squeeze (XA nn) part only: the Y-type terms are not traced.
     The 36 entries are computed as (P,) arrays and stacked once (one fused kernel, no chain of
     scatter-updates into a zero array).
     """
-    xa = coef.XA * m_x[:, None]
-    zero = jnp.zeros_like(m_x)
-    nx, ny = n[:, 0], n[:, 1]
-    tx, ty = t[:, 0], t[:, 1]
-    if tangential:
-        ya = coef.YA * m_y[:, None]
-        yb = coef.YB * m_y[:, None]
-        yc = coef.YC * m_y[:, None]
-    else:
-        ya = yb = yc = jnp.zeros_like(xa)
-
-    def a(k):  # 2x2 block XA_k nn + YA_k tt, as rows
-        x, y = xa[:, k], ya[:, k]
-        return ((x * nx * nx + y * tx * tx, x * nx * ny + y * tx * ty),
-                (x * ny * nx + y * ty * tx, x * ny * ny + y * ty * ty))
-
-    a11, a12, a21, a22 = a(_11), a(_12), a(_21), a(_22)
-    b11, b12, b21, b22 = yb[:, _11], yb[:, _12], yb[:, _21], yb[:, _22]
-    # R[F_α, ω_β] = −YB_βα t ; R[T_α, U_β] = −YB_αβ tᵀ ; R[T_α, ω_β] = YC_αβ
-    rows = [
-        [a11[0][0], a11[0][1], -b11 * tx, a12[0][0], a12[0][1], -b21 * tx],
-        [a11[1][0], a11[1][1], -b11 * ty, a12[1][0], a12[1][1], -b21 * ty],
-        [-b11 * tx, -b11 * ty, yc[:, _11], -b12 * tx, -b12 * ty, yc[:, _12]],
-        [a21[0][0], a21[0][1], -b12 * tx, a22[0][0], a22[0][1], -b22 * tx],
-        [a21[1][0], a21[1][1], -b12 * ty, a22[1][0], a22[1][1], -b22 * ty],
-        [-b21 * tx, -b21 * ty, yc[:, _21], -b22 * tx, -b22 * ty, yc[:, _22]],
-    ]
-    if not tangential:
-        rows = [[e if e is not None else zero for e in r] for r in rows]
+    del t  # e_z × n
+    rows = _pp.pair_block(coef.XA.T, coef.YA.T, coef.YB.T, coef.YC.T, m_x, m_y, n[:, 0], n[:, 1], tangential)
     return jnp.stack([jnp.stack(r, axis=-1) for r in rows], axis=-2)
 
 
@@ -193,13 +161,6 @@ def resistance_operator(
     return ResistanceOperator(blocks, geom.i, geom.j, drag_diagonal(radii))
 
 
-def _unit_strain(geom: PairGeometry):
-    """n, n_x, n_y, n·E·n and E·n for the unit-rate strain E = (e_x e_y + e_y e_x)/2."""
-    n = geom.n
-    nx, ny = n[:, 0], n[:, 1]
-    return n, nx, ny, nx * ny, 0.5 * jnp.stack([ny, nx], axis=-1)
-
-
 def _segment_pairs(f_i, f_j, geom, n_particles):
     """Per-particle sums of the pairs' contributions to i and j, (N, ·); ``n_particles=None``: their total
     over all particles as one row (1, ·), summed over the pair slots without the scatter (the bulk stress
@@ -221,19 +182,9 @@ def strain_forcing(
     """
     modes = pair_modes(model, params, geom)
     coef = pair_coefficients(geom.a_i, geom.a_j)
-    n, nx, ny, nen, en = _unit_strain(geom)
-    tang = en - nen[:, None] * n
-    torque_shape = 0.5 * (nx * nx - ny * ny)
-    xg = coef.XG * modes.cx[:, None]
-    yg = coef.YG * modes.cy[:, None]
-    yh = coef.YH * modes.cy[:, None]
-    f_i = (xg[:, _11] + xg[:, _21])[:, None] * nen[:, None] * n + 2 * (yg[:, _11] + yg[:, _21])[:, None] * tang
-    f_j = (xg[:, _12] + xg[:, _22])[:, None] * nen[:, None] * n + 2 * (yg[:, _12] + yg[:, _22])[:, None] * tang
-    t_i = 2 * (yh[:, _11] + yh[:, _21]) * torque_shape
-    t_j = 2 * (yh[:, _12] + yh[:, _22]) * torque_shape
-    out = _segment_pairs(
-        jnp.concatenate([f_i, t_i[:, None]], axis=-1), jnp.concatenate([f_j, t_j[:, None]], axis=-1), geom, n_particles
-    )
+    n = geom.n
+    f = _pp.strain_forcing(coef.XG.T, coef.YG.T, coef.YH.T, modes.cx, modes.cy, n[:, 0], n[:, 1])
+    out = _segment_pairs(jnp.stack(f[:3], axis=-1), jnp.stack(f[3:], axis=-1), geom, n_particles)
     if model.contacts:
         k = _blocks(
             coef, jnp.where(modes.dash, modes.m_x, 0.0), jnp.where(modes.dash, modes.m_y, 0.0), n, geom.t,
@@ -244,23 +195,6 @@ def strain_forcing(
         fd = -jnp.einsum("pab,pb->pa", k, u_inf)
         out = out + _segment_pairs(fd[:, :3], fd[:, 3:], geom, n_particles)
     return out
-
-
-def _sym(a, b):
-    """Components (xx, xy, yy, zz) of a b + b a for in-plane vectors, (P, 4)."""
-    return jnp.stack(
-        [2 * a[:, 0] * b[:, 0], a[:, 0] * b[:, 1] + a[:, 1] * b[:, 0], 2 * a[:, 1] * b[:, 1], jnp.zeros_like(a[:, 0])],
-        axis=-1,
-    )
-
-
-def _nn_traceless(n):
-    third = jnp.full_like(n[:, 0], 1.0 / 3.0)
-    return jnp.stack([n[:, 0] ** 2 - third, n[:, 0] * n[:, 1], n[:, 1] ** 2 - third, -third], axis=-1)
-
-
-def _nn(n):
-    return jnp.stack([n[:, 0] ** 2, n[:, 0] * n[:, 1], n[:, 1] ** 2, jnp.zeros_like(n[:, 0])], axis=-1)
 
 
 def velocity_stresslets(
@@ -274,29 +208,10 @@ def velocity_stresslets(
     """
     modes = pair_modes(model, params, geom)
     coef = pair_coefficients(geom.a_i, geom.a_j)
-    n, t = geom.n, geom.t
-    ui, uj = u[geom.i], u[geom.j]
-    xg = coef.XG * modes.cx[:, None]
-    yg = coef.YG * modes.cy[:, None]
-    yr = (coef.YH if model.rotational_stresslet == "YH" else coef.YM) * modes.cy[:, None]
-    q = _sym(n, t)
-    d0 = _nn_traceless(n)
-    nn = _nn(n)
-
-    def tshape(v):
-        return _sym(n, v) - 2 * nn * jnp.sum(n * v, axis=-1)[:, None]
-
-    def s_of(a, b, va, vb):
-        return -(
-            (xg[:, a] * jnp.sum(n * va[:, :2], -1) + xg[:, b] * jnp.sum(n * vb[:, :2], -1))[:, None] * d0
-            + yg[:, a, None] * tshape(va[:, :2])
-            + yg[:, b, None] * tshape(vb[:, :2])
-            + (yr[:, a] * va[:, 2] + yr[:, b] * vb[:, 2])[:, None] * q
-        )
-
-    s_i = s_of(_11, _12, ui, uj)
-    s_j = s_of(_21, _22, ui, uj)
-    return _segment_pairs(s_i, s_j, geom, n_particles)
+    yr = coef.YH if model.rotational_stresslet == "YH" else coef.YM
+    s_i, s_j = _pp.velocity_stresslet(coef.XG.T, coef.YG.T, yr.T, modes.cx, modes.cy, geom.n[:, 0], geom.n[:, 1],
+                                      u[geom.i].T, u[geom.j].T)
+    return _segment_pairs(jnp.stack(s_i, axis=-1), jnp.stack(s_j, axis=-1), geom, n_particles)
 
 
 def strain_stresslets(model: ForceModel, params: ForceParams, geom: PairGeometry, n_particles: int) -> jax.Array:
@@ -306,11 +221,5 @@ def strain_stresslets(model: ForceModel, params: ForceParams, geom: PairGeometry
     """
     modes = pair_modes(model, params, geom)
     coef = pair_coefficients(geom.a_i, geom.a_j)
-    n, nx, ny, nen, en = _unit_strain(geom)
-    xm = coef.XM * modes.cx[:, None]
-    ym = coef.YM * modes.cy[:, None]
-    shape_x = 1.5 * _nn_traceless(n) * nen[:, None]
-    shape_y = _sym(n, en) - 2 * _nn(n) * nen[:, None]
-    s_i = (xm[:, _11] + xm[:, _12])[:, None] * shape_x + (ym[:, _11] + ym[:, _12])[:, None] * shape_y
-    s_j = (xm[:, _21] + xm[:, _22])[:, None] * shape_x + (ym[:, _21] + ym[:, _22])[:, None] * shape_y
-    return _segment_pairs(s_i, s_j, geom, n_particles)
+    s_i, s_j = _pp.strain_stresslet(coef.XM.T, coef.YM.T, modes.cx, modes.cy, geom.n[:, 0], geom.n[:, 1])
+    return _segment_pairs(jnp.stack(s_i, axis=-1), jnp.stack(s_j, axis=-1), geom, n_particles)

@@ -44,7 +44,7 @@ from .lees_edwards import Box
 from .packing import pack
 from .scene import Scene
 
-__all__ = ["RunResult", "run", "steady_mean", "SimulationError"]
+__all__ = ["RunResult", "run", "initial_state", "steady_mean", "SimulationError"]
 
 FORMAT = "jaxsusp-1"
 
@@ -383,6 +383,11 @@ def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
             return state, spec, float(f["checkpoint"].attrs["next_snapshot"])
     if path.exists():
         path.unlink()
+    state, spec = _fresh_state(scene, dtype, initial)
+    return state, spec, 0.0
+
+
+def _fresh_state(scene: Scene, dtype, initial=None):
     radii = scene.particle_radii()
     if initial is not None:
         positions, lx, ly = _check_initial(scene, initial)
@@ -393,8 +398,24 @@ def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
             _warn(f"initial packing max overlap {res.max_overlap_ratio:.3g}")
         positions, box = res.positions, Box(res.box.lx, res.box.ly, 0.0)
     spec, nl = nb.allocate(positions, radii, box, h_cut=scene.h_cut, skin=scene.skin)
-    state = init_state(jnp.asarray(positions, dtype), jnp.asarray(radii, dtype), box, spec, nl)
-    return state, spec, 0.0
+    return init_state(jnp.asarray(positions, dtype), jnp.asarray(radii, dtype), box, spec, nl), spec
+
+
+def initial_state(scene: Scene, initial=None):
+    """What a run of ``scene`` starts from, as the differentiable core takes it: ``(state, model, params)``.
+
+    ``state``: a :class:`~jaxsusp.state.SimState` at strain 0 (the scene's packing, or ``initial`` as for
+    :func:`run`); ``model``, ``params``: the scene's :class:`~jaxsusp.state.DynamicsModel` (static) and
+    :class:`~jaxsusp.state.DynamicsParams` (dynamic arrays: differentiate with respect to them) in the
+    scene's precision. Step it with ``jax.jit(jaxsusp.make_step(model))`` or evaluate forces and stresses
+    with :func:`jaxsusp.evaluate` — both differentiable (JAX engine); :func:`run` does the same and writes."""
+    if scene.engine != "jax":
+        raise ValueError(f"initial_state gives the JAX engine's inputs (make_step, evaluate): Scene(engine="
+                         f"{scene.engine!r}) has none; use engine='jax', or run() for the host engine")
+    dtype = jnp.float64 if scene.precision == "float64" else jnp.float32
+    state, spec = _fresh_state(scene, dtype, initial)
+    model, params = scene.dynamics(spec)
+    return state, model, jax.tree.map(lambda v: jnp.asarray(v, dtype), params)
 
 
 class _JamWatch:

@@ -76,8 +76,7 @@ def _compare(model_host, st, p, same_iterations=True):
     return hrec, hstates
 
 
-@pytest.mark.parametrize("name", [n if n in ("default", "paper conventions, normal lubrication, YM, rate control, Einstein")
-                                  else pytest.param(n, marks=pytest.mark.slow) for n in MODELS])
+@pytest.mark.parametrize("name", list(MODELS))  # every force-model setting in the default set
 def test_one_host_step_equals_the_jax_step(name):
     fm, control, einstein = MODELS[name]
     spec, st = _state()
