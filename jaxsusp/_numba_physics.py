@@ -1,7 +1,7 @@
 """numba's view of :mod:`jaxsusp.pair_physics`: the same functions compiled per pair (the host engine).
 
-:mod:`jaxsusp.pair_physics` is written with plain arithmetic and eight :mod:`jax.numpy` functions
-(:data:`~jaxsusp.pair_physics.JNP_FUNCTIONS`). Here numba is taught those eight on scalars (``overload``:
+:mod:`jaxsusp.pair_physics` is written with plain arithmetic and nine :mod:`jax.numpy` functions
+(:data:`~jaxsusp.pair_physics.JNP_FUNCTIONS`). Here numba is taught those nine on scalars (``overload``:
 the jax functions themselves are never called inside compiled code) and every function of
 :mod:`jaxsusp.pair_physics` is registered as jitable, so host kernels call ``pair_physics.f(...)`` — the one
 source — and numba inlines it. Private: imported by :mod:`jaxsusp.host_step` only (numba is the
@@ -19,6 +19,7 @@ import math
 from pathlib import Path
 
 import jax.numpy as jnp
+import numpy as np
 from numba.extending import overload, register_jitable
 
 from . import pair_physics
@@ -66,7 +67,12 @@ def _minimum(a, b):
     return lambda a, b: a if (a <= b or a != a) else b
 
 
-OVERLOADED = ("where", "log", "exp", "sqrt", "abs", "sign", "maximum", "minimum")
+@overload(jnp.round)
+def _round(x):  # half to even, as jnp.round
+    return lambda x: np.rint(x)
+
+
+OVERLOADED = ("where", "log", "exp", "sqrt", "abs", "sign", "maximum", "minimum", "round")
 assert OVERLOADED == pair_physics.JNP_FUNCTIONS
 
 for _f in list(vars(pair_physics).values()):  # public and private formulas alike (they call each other)

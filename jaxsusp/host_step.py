@@ -161,10 +161,8 @@ def virial(rx, ry, fx, fy, s):
 
 @njit
 def minimum_image(dx, dy, lx, ly, offset):
-    k = np.rint(dy / ly)
-    dy = dy - k * ly
-    dx = dx - k * offset
-    dx = dx - lx * np.rint(dx / lx)
+    """(:func:`jaxsusp.pair_physics.minimum_image` without the image index)"""
+    dx, dy, _ = pair_physics.minimum_image(dx, dy, lx, ly, offset)
     return dx, dy
 
 
@@ -436,7 +434,7 @@ def advance_kernel(flags, prm, x, ang, radii, box, stretch, pi_, pj_, coef, ref,
                                  new_offset)
         d2 = max(d2, ddx * ddx + ddy * ddy)
     dmax = math.sqrt(d2) if d2 > 0 else 0.0
-    stale = 2.0 * dmax + abs(dgam) * (r_cut_max + 2.0 * dmax) >= skin
+    stale = pair_physics.verlet_stale(dmax, dgam, r_cut_max, skin)
     # --- diagnostics and the record
     err = errors
     if not (ok1 and ok0):

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from . import pair_physics as _pp
 from ._validation import check_finite, check_phi, check_positive_array
 
 
@@ -59,11 +60,7 @@ def minimum_image(box: Box, dr):
     Exact (the nearest image) whenever |dr_min| < min(lx, ly)/2; always a valid
     lattice image.
     """
-    dx, dy = dr[..., 0], dr[..., 1]
-    k = jnp.round(dy / box.ly)
-    dy = dy - k * box.ly
-    dx = dx - k * box.offset
-    dx = dx - box.lx * jnp.round(dx / box.lx)
+    dx, dy, k = _pp.minimum_image(dr[..., 0], dr[..., 1], box.lx, box.ly, box.offset)
     return jnp.stack([dx, dy], axis=-1), k
 
 

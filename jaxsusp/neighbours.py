@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import pair_physics as _pp
 from ._validation import check_finite, check_positions, check_positive_array
 from .lees_edwards import Box, minimum_image
 
@@ -261,7 +262,7 @@ def needs_rebuild(spec: NeighbourSpec, nlist: NeighbourList, positions, box: Box
     d, _ = minimum_image(box, positions - x0 - affine)
     d2 = jnp.max(jnp.sum(d * d, axis=-1))
     dmax = jnp.sqrt(jnp.where(d2 > 0, d2, 1.0)) * (d2 > 0)
-    return 2.0 * dmax + jnp.abs(dgam) * (spec.r_cut_max + 2.0 * dmax) >= spec.skin
+    return _pp.verlet_stale(dmax, dgam, spec.r_cut_max, spec.skin)
 
 
 def _grow(spec: NeighbourSpec, nlist: NeighbourList, headroom: float) -> NeighbourSpec:

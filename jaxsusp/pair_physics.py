@@ -2,13 +2,13 @@
 
 Every formula here is plain arithmetic on the values of one pair (or one step) plus a handful of
 :mod:`jax.numpy` functions — ``where``, ``log``, ``exp``, ``sqrt``, ``abs``, ``sign``, ``maximum``,
-``minimum`` (:data:`JNP_FUNCTIONS`) — so that
+``minimum``, ``round`` (:data:`JNP_FUNCTIONS`) — so that
 
 * the JAX engine (:mod:`jaxsusp.lubrication`, :mod:`jaxsusp.resistance`, :mod:`jaxsusp.contact`,
   :mod:`jaxsusp.repulsion`, :mod:`jaxsusp.dynamics`) traces them over arrays of pair slots (differentiable,
   vmappable, any precision), and
 * the host engine (:mod:`jaxsusp.host_step`) compiles the *same functions* per pair with numba, which is
-  taught those eight functions on scalars (:mod:`jaxsusp._numba_physics`).
+  taught those nine functions on scalars (:mod:`jaxsusp._numba_physics`).
 
 A change of the physics is therefore made here once and reaches both engines; the engines keep only the
 loops, the solves and the bookkeeping. Switches are arguments: a Python ``bool`` in the JAX engine (static:
@@ -40,11 +40,13 @@ __all__ = [
     "relative_overlap",
     "relaxation_time",
     "step_length",
+    "minimum_image",
+    "verlet_stale",
 ]
 
 # the only jax.numpy names this module may use: the host engine compiles each of them on scalars
 # (tests/test_pair_physics.py checks the module against this list)
-JNP_FUNCTIONS = ("where", "log", "exp", "sqrt", "abs", "sign", "maximum", "minimum")
+JNP_FUNCTIONS = ("where", "log", "exp", "sqrt", "abs", "sign", "maximum", "minimum", "round")
 
 
 def leading_g(b):
@@ -261,3 +263,21 @@ def step_length(vmax, shear_rate, disp_max, dt_max):
     ``disp_max``, the affine flow included (|γ̇| bound), capped at ``dt_max``."""
     dt = jnp.minimum(disp_max / jnp.maximum(vmax, 1e-300), disp_max / jnp.maximum(jnp.abs(shear_rate), 1e-300))
     return jnp.minimum(dt, dt_max)
+
+
+def minimum_image(dx, dy, lx, ly, offset):
+    """Sliding-brick (Lees-Edwards) minimum image of a separation (dx, dy) in a box lx × ly whose images
+    above are shifted by ``offset`` = (strain · ly) mod lx: (dx', dy', k) with k the y-image index (the
+    velocity jump's multiplier); rounding half to even, as ``jnp.round``."""
+    k = jnp.round(dy / ly)
+    dy = dy - k * ly
+    dx = dx - k * offset
+    dx = dx - lx * jnp.round(dx / lx)
+    return dx, dy, k
+
+
+def verlet_stale(d_max, d_strain, r_cut_max, skin):
+    """Verlet criterion under shear: with D the largest non-affine displacement since the list was built
+    and Δγ the strain since then, a pair's separation changed by at most 2D + |Δγ| (r_cut_max + 2D); the
+    list must be rebuilt once that reaches the skin."""
+    return 2.0 * d_max + jnp.abs(d_strain) * (r_cut_max + 2.0 * d_max) >= skin

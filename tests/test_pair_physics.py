@@ -78,6 +78,13 @@ def test_scalar_formulas_agree_between_the_engines():
     vmax = np.concatenate([[0.0, 0.0], rng.uniform(0, 10, h.size - 2)])
     gdot = np.concatenate([[0.0, -2.0], rng.normal(size=h.size - 2)])
     _agree(pp.step_length, [vmax, gdot, np.full_like(h, 1e-3), np.full_like(h, 5e-3)])
+    # minimum image: separations across the sheared boundaries, half-integers included (rounding half to even)
+    m = h.size
+    dx = np.concatenate([[0.5 * 10.0, -1.5 * 10.0, 2.5 * 10.0], rng.uniform(-25, 25, m - 3)])
+    dy = np.concatenate([[0.5 * 8.0, -2.5 * 8.0, 1.5 * 8.0], rng.uniform(-20, 20, m - 3)])
+    _agree(pp.minimum_image, [dx, dy, np.full(m, 10.0), np.full(m, 8.0), rng.uniform(0, 10, m)])
+    _agree(pp.verlet_stale, [rng.uniform(0, 0.2, m), rng.normal(scale=0.1, size=m), np.full(m, 3.0),
+                             np.full(m, 0.4)])
 
 
 def test_tensor_formulas_agree_between_the_engines():
@@ -112,7 +119,7 @@ def test_the_overloaded_functions_match_jax_at_their_edges():
     """sign(0) = 0, where on both branches, maximum/minimum with NaN propagate (as jnp's), log/exp/sqrt/abs."""
     def probe(x, y):
         return (jnp.sign(x), jnp.where(x > y, x, y), jnp.maximum(x, y), jnp.minimum(x, y), jnp.abs(x),
-                jnp.exp(-jnp.abs(x)), jnp.sqrt(jnp.abs(x)), jnp.log(jnp.abs(x) + 1.0))
+                jnp.exp(-jnp.abs(x)), jnp.sqrt(jnp.abs(x)), jnp.log(jnp.abs(x) + 1.0), jnp.round(x + 0.5))
     g = numba.njit(probe)
     xs = [0.0, -0.0, 1.5, -2.0, np.nan, 3.0]
     ys = [0.0, 1.0, np.nan, -3.0, 1.0, 3.0]
