@@ -27,3 +27,26 @@ def test_analyse_prints_table_and_writes_figures(tmp_path, capsys):
     for name in ("rigidity.png", "viscosity.png"):
         assert (out / name).stat().st_size > 1000
     assert len(list(out.glob("snapshot_*.png"))) == 3
+
+
+def test_the_analysis_face_resolves_every_name():
+    """analysis/__init__ exports the functions a user calls; each is the module's own object."""
+    import importlib
+
+    import analysis
+
+    assert len(analysis.__all__) >= 15
+    for name in analysis.__all__:
+        value = getattr(analysis, name)
+        module = analysis._LAZY[name]
+        if module is None:
+            assert value is importlib.import_module(f"analysis.{name}")
+        else:
+            assert value is getattr(importlib.import_module(f"analysis{module}"), name)
+            assert callable(value)
+    try:
+        analysis.no_such_name
+    except AttributeError as e:
+        assert "no_such_name" in str(e)
+    else:
+        raise AssertionError("unknown names must raise AttributeError")
