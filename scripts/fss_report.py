@@ -37,8 +37,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "scripts"))
-import rigidity_report as rr  # noqa: E402
+from analysis import campaign as rr  # noqa: E402  (the campaign's method)
 
 from analysis.scaling import extrapolate_phi_c, fit_collapse  # noqa: E402
 
@@ -68,15 +67,15 @@ def sizes_of(results: Path, family: str = FAMILY) -> dict:
         if family_of(key) != family:
             continue
         n = int(pts[0][0]["n"])
-        fit = rr._phi_c(pts, "f_rig", n)
-        out[n] = (pts, fit, rr._xi(results, pts))
+        fit = rr.fit_curve_phi_c(pts, "f_rig", n)
+        out[n] = (pts, fit, rr.curve_xi(results, pts))
     return dict(sorted(out.items()))
 
 
 def lfdem_label_sizes(sizes: dict) -> dict:
     """The same sizes with φ_c(N) from the LF-DEM-style labels (f_rig_lfdem: sliding contacts relabelled
     non-sliding at LF-DEM's measured rate), for the written-label transition's own extrapolation."""
-    return {n: (pts, rr._phi_c(pts, "f_rig_lfdem", n), xi) for n, (pts, _, xi) in sizes.items()}
+    return {n: (pts, rr.fit_curve_phi_c(pts, "f_rig_lfdem", n), xi) for n, (pts, _, xi) in sizes.items()}
 
 
 def lfdem_label_table(sizes_lf: dict, ext_lf: dict) -> list[str]:
@@ -105,10 +104,10 @@ def collapse_data(sizes: dict, column: str, err_column: str) -> dict:
         for r, s in pts:
             if s is None:
                 continue
-            src = xi.get(f"{rr._f(r['phi']):.4f}", {}) if column.startswith("xi") else r
-            val, err = rr._f(src.get(column)), rr._f(src.get(err_column))
+            src = xi.get(f"{rr.to_float(r['phi']):.4f}", {}) if column.startswith("xi") else r
+            val, err = rr.to_float(src.get(column)), rr.to_float(src.get(err_column))
             if math.isfinite(val) and math.isfinite(err) and err > 0:
-                phi.append(rr._f(r["phi"]))
+                phi.append(rr.to_float(r["phi"]))
                 v.append(val)
                 e.append(err)
         if len(phi) >= 3:
@@ -272,7 +271,7 @@ PHI_AT_PEAK = 0.805  # the grid point nearest every size's φ_c(N) (0.8041-0.804
 
 def _pooled_at(pts, phi):
     for r, ser in pts:
-        if ser is not None and abs(rr._f(r["phi"]) - phi) < 1e-6:
+        if ser is not None and abs(rr.to_float(r["phi"]) - phi) < 1e-6:
             return r, ser
     return None, None
 
@@ -280,7 +279,7 @@ def _pooled_at(pts, phi):
 def _largest_at_phi_c(pts, fit, n):
     """⟨largest rigid cluster⟩ (particles) at φ_c(N): ln M linear in φ between the grid points either side,
     its error from theirs and from φ_c(N)'s (the slope times φ_c_err): the last dominates near φ_c."""
-    rows = sorted(((rr._f(r["phi"]), rr._f(r.get("largest_cluster")) * n, rr._f(r.get("largest_cluster_err")) * n)
+    rows = sorted(((rr.to_float(r["phi"]), rr.to_float(r.get("largest_cluster")) * n, rr.to_float(r.get("largest_cluster_err")) * n)
                    for r, ser in pts if ser is not None), key=lambda t: t[0])
     rows = [t for t in rows if math.isfinite(t[1]) and math.isfinite(t[2])]
     pc, pe = fit["phi_c"], fit["phi_c_err"]
@@ -307,8 +306,8 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
     for n, (pts, fit, _) in sizes.items():
         entry = {}
         r, ser = _pooled_at(pts, PHI_AT_PEAK)
-        if r is not None and math.isfinite(rr._f(r.get("largest_cluster"))):
-            m, e = rr._f(r["largest_cluster"]) * n, rr._f(r.get("largest_cluster_err")) * n
+        if r is not None and math.isfinite(rr.to_float(r.get("largest_cluster"))):
+            m, e = rr.to_float(r["largest_cluster"]) * n, rr.to_float(r.get("largest_cluster_err")) * n
             entry.update(largest=m, largest_err=e, seeds=str(r["seed"]))
             L.append(math.sqrt(n)), M.append(m), E.append(e)
             files = [results / "clusters" / Path(q.get("series", "")).name for q in r.get("_rows", [r])
@@ -328,11 +327,11 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
             if math.isfinite(m):
                 entry.update(largest_at_phi_c=m, largest_at_phi_c_err=e)
                 Lc.append(math.sqrt(n)), Mc.append(m), Ec.append(e)
-        done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr._f(r.get("chi_err")))]
+        done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
         if done:
-            r = max(done, key=lambda t: rr._f(t[0]["chi"]))[0]
-            entry.update(chi_max=rr._f(r["chi"]), chi_max_err=rr._f(r["chi_err"]), chi_max_phi=rr._f(r["phi"]))
-            Lx.append(math.sqrt(n)), X.append(rr._f(r["chi"])), XE.append(rr._f(r["chi_err"]))
+            r = max(done, key=lambda t: rr.to_float(t[0]["chi"]))[0]
+            entry.update(chi_max=rr.to_float(r["chi"]), chi_max_err=rr.to_float(r["chi_err"]), chi_max_phi=rr.to_float(r["phi"]))
+            Lx.append(math.sqrt(n)), X.append(rr.to_float(r["chi"])), XE.append(rr.to_float(r["chi_err"]))
         out["per_size"][str(n)] = entry
     for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE)}.items():
         ok = [i for i in range(len(a)) if b[i] > 0 and c[i] > 0 and math.isfinite(c[i])]

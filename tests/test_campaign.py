@@ -160,7 +160,7 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path, 
 
 def test_report_from_committed_style_files(tmp_path):
     """Synthetic curve with a known χ maximum at φ = 0.80: the report finds it inside its window."""
-    import rigidity_report
+    from analysis import campaign as rigidity_report
 
     rng = np.random.default_rng(0)
     n = 1000
@@ -204,7 +204,12 @@ def test_report_from_committed_style_files(tmp_path):
     write_pairs_csv(tmp_path / "pairs" / Path(rows[2]["series"]).name, np.arange(400) * 0.02,
                     PairHistogram(edges, counts, np.full(400, 40.0), np.full(400, 60.0), np.full(400, 0.1),
                                   np.ones(400)), 1.0)
-    fits = rigidity_report.report(tmp_path)
+    import subprocess
+
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "rigidity_report.py"), str(tmp_path)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    fits = json.loads((tmp_path / "fits.json").read_text())
     f = fits["normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"]
     xi = f["xi"]["0.8000"]
     assert abs(xi["xi_gr"] - np.log(0.01 / 0.8) / -0.3) < 4 * xi["xi_gr_err"] and xi["xi_gr_window"][0] == 4.25
@@ -226,12 +231,12 @@ def test_report_from_committed_style_files(tmp_path):
 
 
 def test_the_issue_figure_holds_the_n1000_curves_and_other_sizes_go_to_their_own():
-    import rigidity_report
+    from analysis import campaign as rigidity_report
 
-    assert rigidity_report._is_main_curve("normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608")
-    assert rigidity_report._is_main_curve("lognormal-0.448|sigma=25|kn=500|n=1000|rs=0.7824")
-    assert not rigidity_report._is_main_curve("normal-0.2|sigma=100|kn=2000|n=2000|rs=0.6608")  # FSS size
-    assert not rigidity_report._is_main_curve("normal-0.2|sigma=100|kn=2000|n=1000|rs=1")  # the A5 reading
+    assert rigidity_report.is_main_curve("normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608")
+    assert rigidity_report.is_main_curve("lognormal-0.448|sigma=25|kn=500|n=1000|rs=0.7824")
+    assert not rigidity_report.is_main_curve("normal-0.2|sigma=100|kn=2000|n=2000|rs=0.6608")  # FSS size
+    assert not rigidity_report.is_main_curve("normal-0.2|sigma=100|kn=2000|n=1000|rs=1")  # the A5 reading
 
 
 def test_shipped_rigidity_config_is_the_issue_scene():
@@ -255,7 +260,7 @@ def test_shipped_rigidity_config_is_the_issue_scene():
 
 
 def test_runs_of_other_seeds_at_one_phi_are_pooled():
-    import rigidity_report
+    from analysis import campaign as rigidity_report
 
     rng = np.random.default_rng(1)
     a, b = 0.3 + 0.02 * rng.standard_normal(100), 0.4 + 0.02 * rng.standard_normal(300)
@@ -263,7 +268,7 @@ def test_runs_of_other_seeds_at_one_phi_are_pooled():
                 cpu_seconds="100", chi="0", chi_err="1.0", f_rig_err="0.01")
     ra = dict(base, seed="0", n_snapshots="100", f_rig=str(a.mean()))
     rb = dict(base, seed="1", n_snapshots="300", f_rig=str(b.mean()), f_rig_err="0.02")
-    row, ser = rigidity_report._pool([(ra, {"f_rig": a}), (rb, {"f_rig": b})])
+    row, ser = rigidity_report.pool([(ra, {"f_rig": a}), (rb, {"f_rig": b})])
     assert row["seed"] == "0+1" and row["n_snapshots"] == "400" and float(row["cpu_seconds"]) == 200  # an integer count
     assert float(row["f_rig"]) == pytest.approx(0.25 * a.mean() + 0.75 * b.mean())
     # the larger of the combined errors and the between-seed scatter (here the scatter: means 0.3 and 0.4)
@@ -271,16 +276,16 @@ def test_runs_of_other_seeds_at_one_phi_are_pooled():
                                                         np.std([a.mean(), b.mean()], ddof=1) / np.sqrt(2)))
     assert float(row["f_rig_err"]) > np.hypot(0.25 * 0.01, 0.75 * 0.02)
     rc = dict(rb, f_rig=str(a.mean() + 1e-4))  # two agreeing seeds: the combined errors stand
-    assert float(rigidity_report._pool([(ra, {"f_rig": a}), (rc, {"f_rig": b})])[0]["f_rig_err"]) == \
+    assert float(rigidity_report.pool([(ra, {"f_rig": a}), (rc, {"f_rig": b})])[0]["f_rig_err"]) == \
         pytest.approx(np.hypot(0.25 * 0.01, 0.75 * 0.02))
     pooled = np.concatenate([a, b])
     assert ser["f_rig"].size == 400 and float(row["chi"]) == pytest.approx(1000 * np.var(pooled))
     assert float(row["chi"]) > 1000 * max(np.var(a), np.var(b))  # the between-seed spread is part of χ
-    assert rigidity_report._pool([(ra, {"f_rig": a})])[0] is ra
+    assert rigidity_report.pool([(ra, {"f_rig": a})])[0] is ra
 
 
 def test_another_step_setting_is_another_curve_and_the_settings_table_compares_to_the_finest(tmp_path):
-    import rigidity_report
+    from analysis import campaign as rigidity_report
 
     base = dict(sizes="normal-0.2", sigma="100", kn="2000", n="1000", phi="0.805", seed="0", radius_scale="0.6608")
     assert rigidity_report.curve_key(base) == "normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"  # older rows: no setting
@@ -317,7 +322,7 @@ def test_another_step_setting_is_another_curve_and_the_settings_table_compares_t
 
 
 def test_transient_check_sees_a_drift_and_not_noise():
-    import rigidity_report
+    from analysis import campaign as rigidity_report
 
     rng = np.random.default_rng(7)
     row = {"n": "1000"}
@@ -342,7 +347,7 @@ def test_transient_check_sees_a_drift_and_not_noise():
 
 
 def test_replicate_check_measures_how_far_errors_under_state_the_scatter():
-    import rigidity_report
+    from analysis import campaign as rigidity_report
 
     rng = np.random.default_rng(3)
 
@@ -366,22 +371,22 @@ def test_replicate_check_measures_how_far_errors_under_state_the_scatter():
 
 
 def test_a_chi_rise_cut_by_jamming_is_named_so():
-    import rigidity_report
+    from analysis import campaign as rigidity_report
 
     rng = np.random.default_rng(1)
     pts = [({"phi": str(p)}, {"f_rig": 0.5 + sd * rng.standard_normal(200)})
            for p, sd in ((0.80, 0.05), (0.8025, 0.1), (0.805, 0.2))]
     pts.append(({"phi": "0.8075", "outcome": "jammed"}, None))
-    fit = rigidity_report._phi_c(pts, "f_rig", 1000)
+    fit = rigidity_report.fit_curve_phi_c(pts, "f_rig", 1000)
     st = fit["status"]
     assert st.startswith("peak not bracketed (chi maximum at phi = 0.8050") and "0.8075, shear-jammed" in st
     assert fit["edge_phi"] == 0.805 and fit["jammed_next"] == 0.8075
-    st = rigidity_report._phi_c(pts[:3], "f_rig", 1000)["status"]  # no jammed point: the plain edge message
+    st = rigidity_report.fit_curve_phi_c(pts[:3], "f_rig", 1000)["status"]  # no jammed point: the plain edge message
     assert st.endswith("the edge of the range)")
 
 
 def test_results_md_blocks_are_replaced_from_table_md(tmp_path):
-    import rigidity_report
+    from analysis import campaign as rigidity_report
 
     table = tmp_path / "table.md"
     table.write_text("| scene (N = 1000) | a |\n|---|---|\n| x | 1 |\n\n| curve | φ | outcome |\n|---|\n| p | 2 |\n\n"
