@@ -38,6 +38,8 @@ import numpy as np
 import jaxsusp
 from jaxsusp import Scene
 
+from .correlated import pool_runs
+
 
 class Target(NamedTuple):
     """Measured steady viscosities: ``phi`` (M,), ``eta_r`` (M,), ``eta_r_err`` (M,)."""
@@ -85,20 +87,6 @@ def _check(param: str, scene: Scene):
 
 def _run_file(runs: Path, scene: Scene, param: str, theta: float, phi: float) -> Path:
     return runs / f"n{scene.n}_phi{phi:.4f}_seed{scene.seed}_{param}{theta:.8g}.h5"
-
-
-def _pool(values, errs):
-    """Mean over independent runs (seeds): the error is the larger of their errors combined and their scatter
-    s/√k — packing-to-packing differences, which no single run's block error contains."""
-    v, e = np.asarray(values, float), np.asarray(errs, float)
-    k = v.shape[0]
-    if k == 1:
-        return v[0], e[0]
-    mean = v.mean(axis=0)
-    comb = np.sqrt(np.sum(e**2, axis=0)) / k
-    with np.errstate(invalid="ignore"):
-        scatter = v.std(axis=0, ddof=1) / math.sqrt(k)
-    return mean, np.where(np.isfinite(mean), np.maximum(comb, scatter), np.inf)
 
 
 _COST_ATTR = "calibration_cpu_s"  # the CPU seconds that made a run file, kept in it so that a reuse costs the same
@@ -152,7 +140,7 @@ def steady_runs(scene: Scene, param: str, theta: float, phis, *, strain: float, 
             else:
                 eta[i, j], err[i, j] = res.eta_r, res.eta_r_err
             files[-1].append(path)
-    m, e = _pool(eta, err)
+    m, e = pool_runs(eta, err)
     return np.asarray(m), np.asarray(e), files, cpu
 
 
@@ -185,7 +173,7 @@ def evaluate(scene: Scene, param: str, theta: float, target: Target, *, strain: 
         for j, per_seed in enumerate(files):
             sens = [jaxsusp.sensitivity(f, [param], window=window, windows=windows, transient=transient)[param]
                     for f in per_seed]
-            d[j], de[j] = _pool([v for v, _ in sens], [e for _, e in sens])
+            d[j], de[j] = pool_runs([v for v, _ in sens], [e for _, e in sens])
         cpu += time.process_time() - c0
     return Evaluation(float(theta), eta, err, d, de, _chi2(eta, err, target), cpu)
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .correlated import pool_runs
 from .critical import fit_beta, fit_gamma, fit_phi_c, log_chi_parabola
 from .points import read_pairs_csv, xi_from_pairs, xi_from_series
 
@@ -94,15 +95,12 @@ def pool(entries):
     row["n_snapshots"] = str(int(sum(to_float(r["n_snapshots"]) for r in rows)))
     for col in ("n_independent", "cpu_seconds"):
         row[col] = str(sum(to_float(r[col]) for r in rows))
-    k = len(rows)
     for col in rows[0]:
         if col.endswith("_err") and col[:-4] in rows[0]:
             v = np.array([to_float(r[col[:-4]]) for r in rows])
             e = np.array([to_float(r[col]) for r in rows])
-            # the larger of the runs' own errors combined and the scatter between the runs: near φ_c a run's
-            # τ_int error under-states the scatter of independent runs (≈ 1.5-2 ×, BENCHMARKS.md)
-            between = float(np.std(v, ddof=1) / math.sqrt(k))
-            row[col[:-4]], row[col] = str(float(np.sum(w * v))), str(max(float(np.sqrt(np.sum((w * e) ** 2))), between))
+            mean, err = pool_runs(v, e, w)  # the larger of the combined errors and the between-run scatter
+            row[col[:-4]], row[col] = str(float(mean)), str(float(err))
     common = set.intersection(*(set(s) for _, s in done))  # series written before a column existed lack it
     ser = {k: np.concatenate([s[k] for _, s in done]) for k in done[0][1] if k in common}
     n = int(to_float(row["n"]))

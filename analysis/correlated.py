@@ -22,7 +22,8 @@ from scipy import stats
 
 from ._checks import DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_int, _check_positive, _rng
 
-__all__ = ["AutocorrelationTime", "BlockingResult", "BootstrapResult", "autocorrelation_time", "block_average", "bootstrap"]
+__all__ = [
+    "pool_runs","AutocorrelationTime", "BlockingResult", "BootstrapResult", "autocorrelation_time", "block_average", "bootstrap"]
 
 class BlockingResult(NamedTuple):
     """Mean of a correlated series with its blocking error.
@@ -264,3 +265,26 @@ def thirds_check(x, *, n_null: int = 200, seed: int = 0) -> ThirdsCheck:
     null = np.array([_thirds_chi2(row)[2] for row in z])
     p = float((1 + np.sum(null >= chi2)) / (1 + n_null))
     return ThirdsCheck(means, errs, chi2, p, tau)
+
+
+def pool_runs(values, errors, weights=None):
+    """Mean of independent runs (seeds) of one quantity and its error: the larger of the runs' own errors
+    combined as independent and the scatter between the runs, s/√k (unweighted) — packing-to-packing
+    differences, which no single run's correlated-data error contains (near φ_c a run's τ_int error
+    understates the scatter of independent runs by ≈ 1.5-2 ×). With k = 2 the scatter has one degree of
+    freedom, so the max() errs on the large side, deliberately.
+
+    ``values``, ``errors``: (k, ...) over runs; ``weights`` (k,): the mean's weights (normalised; default
+    equal, e.g. the runs' snapshot counts). Returns ``(mean, error)``; one run returns its own value and
+    error; a non-finite mean gets an infinite error."""
+    v, e = np.asarray(values, float), np.asarray(errors, float)
+    k = v.shape[0]
+    if k == 1:
+        return v[0], e[0]
+    w = np.full(k, 1.0 / k) if weights is None else np.asarray(weights, float) / np.sum(weights)
+    wb = w.reshape((k,) + (1,) * (v.ndim - 1))
+    mean = np.sum(wb * v, axis=0)
+    comb = np.sqrt(np.sum((wb * e) ** 2, axis=0))
+    with np.errstate(invalid="ignore"):
+        scatter = np.std(v, axis=0, ddof=1) / math.sqrt(k)
+    return mean, np.where(np.isfinite(mean), np.maximum(comb, scatter), np.inf)

@@ -146,14 +146,16 @@ def test_gradient_fit_refuses_bad_input(kwargs, match):
 
 
 def test_pooling_over_seeds_takes_the_larger_of_the_errors_and_the_scatter():
+    from analysis.correlated import pool_runs
+
     v = np.array([[100.0, 50.0], [110.0, 50.0], [90.0, 50.0]])  # seeds x phi
     e = np.array([[1.0, 6.0], [1.0, 6.0], [1.0, 6.0]])
-    m, err = cal._pool(v, e)
+    m, err = pool_runs(v, e)
     np.testing.assert_allclose(m, [100.0, 50.0])
     np.testing.assert_allclose(err, [10.0 / math.sqrt(3), 6.0 / math.sqrt(3)])  # scatter wins; then the errors
-    m1, e1 = cal._pool(v[:1], e[:1])
+    m1, e1 = pool_runs(v[:1], e[:1])
     np.testing.assert_allclose(m1, v[0]) and np.testing.assert_allclose(e1, e[0])
-    _, einf = cal._pool(np.array([[1.0], [math.inf]]), np.array([[0.1], [math.inf]]))
+    _, einf = pool_runs(np.array([[1.0], [math.inf]]), np.array([[0.1], [math.inf]]))
     assert einf[0] == math.inf
     with pytest.raises(ValueError, match="seeds must name at least one"):
         cal.steady_runs(SCENE, "mu", 0.5, [0.75], seeds=(), **KW)

@@ -40,3 +40,28 @@ def test_thirds_check_refuses_short_series_and_is_quiet_on_constants():
     with pytest.raises(ValueError):
         thirds_check(np.ones(5))
     assert thirds_check(np.ones(30)).p == 1.0
+
+
+def test_pooling_independent_runs_takes_the_larger_of_their_errors_and_their_scatter():
+    """pool_runs: equal runs with honest errors keep the combined error; runs scattered beyond their errors
+    take the scatter s/√k; on synthetic seeds of known truth the pooled error covers at ≥ the nominal rate."""
+    from analysis.correlated import pool_runs
+
+    m, e = pool_runs([1.0, 1.0, 1.0], [0.3, 0.3, 0.3])
+    assert m == 1.0 and np.isclose(e, 0.3 / np.sqrt(3))
+    m, e = pool_runs([0.0, 2.0], [0.01, 0.01])
+    assert m == 1.0 and np.isclose(e, np.std([0.0, 2.0], ddof=1) / np.sqrt(2))
+    m, e = pool_runs([0.0, 2.0], [0.01, 0.01], weights=[3, 1])  # weights move the mean, not the scatter rule
+    assert np.isclose(m, 0.5) and np.isclose(e, np.std([0.0, 2.0], ddof=1) / np.sqrt(2))
+    assert pool_runs([[1.0, np.nan]], [[0.1, 0.2]])[1].tolist() == [0.1, 0.2]  # one run: its own
+    assert np.isinf(pool_runs([[1.0, np.nan], [1.0, 2.0]], [[0.1, 0.1], [0.1, 0.1]])[1][1])
+    # coverage: each seed's own error understates the seed-to-seed spread by 2 (as near φ_c); 3 seeds. The
+    # scatter has 2 degrees of freedom, so "1 σ" covers as Student's t_2 does (0.577), not 0.68: quote k
+    rng = np.random.default_rng(3)
+    hits = plain = 0
+    for _ in range(4000):
+        v = rng.normal(0.0, 1.0, 3)
+        m, e = pool_runs(v, np.full(3, 0.5))
+        hits += abs(m) < e
+        plain += abs(m) < 0.5 / np.sqrt(3)
+    assert 0.56 < hits / 4000 < 0.66 and plain / 4000 < 0.48
