@@ -8,12 +8,11 @@ import math
 from pathlib import Path
 
 import numpy as np
-from jaxsusp.runner import check_run_file
+from jaxsusp.run_file import check_run_file, steady_eta_r
 
 from .critical import order_parameter
 from .trajectory import read_rheology, read_scene, rigidity_series
 
-ETA0 = 1.0 / (6.0 * math.pi)
 
 
 def analyse_run(path, transient: float | None = None) -> dict:
@@ -30,7 +29,7 @@ def analyse_run(path, transient: float | None = None) -> dict:
     if not keep.any():
         raise ValueError(f"{path}: transient = {tr:g} leaves no steady window (the run spans strain "
                          f"{s[0]:.3f} to {s[-1]:.3f}); give --transient below {s[-1] - s[0]:.3f}")
-    eta = float(np.sum(sig[keep] * dt[keep]) / (ETA0 * np.sum(gd[keep] * dt[keep]))) if keep.any() else float("nan")
+    eta, _, _ = steady_eta_r(s, gd, dt, sig, tr)
     strains, rig = rigidity_series(path, min_strain=s[0] + tr)
     m = np.array([r.f_rig for r in rig])
     row = dict(path=str(path), phi=scene["phi"], n=scene["n"], sizes=scene.get("sizes"), sigma=scene.get("sigma"),

@@ -306,24 +306,17 @@ def xi_from_series(columns: dict, exclude_largest: bool = False, n_blocks: int =
 
 
 def steady_eta(path, transient: float, n_blocks: int = 8) -> tuple[float, float, float]:
-    """(η_r, error, steps per strain) over strain ≥ transient: ⟨σ⟩/(η₀⟨γ̇⟩), dt-weighted, strain blocks."""
+    """(η_r, error, steps per strain) over strain ≥ ``transient`` (absolute): the run file's one rule,
+    :func:`jaxsusp.run_file.steady_eta_r`."""
+    from jaxsusp.run_file import steady_eta_r
+
     rh = read_rheology(path)
     s, g, sig, dt = rh["strain"], rh["shear_rate"], rh["sigma_xy"], rh["dt"]
     m = s >= transient
-    if m.sum() < n_blocks:
+    if m.sum() < 2 * n_blocks:
         return float("nan"), float("nan"), float("nan")
-    s, g, sig, dt = s[m], g[m], sig[m], dt[m]
-    eta0 = 1.0 / (6.0 * math.pi)
-    edges = np.linspace(s[0], s[-1], n_blocks + 1)
-    blk = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, n_blocks - 1)
-    gb = np.array([np.sum((g * dt)[blk == b]) / np.sum(dt[blk == b]) for b in range(n_blocks)])
-    sb = np.array([np.sum((sig * dt)[blk == b]) / np.sum(dt[blk == b]) for b in range(n_blocks)])
-    gm = np.sum(g * dt) / np.sum(dt)
-    eta = float(np.sum(sig * dt) / np.sum(dt) / (eta0 * gm))
-    eb = sb / (eta0 * gb)
-    err = float(np.std(eb, ddof=1) / math.sqrt(n_blocks))
-    return eta, err, float(m.sum() / max(s[-1] - s[0], 1e-300))
-
+    eta, err, _ = steady_eta_r(s[m], g[m], dt[m], sig[m], transient=0.0, n_blocks=n_blocks)
+    return eta, err, float(m.sum() / max(s[m][-1] - s[m][0], 1e-300))
 
 def _mean_err(x: np.ndarray) -> tuple[float, float]:
     if x.shape[0] < 2:

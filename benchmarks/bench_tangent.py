@@ -30,7 +30,7 @@ import jaxsusp  # noqa: E402
 from jaxsusp import Scene, tangent  # noqa: E402
 from jaxsusp.config import script_parser  # noqa: E402
 from jaxsusp.dynamics import jitted_step  # noqa: E402
-from jaxsusp.runner import _state_from_group  # noqa: E402
+from jaxsusp.run_file import read_state  # noqa: E402
 
 ARGS = [
     ("--n", dict(type=int, default=200, help="particles")),
@@ -65,7 +65,7 @@ def main(argv=None):
     print(f"# steady run {path.name} ({'host' if host else 'jax'} engine): {time.perf_counter() - t:.0f} s")
     jscene = replace(scene, engine="jax", solver="sequential")
     with h5py.File(path, "r") as f:
-        _, spec = _state_from_group(f["checkpoint"])
+        _, spec = read_state(f["checkpoint"])
         strains = f["snapshots/strain"][()]
         picks = np.round(np.linspace(len(strains) // 2, len(strains) - 1, a.windows)).astype(int)
         starts = [tangent.window_start(jscene, spec, f[f"snapshots/{i:06d}"]) for i in picks]

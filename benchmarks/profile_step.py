@@ -33,13 +33,13 @@ from jaxsusp.geometry import pair_geometry  # noqa: E402
 from jaxsusp.mobility import _preconditioner, solve_velocities  # noqa: E402
 from jaxsusp.repulsion import repulsive_forces  # noqa: E402
 from jaxsusp.resistance import resistance_operator, strain_forcing  # noqa: E402
-from jaxsusp.runner import _state_from_group  # noqa: E402
+from jaxsusp.run_file import read_state  # noqa: E402
 
 
 def load(path):
     with h5py.File(path, "r") as f:
         scene = Scene.from_json(f.attrs["scene"])
-        state, spec = _state_from_group(f["checkpoint"])
+        state, spec = read_state(f["checkpoint"])
     return scene, state, spec
 
 

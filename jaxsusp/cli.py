@@ -176,7 +176,7 @@ def _simulate_demo(args) -> int:
 
 def _export(args) -> int:
     from .export import export
-    from .runner import check_run_file
+    from .run_file import check_run_file
 
     check_run_file(args.run)
     try:

@@ -47,8 +47,10 @@ from ._warnings import warn as _warn
 from .contact import remap_history
 from .dynamics import _make_advance
 from .state import DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, refresh, stack_records
-from .runner import (RunResult, _recovery_log, _check_jam, _check_overlap_max, _JamWatch, jam_floor, _outcome, prepare_output, _grow_for_overflow, _init_member, _OverlapWatch, _overlap_hint, _snapshot, _summarise,
-                     _write_atomic, run)
+from . import run_file
+from .run_file import RunResult, write_atomic
+from .runner import (_recovery_log, _check_jam, _check_overlap_max, _JamWatch, jam_floor, prepare_output, _grow_for_overflow,
+                     _init_member, _OverlapWatch, _overlap_hint, _snapshot, run)
 from .scene import Scene
 
 __all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "default_strategy", "ensemble_chunk", "ensemble_step", "run_ensemble"]
@@ -312,7 +314,7 @@ def run_ensemble(
             st, sp, nxt = _init_member(sc, p, resume, dtype)
             members.append(_Member(k, sc, p, t, nxt, [], [], time.perf_counter()))
             if resume and p.exists():
-                outcome, js = _outcome(p)
+                outcome, js = run_file.outcome(p)
                 if outcome == "jammed":  # recorded: not advanced again
                     members[-1].jammed = js
                     _warn(f"ensemble member {k} ({p}): jammed at strain {js:.4f} (phi = {sc.phi}); "
@@ -343,7 +345,7 @@ def run_ensemble(
             if not mem.path.exists():
                 mem.snaps.append(_snapshot(model, pr, st))
                 mem.next_snap = snapshot_interval
-                _write_atomic(mem.path, mem.scene, [], mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
+                write_atomic(mem.path, mem.scene, [], mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
                 mem.snaps = []
 
         # the batch keeps every member for the whole call (finished, jammed or failed ones are frozen lanes): the
@@ -368,7 +370,7 @@ def run_ensemble(
             tries = 0
             while np.any(((errs & int(ErrorCode.PAIR_OVERFLOW | ErrorCode.CG_NOT_CONVERGED)) > 0) & active):
                 tries += 1
-                if tries > 4:
+                if tries > run_file.MAX_RETRIES:
                     raise RuntimeError(f"ensemble: unrecoverable errors {[repr(ErrorCode(int(e))) for e in errs]}")
                 if np.any(errs & int(ErrorCode.PAIR_OVERFLOW)):
                     cap = spec.capacity
@@ -382,11 +384,10 @@ def run_ensemble(
                                                   "capacity_from": cap, "capacity_to": spec.capacity})
                 cg_bad = (errs & int(ErrorCode.CG_NOT_CONVERGED)) > 0
                 if np.any(cg_bad):
-                    scale = jnp.asarray(np.where(cg_bad, 0.5, 1.0), dtype)
-                    batch_params = batch_params._replace(disp_max=batch_params.disp_max * scale)
+                    batch_params = run_file.halve_step(batch_params, cg_bad)  # the runner's policy
                     model = replace(model, cg_maxiter=model.cg_maxiter * 2)
                     _warn(f"ensemble: CG did not converge for members {[batch[b] for b in np.flatnonzero(cg_bad)]}:"
-                          f" retrying with halved disp_max, maxiter {model.cg_maxiter}")
+                          f" retrying with halved disp_max and dt_max, maxiter {model.cg_maxiter}")
                 states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
                 errs = np.asarray(states1.errors)
             over = (errs & int(ErrorCode.OVERLAP_TOO_LARGE)) > 0
@@ -406,7 +407,7 @@ def run_ensemble(
                 if errs[b] & int(ErrorCode.NONFINITE):
                     mem.failed = f"non-finite state near strain {float(start.box.strain[b]):.4f}"
                     # the last good state and the rows before it stay readable, marked failed
-                    _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, _take(start, b), spec,
+                    write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, _take(start, b), spec,
                                   {"next_snapshot": mem.next_snap, "outcome": "failed", "failure": mem.failed,
                                    "jam_ref_rate": jams[k].ref, "capacity_growth": json.dumps(mem.growth)})
                     mem.rows, mem.snaps = [], []
@@ -434,7 +435,7 @@ def run_ensemble(
                             "capacity_growth": json.dumps(mem.growth)}
                     if mem.jammed is not None:
                         meta.update(outcome="jammed", jammed_strain=mem.jammed)
-                    _write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, st, spec, meta)
+                    write_atomic(mem.path, mem.scene, mem.rows, mem.snaps, st, spec, meta)
                     mem.rows, mem.snaps = [], []
             if write_all:
                 last_ckpt = now
@@ -447,7 +448,7 @@ def run_ensemble(
             stream.write("\n")
         out = []
         for mem in members:
-            r = _summarise(mem.path, transient, mem.t0)
+            r = run_file.summarise(mem.path, transient, mem.t0)
             if mem.failed is not None:
                 r = r._replace(eta_r=float("nan"), eta_r_err=float("nan"))
             out.append(r)

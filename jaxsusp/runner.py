@@ -1,20 +1,9 @@
-"""Run driver: chunks of jitted steps, error handling, HDF5 trajectory, atomic checkpoints, resume.
+"""Run driver: chunks of jitted steps, error handling, atomic checkpoints, resume.
 
-HDF5 schema (``docs/conventions.md`` has the full table):
-
-    /                       attrs: scene (JSON), jaxsusp_version, format = "jaxsusp-1"
-    /rheology/<name>        1-D datasets, one value per step (StepRecord fields:
-                            strain, time, dt, shear_rate, sigma_xy, eta_r, n_contacts, ...)
-    /snapshots/strain, step 1-D, one value per snapshot
-    /snapshots/NNNNNN/      positions (N,2), angles (N,), radii (N,), box (lx, ly, strain),
-                            velocities (N,3) non-affine (u_x, u_y, ω_z) of the last step,
-                            contacts/{i, j, state, f_n, f_t} (state 1 sliding, 2 non-sliding)
-    /checkpoint/            the full simulation state at the last checkpoint
-
-The file is only ever replaced atomically (written to ``<out>.tmp``, flushed,
-``os.replace``), so a killed run leaves the last checkpoint's file intact; it
-resumes from ``/checkpoint`` and continues bit for bit as an uninterrupted run
-(same chunking), losing at most one checkpoint interval.
+The run file (HDF5, format "jaxsusp-1": scene, rheology, snapshots, checkpoint) is read and written through
+:mod:`jaxsusp.run_file`, its one home. A killed run leaves the last checkpoint's file intact; it resumes from
+``/checkpoint`` and continues bit for bit as an uninterrupted run (same chunking), losing at most one
+checkpoint interval.
 """
 
 from __future__ import annotations
@@ -42,20 +31,12 @@ from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, Ste
 from .geometry import pair_geometry
 from .lees_edwards import Box
 from .packing import pack
+from . import run_file
+from .run_file import (FORMAT, MAX_RETRIES, RunResult, SimulationError, check_readable, check_run_file,  # noqa: F401
+                       read_state, same_scene, steady_mean, summarise, write_atomic, write_state)
 from .scene import Scene
 
 __all__ = ["RunResult", "run", "initial_state", "steady_mean", "SimulationError"]
-
-FORMAT = "jaxsusp-1"
-
-
-class SimulationError(RuntimeError):
-    pass
-
-
-class OutputError(OSError):
-    """The output path cannot be written (read-only file system, no permission, a file where a folder is needed)."""
-
 
 def _check_overlap_max(overlap_max: float) -> float:
     v = float(overlap_max)
@@ -104,138 +85,6 @@ class _OverlapWatch:
             _warn(f"{self.label}overlap back below {self.bound:g} near strain {strain:.4f} (excursion from "
                   f"strain {self.since:.4f}, max {self.peak:.3g})")
             self.since = None
-
-
-class RunResult(NamedTuple):
-    """Outcome of :func:`run`. ``eta_r``: steady relative viscosity σ/(η₀⟨γ̇⟩) after the transient,
-    ``eta_r_err`` its block-averaging error; ``strain`` the accumulated strain where the run ended (its
-    checkpoint); ``path`` the HDF5 file."""
-
-    eta_r: float
-    eta_r_err: float
-    strain: float
-    n_steps: int
-    path: str
-    seconds: float
-    steps_per_strain: float
-    outcome: str = "done"  # "done" | "jammed" (shear rate collapsed, see run's jam_ratio) | "failed" (ensembles)
-    jammed_strain: float = float("nan")
-
-
-def steady_mean(strain, values, weights=None, transient: float = 0.0, n_blocks: int = 8):
-    """Mean of ``values`` over strain > strain[0] + transient, error from ``n_blocks`` strain blocks."""
-    strain = np.asarray(strain)
-    values = np.asarray(values, dtype=float)
-    w = np.ones_like(values) if weights is None else np.asarray(weights, dtype=float)
-    keep = strain >= strain[0] + transient
-    if keep.sum() < 2 * n_blocks:
-        return float("nan"), float("nan")
-    s, v, w = strain[keep], values[keep], w[keep]
-    mean = float(np.sum(w * v) / np.sum(w))
-    edges = np.linspace(s[0], s[-1], n_blocks + 1)
-    idx = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, n_blocks - 1)
-    bm = np.array([np.sum(w[idx == b] * v[idx == b]) / np.sum(w[idx == b]) for b in range(n_blocks) if np.any(idx == b)])
-    err = float(np.std(bm, ddof=1) / math.sqrt(len(bm)))
-    return mean, err
-
-
-# -- state (de)serialisation -------------------------------------------------------------------
-
-
-def _state_to_group(g: h5py.Group, state: SimState, spec: nb.NeighbourSpec, extra: dict):
-    flat, _ = jax.tree_util.tree_flatten_with_path(state)
-    for path, leaf in flat:
-        g.create_dataset(jax.tree_util.keystr(path), data=np.asarray(leaf))
-    g.attrs["spec"] = json.dumps(spec.__dict__)
-    for k, v in extra.items():
-        g.attrs[k] = v
-
-
-def _state_from_group(g: h5py.Group) -> tuple[SimState, nb.NeighbourSpec]:
-    spec = nb.NeighbourSpec(**json.loads(g.attrs["spec"]))
-    n = g["['positions']" if "['positions']" in g else ".positions"].shape[0]
-    template = init_state(
-        np.zeros((n, 2)), np.ones(n), Box(1.0, 1.0), spec,
-        nb.NeighbourList(
-            jnp.zeros(spec.capacity, jnp.int32), jnp.zeros(spec.capacity, jnp.int32), jnp.asarray(0, jnp.int32),
-            jnp.asarray(False), jnp.asarray(0, jnp.int32), jnp.zeros((n, 2)), jnp.asarray(0.0),
-        ),
-    )  # fmt: skip
-    flat, treedef = jax.tree_util.tree_flatten_with_path(template)
-    leaves = []
-    for path, leaf in flat:
-        # keep the stored dtype (a float32 run resumes in float32)
-        leaves.append(jnp.asarray(g[jax.tree_util.keystr(path)][()]))
-    return jax.tree_util.tree_unflatten(treedef, leaves), spec
-
-
-# -- file handling -----------------------------------------------------------------------------
-
-
-def _append(g: h5py.Group, name: str, values: np.ndarray):
-    values = np.asarray(values)
-    if name not in g:
-        g.create_dataset(name, data=values, maxshape=(None,) + values.shape[1:], chunks=True)
-        return
-    d = g[name]
-    old = d.shape[0]
-    d.resize(old + values.shape[0], axis=0)
-    d[old:] = values
-
-
-def _write_atomic_unguarded(path: Path, scene: Scene, rows: list, snaps: list, state, spec, meta: dict):
-    tmp = path.with_name(path.name + ".tmp")
-    if path.exists():
-        shutil.copyfile(path, tmp)
-        mode = "r+"
-    else:
-        mode = "w"
-    with h5py.File(tmp, mode) as f:
-        if mode == "w":
-            from . import __version__
-
-            f.attrs["format"] = FORMAT
-            f.attrs["scene"] = scene.to_json()
-            f.attrs["jaxsusp_version"] = __version__
-            f.attrs["units"] = "lengths a; internal stress F0/a^2 (paper sigma = 6 pi x); time 6 pi eta0 a^2/F0"
-            f.create_group("rheology")
-            f.create_group("snapshots")
-        rh = f["rheology"]
-        if rows:
-            for name in StepRecord._fields:
-                _append(rh, name, np.concatenate([np.asarray(getattr(r, name)) for r in rows]))
-        sg = f["snapshots"]
-        for snap in snaps:
-            k = sg["strain"].shape[0] if "strain" in sg else 0
-            grp = sg.create_group(f"{k:06d}")
-            for key, val in snap.items():
-                if key in ("strain_value", "step_value"):
-                    continue
-                grp.create_dataset(key, data=val)
-            _append(sg, "strain", np.array([snap["strain_value"]]))
-            _append(sg, "step", np.array([snap["step_value"]]))
-        if "checkpoint" in f:
-            del f["checkpoint"]
-        _state_to_group(f.create_group("checkpoint"), state, spec, meta)
-        f.flush()
-    os.replace(tmp, path)
-
-
-def _write_atomic(path: Path, scene: Scene, rows: list, snaps: list, state, spec, meta: dict):
-    """Append rows/snapshots and replace the checkpoint: written to ``<out>.tmp``, then ``os.replace``.
-
-    A failed write (disk full, quota, I/O error) leaves the previous file untouched, removes the
-    temporary copy and raises :class:`SimulationError` naming the file."""
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        _write_atomic_unguarded(path, scene, rows, snaps, state, spec, meta)
-    except OSError as e:
-        try:
-            tmp.unlink()
-        except OSError:
-            pass
-        raise SimulationError(f"{path}: could not write the checkpoint ({e}); the file still holds the previous "
-                              f"checkpoint, from which a rerun resumes") from e
 
 
 _snapshot_eval = {}
@@ -308,40 +157,6 @@ def prepare_output(out) -> Path:
     return path
 
 
-def check_run_file(path) -> None:
-    """A clear ``ValueError`` naming ``path`` unless it is a readable jaxsusp run file (HDF5, "jaxsusp-1")."""
-    p = Path(path)
-    if not p.exists():
-        raise ValueError(f"{p}: no such file")
-    if p.is_dir():
-        raise ValueError(f"{p}: a folder, not a jaxsusp run file (HDF5)")
-    if not h5py.is_hdf5(p):
-        raise ValueError(f"{p}: not an HDF5 file (jaxsusp run files are HDF5, format jaxsusp-1)")
-    try:
-        with h5py.File(p, "r") as f:
-            missing = ([] if "scene" in f.attrs else ["attribute 'scene'"]) + [
-                f"group /{k}" for k in ("rheology", "snapshots") if k not in f]
-    except OSError as e:
-        raise ValueError(f"{p}: cannot read this HDF5 file ({e})") from None
-    if missing:
-        raise ValueError(f"{p}: not a jaxsusp trajectory (an HDF5 file without {', '.join(missing)})")
-
-
-def _check_readable(path: Path):
-    """A run file that cannot be resumed is a clear error naming it (truncated, corrupted, not a run file)."""
-    try:
-        with h5py.File(path, "r") as f:
-            missing = [k for k in ("checkpoint", "rheology", "snapshots") if k not in f] + (
-                [] if "scene" in f.attrs else ["scene attribute"])
-    except OSError as e:
-        raise SimulationError(f"{path}: cannot read this run file ({e}); it is truncated or corrupted. Files are "
-                              f"only ever replaced whole, so this is damage from outside the run: move it away "
-                              f"or pass resume=False to start again") from None
-    if missing:
-        raise SimulationError(f"{path}: not a resumable jaxsusp run file (missing {', '.join(missing)}); "
-                              f"move it away or pass resume=False")
-
-
 def _check_initial(scene: Scene, initial):
     """``initial = (positions (N, 2), lx, ly)`` → float64 arrays, checked against the scene (N, φ)."""
     pos, lx, ly = initial
@@ -357,29 +172,15 @@ def _check_initial(scene: Scene, initial):
     return np.mod(pos, [lx, ly]), lx, ly
 
 
-_HOW_NOT_WHAT = {"allow_soft_contacts": True, "solver": "sequential", "preconditioner": "block_jacobi", "engine": "jax"}
-
-
-def _same_scene(stored: str, scene: Scene) -> bool:
-    """The file's scene (JSON) is ``scene``, validation switches (``allow_soft_contacts``) and the solver
-    choices (``solver``, ``preconditioner``, ``engine``: how the velocities are found to the same tolerance,
-    not what is simulated) aside — a run may be resumed with another solver or engine."""
-    a, b = json.loads(stored), json.loads(scene.to_json())
-    for d in (a, b):
-        for k in _HOW_NOT_WHAT:
-            d.pop(k, None)
-    return Scene.from_dict({**a, **_HOW_NOT_WHAT}) == Scene.from_dict({**b, **_HOW_NOT_WHAT})
-
-
 def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
     """Initial state of one run: its checkpoint (resume), the given ``initial`` configuration or a fresh
     packing. Returns (state, spec, next_snapshot)."""
     if resume and path.exists():
-        _check_readable(path)
+        check_readable(path)
         with h5py.File(path, "r") as f:
-            if not _same_scene(f.attrs["scene"], scene):
+            if not same_scene(f.attrs["scene"], scene):
                 raise ValueError(f"{path} holds a different scene; pass resume=False or another out")
-            state, spec = _state_from_group(f["checkpoint"])
+            state, spec = read_state(f["checkpoint"])
             return state, spec, float(f["checkpoint"].attrs["next_snapshot"])
     if path.exists():
         path.unlink()
@@ -495,35 +296,6 @@ def _check_jam(jam_ratio: float, jam_strain: float) -> tuple[float, float]:
     return r, w
 
 
-def _summarise(path: Path, transient: float | None, t0: float) -> RunResult:
-    """Steady η_r = ⟨σ⟩/(η₀⟨γ̇⟩) (time-weighted, blocks in strain) from the file's rheology."""
-    with h5py.File(path, "r") as f:
-        rh = f["rheology"]
-        s = rh["strain"][()]
-        gd = rh["shear_rate"][()]
-        dt = rh["dt"][()]
-        sig = rh["sigma_xy"][()]
-        total_steps = s.shape[0]
-        # /rheology/strain is each step's starting strain; the run ends where its checkpoint stands
-        end = float(f["checkpoint/.box.strain"][()]) if "checkpoint/.box.strain" in f else float(s[-1] + gd[-1] * dt[-1])
-    tr = 0.5 * (s[-1] - s[0]) if transient is None else transient
-    g_mean, g_err = steady_mean(s, gd, weights=dt, transient=tr)
-    s_mean, _ = steady_mean(s, sig, weights=dt, transient=tr)
-    eta = float(s_mean / (float(ETA0) * g_mean)) if g_mean == g_mean else float("nan")
-    eta_err = float(eta * g_err / abs(g_mean)) if g_mean == g_mean else float("nan")
-    span = s[-1] - s[0] if total_steps > 1 else float("nan")
-    outcome, jammed = _outcome(path)
-    return RunResult(eta, eta_err, end, int(total_steps), str(path), time.perf_counter() - t0,
-                     total_steps / span if span == span and span > 0 else float("nan"), outcome, jammed)
-
-
-def _outcome(path: Path) -> tuple[str, float]:
-    """("done" | "jammed" | "failed", strain at which it jammed) as recorded in the file's checkpoint."""
-    with h5py.File(path, "r") as f:
-        a = f["checkpoint"].attrs if "checkpoint" in f else {}
-        return str(a.get("outcome", "done")), float(a.get("jammed_strain", float("nan")))
-
-
 class _Progress:
     """Progress of one run on ``stream`` (None: silent). On a terminal one bar redrawn with ``\r``;
     otherwise (a log file, a pipe, a notebook's captured stderr) a plain line every ``every`` seconds
@@ -571,7 +343,6 @@ class _StepFailure(Exception):
         self.log = log
 
 
-MAX_RETRIES = 4
 
 
 def _failure_reason(err: ErrorCode, rec, overlap_abort: float) -> str:
@@ -614,7 +385,7 @@ def _advance(model, spec, start, params, chunk, overlap_abort):
                                f"{MAX_RETRIES} retries with the step halved each time (disp_max down to "
                                f"{float(p.disp_max):.2e})", log)
         log.append(entry)
-        p = p._replace(disp_max=p.disp_max * 0.5, dt_max=p.dt_max * 0.5)
+        p = run_file.halve_step(p)
         if err & ErrorCode.CG_NOT_CONVERGED:
             m = replace(m, cg_maxiter=m.cg_maxiter * 2)
 
@@ -720,10 +491,10 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
     watch = _OverlapWatch(overlap_max, hint=_overlap_hint(scene))
     jam_ref = None
     if resume and path.exists():
-        outcome, jammed_at = _outcome(path)
+        outcome, jammed_at = run_file.outcome(path)
         if outcome == "jammed":
             _warn(f"{path}: this run jammed at strain {jammed_at:.4f} (phi = {scene.phi}); not advanced")
-            return _summarise(path, transient, t0)
+            return summarise(path, transient, t0)
         with h5py.File(path, "r") as f:
             jam_ref = f["checkpoint"].attrs.get("jam_ref_rate")
     jam = _JamWatch(jam_ratio if scene.sigma is not None else 0.0, jam_strain, jam_ref, floor=jam_floor(scene))
@@ -733,7 +504,7 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
     if not path.exists():
         snaps.append(_snapshot(model, params, state))
         next_snap = snapshot_interval
-        _write_atomic(path, scene, rows, snaps, state, spec, {"next_snapshot": next_snap})
+        write_atomic(path, scene, rows, snaps, state, spec, {"next_snapshot": next_snap})
         snaps = []
     last_ckpt = time.perf_counter()
     steps_done = 0
@@ -750,7 +521,7 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
             meta = {"next_snapshot": next_snap, "jam_ref_rate": jam.ref, "outcome": "failed",
                     "failure": str(e), "recoveries": json.dumps(recoveries + e.log),
                     "capacity_growth": json.dumps(growth)}
-            _write_atomic(path, scene, rows, snaps, start, spec, meta)
+            write_atomic(path, scene, rows, snaps, start, spec, meta)
             raise SimulationError(f"{path}: {e} {_blame(scene, e)}; the file holds every step up to strain "
                                   f"{float(start.box.strain):.4f} (outcome 'failed')") from None
         if spec.capacity != capacity:  # the chunk overflowed the pair list: grown and repeated, none dropped
@@ -782,7 +553,7 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
                     "capacity_growth": json.dumps(growth)}
             if jammed:
                 meta.update(outcome="jammed", jammed_strain=float(state.box.strain))
-            _write_atomic(path, scene, rows, snaps, state, spec, meta)
+            write_atomic(path, scene, rows, snaps, state, spec, meta)
             rows, snaps = [], []
             last_ckpt = time.perf_counter()
         if jammed:
@@ -791,4 +562,4 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
             break
     bar.update(float(state.box.strain), eta_show, steps_done, final=True)
     bar.close()
-    return _summarise(path, transient, t0)
+    return summarise(path, transient, t0)

@@ -31,7 +31,8 @@ from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Sequence
 
 from .ensemble import STATIC_FIELDS, Strategy, run_ensemble
-from .runner import _check_overlap_max, _outcome
+from .run_file import outcome as run_outcome
+from .runner import _check_overlap_max
 from .scene import Scene
 
 __all__ = ["SweepMember", "SweepResult", "expand", "group", "load_config", "phi_sweep", "sweep", "sweep_from_config"]
@@ -201,7 +202,7 @@ def sweep(
     for e in entries.values():
         if e["strain"] == e["strain"]:
             e["status"] = "done" if e["strain"] >= strain else "started"
-            if _outcome(out / e["file"])[0] == "jammed":
+            if run_outcome(out / e["file"])[0] == "jammed":
                 e["status"] = "jammed"
     meta = dict(format="jaxsusp-sweep-1", strain=strain, transient=transient, ensemble_size=ensemble_size,
                 strategy=strategy, grid={k: list(v) for k, v in (grid or {}).items()}, base=dict(base or {}))

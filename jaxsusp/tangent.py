@@ -470,7 +470,7 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
     engine has no derivatives. Returns a :class:`Sensitivity` (``result["mu"] → (derivative, error)``;
     the error is the standard error over the windows, which are treated as independent).
     """
-    from .runner import _state_from_group, check_run_file
+    from .run_file import check_run_file, read_state
     from .scene import Scene
 
     if engine != "jax":
@@ -489,7 +489,7 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
     t_wall = time.perf_counter()
     with h5py.File(path, "r") as f:
         scene = Scene.from_json(f.attrs["scene"])
-        _, spec = _state_from_group(f["checkpoint"])
+        _, spec = read_state(f["checkpoint"])
         s = np.asarray(f["rheology/strain"][()])
         gd = np.asarray(f["rheology/shear_rate"][()])
         dt = np.asarray(f["rheology/dt"][()])

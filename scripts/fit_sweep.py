@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxsusp.runner import _summarise
+from jaxsusp.run_file import summarise
 
 
 def main():
@@ -41,7 +41,7 @@ def main():
         path = out / m["file"]
         if not path.exists():
             continue
-        r = _summarise(path, transient, time.perf_counter())
+        r = summarise(path, transient, time.perf_counter())
         done = r.strain >= index["strain"]
         if not done and not args.partial:
             continue

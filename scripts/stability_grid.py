@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 import jaxsusp  # noqa: F401  (float64)
-from jaxsusp import Scene, run
+from jaxsusp import Scene, run, run_file
 from jaxsusp import sizes as jsizes
 from jaxsusp.config import command_parser
 
@@ -128,12 +128,12 @@ def measure(h5: Path, sc: Scene) -> dict:
     import h5py
 
     from jaxsusp.energy import power_balance
-    from jaxsusp.runner import _state_from_group, steady_mean
+    from jaxsusp.run_file import read_state, steady_mean
 
     with h5py.File(h5, "r") as f:
         rh = {k: f["rheology"][k][()] for k in f["rheology"]}
         a = dict(f["checkpoint"].attrs)
-        state, spec = _state_from_group(f["checkpoint"])
+        state, spec = read_state(f["checkpoint"])
     nonfinite = int(sum(np.count_nonzero(~np.isfinite(np.asarray(v, float))) for v in rh.values()))
     rec = json.loads(a.get("recoveries", "[]"))
     s, dt, gd = rh["strain"], rh["dt"], rh["shear_rate"]
@@ -288,7 +288,7 @@ def cmd_big(args):
         growth = json.loads(f["checkpoint"].attrs.get("capacity_growth", "[]"))
         errors = f["rheology/errors"][()]
         strain = f["rheology/strain"][()]
-        state, spec = runner._state_from_group(f["checkpoint"])
+        state, spec = run_file.read_state(f["checkpoint"])
     m = np.asarray(state.nlist.mask)
     have = set(zip(np.asarray(state.nlist.i)[m].tolist(), np.asarray(state.nlist.j)[m].tolist()))
     pos, rad = np.asarray(state.positions), np.asarray(state.radii)

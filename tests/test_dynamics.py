@@ -21,7 +21,8 @@ from jaxsusp.dynamics import ETA0, DynamicsModel, DynamicsParams, ErrorCode, eva
 from jaxsusp.model import ForceModel, ForceParams
 from jaxsusp.packing import random_packing
 from jaxsusp.energy import power_balance
-from jaxsusp.runner import _state_from_group, run
+from jaxsusp.run_file import read_state
+from jaxsusp.runner import run
 from test_neighbours import brute_pairs
 from jaxsusp.scene import Scene
 
@@ -178,7 +179,7 @@ def test_overflow_inside_a_run_is_recovered(tmp_path, monkeypatch):
         assert f["rheology/strain"].shape[0] == res.n_steps
         assert np.all(f["rheology/errors"][()] & int(ErrorCode.PAIR_OVERFLOW) == 0)
         growth = json.loads(f["checkpoint"].attrs["capacity_growth"])
-        state, spec = _state_from_group(f["checkpoint"])
+        state, spec = read_state(f["checkpoint"])
     # the growth is logged, each time to a larger list, ending at the list the file holds
     assert growth and growth[0]["capacity_to"] > growth[0]["capacity_from"]
     assert all(g["capacity_to"] > g["capacity_from"] for g in growth)
@@ -302,14 +303,14 @@ def test_sigkill_during_a_checkpoint_write_loses_at_most_one_interval(tmp_path, 
                          "        open(MARK, 'w').close(); time.sleep(120)\n"
                          "    return real(*a, **k)\n"
                          "runner.os.replace = hook\n",
-        "inside_checkpoint_write": "real = runner._state_to_group\n"
+        "inside_checkpoint_write": "from jaxsusp import run_file\nreal = run_file.write_state\n"
                                    "def hook(g, *a, **k):\n"
                                    "    calls.append(1)\n"
                                    "    if len(calls) == 3:\n"
                                    "        g.create_dataset('partial', data=[1.0]); g.file.flush()\n"
                                    "        open(MARK, 'w').close(); time.sleep(120)\n"
                                    "    return real(g, *a, **k)\n"
-                                   "runner._state_to_group = hook\n",
+                                   "run_file.write_state = hook\n",
     }[moment]
     script = tmp_path / "job.py"
     script.write_text(

@@ -69,7 +69,7 @@ def test_ensemble_resume_continues_identically(tmp_path, monkeypatch, kill_at, t
     full = [tmp_path / f"f{k}.h5" for k in range(2)]
     part = [tmp_path / f"p{k}.h5" for k in range(2)]
     run_ensemble(scenes, list(targets), full, **KW)
-    real, count = ens._write_atomic, [0]
+    real, count = ens.write_atomic, [0]
 
     class Killed(Exception):
         pass
@@ -80,10 +80,10 @@ def test_ensemble_resume_continues_identically(tmp_path, monkeypatch, kill_at, t
         if count[0] == kill_at:  # 2 initial files, then one write per member and chunk
             raise Killed
 
-    monkeypatch.setattr(ens, "_write_atomic", write)
+    monkeypatch.setattr(ens, "write_atomic", write)
     with pytest.raises(Killed):
         run_ensemble(scenes, list(targets), part, **KW)
-    monkeypatch.setattr(ens, "_write_atomic", real)
+    monkeypatch.setattr(ens, "write_atomic", real)
     rows = []
     for f in part:
         with h5py.File(f) as fh:

@@ -70,7 +70,7 @@ def test_persistent_failure_stops_with_a_clear_error_and_a_readable_file(tmp_pat
         assert a["outcome"] == "failed" and "non-finite" in a["failure"]
         assert len(json.loads(a["recoveries"])) == 4
         assert f["rheology/strain"].shape[0] == 20  # the two good chunks are kept
-        assert int(rn._state_from_group(f["checkpoint"])[0].step) == 20
+        assert int(rn.read_state(f["checkpoint"])[0].step) == 20
 
 
 def test_failure_reason_reads_overlap_blow_up(tmp_path):

@@ -110,14 +110,14 @@ def test_cli_sweep_resumes_after_sigkill(tmp_path):
         import os, signal, sys
         import jaxsusp.ensemble as ens
         from jaxsusp.cli import main
-        real, count = ens._write_atomic, [0]
+        real, count = ens.write_atomic, [0]
         def write(path, scene, *a, **k):
             real(path, scene, *a, **k)
             if scene.phi == 0.74:
                 count[0] += 1
                 if count[0] == 3:
                     os.kill(os.getpid(), signal.SIGKILL)
-        ens._write_atomic = write
+        ens.write_atomic = write
         sys.exit(main(["sweep", "--quiet", sys.argv[1]]))
     """))
     proc = subprocess.run([sys.executable, str(killer), str(tmp_path / "killed.toml")], env=env, capture_output=True)

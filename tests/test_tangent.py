@@ -19,7 +19,8 @@ from jaxsusp import Scene, tangent
 from jaxsusp.contact import contact_forces
 from jaxsusp.dynamics import jitted_step
 from jaxsusp.geometry import pair_geometry
-from jaxsusp.runner import _snapshot, _state_from_group
+from jaxsusp.run_file import read_state
+from jaxsusp.runner import _snapshot
 
 SCENE = Scene(n=40, phi=0.78, sigma=100.0)
 WRT = ("mu", "kn", "sigma", "F0", "tau_n")
@@ -47,7 +48,7 @@ def test_window_derivatives_are_exact(tmp_path):
 
     # 1. a snapshot is an exact window start: rebuilt list, stretches from the stored forces
     with h5py.File(path, "r") as f:
-        state, spec = _state_from_group(f["checkpoint"])
+        state, spec = read_state(f["checkpoint"])
         strains = f["snapshots/strain"][()]
         starts = [tangent.window_start(SCENE, spec, f[f"snapshots/{int(np.argmin(abs(strains - s))):06d}"])
                   for s in res.starts]
