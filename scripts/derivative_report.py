@@ -1,0 +1,118 @@
+"""Issue 30 item 3's table and figure from the committed checks alone (no simulation).
+
+    python scripts/derivative_report.py [results/derivatives]
+
+Reads every ``check_*.json`` (``scripts/derivative_check.py``: the ensemble sensitivity at several window
+lengths against a finite difference of long steady runs); writes ``table.md`` (one row per check and window:
+the derivative, the finite difference, their difference in combined errors, the tangent's growth rate, the
+CPU of the windows against that of the finite difference's runs) and ``bias_variance.png`` (the elasticity
+d ln η_r / d ln θ against the window, the finite difference's as a band; one panel per parameter, one
+line per scene). Without an
+argument it also rewrites RESULTS.md's block ``derivatives-table``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from analysis.campaign import update_results_md  # noqa: E402
+
+LABEL = {"mu": "μ", "kn": "k_n", "sigma": "σ", "F0": "F0", "tau_n": "τ_n"}
+
+
+def _scene(d) -> str:
+    sc = d["scene"]
+    return f"{sc['sizes']}, N = {sc['n']}, φ = {sc['phi']:g}, seed {sc['seed']}"
+
+
+def load(folder: Path) -> list[dict]:
+    checks = []
+    for p in sorted(folder.glob("check_*.json")):
+        d = json.loads(p.read_text())
+        if "finite_difference" in d and d.get("sensitivity"):
+            d["_file"] = p.name
+            checks.append(d)
+    return sorted(checks, key=lambda d: (d["param"], d["scene"]["sizes"], d["scene"]["phi"], d["scene"]["seed"]))
+
+
+def table(checks) -> str:
+    head = ["scene", "θ", "window (strain)", "steps", "d⟨η_r⟩/dθ (windows)", "finite difference", "z",
+            "tangent growth / strain", "CPU s windows / FD runs"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for d in checks:
+        fd = d["finite_difference"]
+        fd_cpu = sum(p.get("cpu_s", float("nan")) for p in fd.get("points", []))
+        digits = 1 if abs(fd["slope"]) > 10 else 3
+        for w in d["sensitivity"]:
+            z = (w["derivative"] - fd["slope"]) / math.hypot(w["err"], fd["err"])
+            out.append(f"| {_scene(d)} | {LABEL.get(d['param'], d['param'])} | {w['window']:g} | {w['n_steps']} | "
+                       f"{w['derivative']:.{digits}f} ± {w['err']:.{digits}f} | {fd['slope']:.{digits}f} ± "
+                       f"{fd['err']:.{digits}f} | {z:+.1f} | {w['lyapunov']:.3g} ± {w['lyapunov_err']:.2g} | "
+                       f"{w['cpu_s']:.0f} / {fd_cpu:.0f} |" if fd_cpu >= 10 else
+                       f"{w['cpu_s']:.0f} / (runs reused) |")
+    return "\n".join(out) + "\n"
+
+
+def _centre_eta(d) -> float:
+    pts = d["finite_difference"].get("points", [])
+    centre = [p["eta_r"] for p in pts if math.isclose(p["theta"], d["theta"], rel_tol=1e-9)]
+    return centre[0] if centre else d["sensitivity"][0]["value"]
+
+
+def figure(checks, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    params = sorted({d["param"] for d in checks})
+    fig, axes = plt.subplots(1, len(params), figsize=(4.2 * len(params), 3.6), squeeze=False)
+    for ax, prm in zip(axes[0], params):
+        for k, d in enumerate(c for c in checks if c["param"] == prm):
+            fd = d["finite_difference"]
+            scale = d["theta"] / _centre_eta(d)  # d ln η_r / d ln θ: comparable across φ and parameters
+            w = [x["window"] for x in d["sensitivity"]]
+            ax.errorbar(w, [x["derivative"] * scale for x in d["sensitivity"]],
+                        yerr=[x["err"] * scale for x in d["sensitivity"]], marker="o", ms=3, capsize=2,
+                        color=f"C{k}", label=_scene(d))
+            ax.axhspan((fd["slope"] - fd["err"]) * scale, (fd["slope"] + fd["err"]) * scale, color=f"C{k}", alpha=0.12)
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_xscale("log")
+        ax.set_xlabel("window (strain)")
+        ax.set_ylabel(f"d ln⟨η_r⟩ / d ln {LABEL.get(prm, prm)}  (bands: finite difference)")
+        ax.set_title(LABEL.get(prm, prm))
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+BLOCKS = {"derivatives-table": ("| scene | θ |", "(end of table)")}
+
+
+def main(argv=None):
+    from jaxsusp.config import script_parser
+
+    args = script_parser(__doc__, [("folder", {"nargs": "?", "default": None,
+                                               "help": "folder of the checks (default: results/derivatives, which "
+                                                       "also updates RESULTS.md's marked block)"})]).parse_args(argv)
+    folder = Path(args.folder) if args.folder else ROOT / "results" / "derivatives"
+    checks = load(folder)
+    text = table(checks)
+    (folder / "table.md").write_text(text + "\n(end of table)\n")
+    figure(checks, folder / "bias_variance.png")
+    print(text)
+    print(f"wrote {folder}/table.md and bias_variance.png ({len(checks)} checks)")
+    if args.folder is None:
+        names = update_results_md(ROOT / "RESULTS.md", folder / "table.md", BLOCKS)
+        print(f"RESULTS.md: replaced the blocks {', '.join(names) or '(none marked)'}")
+
+
+if __name__ == "__main__":
+    main()
