@@ -1,0 +1,28 @@
+"""scripts/derivative_report.py: the issue-30 table and figure from check files alone (run as a process)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_report_tabulates_every_window_against_its_finite_difference(tmp_path):
+    scene = {"sizes": "bidisperse-normal-0.2", "n": 200, "phi": 0.76, "seed": 0}
+    fd = {"slope": 400.0, "err": 100.0, "points": [{"theta": 0.4, "eta_r": 200.0, "cpu_s": 100.0},
+                                                   {"theta": 0.5, "eta_r": 240.0, "cpu_s": 100.0},
+                                                   {"theta": 0.6, "eta_r": 280.0, "cpu_s": 100.0}]}
+    sens = [{"window": w, "n_steps": int(w * 1e4), "derivative": d, "err": 50.0, "value": 240.0, "value_err": 10.0,
+             "lyapunov": 10.0, "lyapunov_err": 1.0, "cpu_s": 20.0} for w, d in ((0.01, 600.0), (0.1, 400.0))]
+    (tmp_path / "check_a.json").write_text(json.dumps({"scene": scene, "param": "mu", "theta": 0.5,
+                                                        "finite_difference": fd, "sensitivity": sens}))
+    (tmp_path / "calibration_x.json").write_text("{}")  # not a check: ignored
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "derivative_report.py"), str(tmp_path)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    rows = [ln for ln in (tmp_path / "table.md").read_text().splitlines() if ln.startswith("| bidisperse")]
+    assert len(rows) == 2
+    assert "| 600.0 ± 50.0 | 400.0 ± 100.0 | +1.8 |" in rows[0] and "| +0.0 |" in rows[1]
+    assert "| 20 / 300 |" in rows[0]
+    assert (tmp_path / "bias_variance.png").stat().st_size > 1000
