@@ -4,7 +4,7 @@ The functions a user calls, by topic (each lives in the module named beside it; 
 
 * rigidity: :func:`rigid_clusters` (the (2, 3) pebble game, :mod:`analysis.pebble`), :func:`rigid_fraction`,
   :func:`order_parameter`, :func:`susceptibility` (f_rig and χ, :mod:`analysis.order`);
-* the transition: :func:`fit_phi_c` (χ maximum), :func:`fit_beta`, :func:`fit_gamma` (:mod:`analysis.critical`),
+* the transition: :func:`fit_phi_c` (χ maximum), :func:`fit_beta`, :func:`fit_gamma` (:mod:`analysis.phi_c`, :mod:`analysis.exponents`),
   :func:`fit_collapse`, :func:`extrapolate_phi_c` (finite-size scaling, :mod:`analysis.scaling`),
   :func:`fit_tau` (rigid-cluster sizes, :mod:`analysis.cluster_exponents`);
 * rheology: :func:`fit_maron_pierce` (:mod:`analysis.rheology`);
@@ -23,9 +23,9 @@ _LAZY = {
     "rigid_fraction": ".order",
     "order_parameter": ".order",
     "susceptibility": ".order",
-    "fit_phi_c": ".critical",
-    "fit_beta": ".critical",
-    "fit_gamma": ".critical",
+    "fit_phi_c": ".phi_c",
+    "fit_beta": ".exponents",
+    "fit_gamma": ".exponents",
     "fit_collapse": ".scaling",
     "extrapolate_phi_c": ".scaling",
     "fit_tau": ".cluster_exponents",

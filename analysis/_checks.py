@@ -68,3 +68,11 @@ def _check_n_boot(n_boot) -> int:
 
 def _rng(seed) -> np.random.Generator:
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+
+def _check_samples(phi: np.ndarray, m_samples) -> list[np.ndarray]:
+    if len(m_samples) != phi.shape[0]:
+        raise ValueError(
+            f"m_samples must hold one array per phi ({phi.shape[0]}), got {len(m_samples)}"
+        )
+    return [_as_1d(f"m_samples[{i}]", s, min_len=2) for i, s in enumerate(m_samples)]

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from .correlated import pool_runs
-from .critical import fit_beta, fit_gamma, fit_phi_c, log_chi_parabola
+from .exponents import fit_beta, fit_gamma
+from .phi_c import fit_phi_c, log_chi_parabola
 from .points import read_pairs_csv, xi_from_pairs, xi_from_series
 
 __all__ = ["HALF_WIDTHS", "FAST", "to_float", "step_setting", "curve_key", "load", "pool", "fit_curve_phi_c",

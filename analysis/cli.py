@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from jaxsusp.run_file import check_run_file, steady_eta_r
 
-from .critical import order_parameter
+from .order import order_parameter
 from .trajectory import read_rheology, read_scene, rigidity_series
 
 

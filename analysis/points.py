@@ -45,7 +45,7 @@ from jaxsusp.lees_edwards import Box
 
 from .clusters import ClusterGeometry, cluster_correlation_length, cluster_geometry
 from .correlated import autocorrelation_time
-from .critical import order_parameter
+from .order import order_parameter
 from .snapshots import STATE_NONSLIDING, STATE_SLIDING, analyze_snapshot
 from .structure import (PairHistogram, SeriesCorrelationLength, concat_histograms, correlation_length_from_histogram,
                         pair_correlation_from_histogram, pair_histogram, tail_window)

@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 # the method lives in analysis.campaign; this script writes its tables and figures
 from analysis.campaign import (GAMMA_WINDOWS, PAPER_MP, fit_curves, format_pm, is_main_curve, label,  # noqa: E402
                                scene_of, settings_table, to_float, twin_of, update_results_md)
-from analysis.critical import log_chi_parabola  # noqa: E402
+from analysis.phi_c import log_chi_parabola  # noqa: E402
 
 
 def report(results: Path):
