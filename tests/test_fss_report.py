@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
 
 PHI_C, NU, BN, GN = 0.80, 4.0 / 3.0, 5.0 / 48.0, 43.0 / 24.0
 X0, WX = -0.2, 0.15  # the χ peak sits at x = (φ − φ_c∞) L^(1/ν) = X0: φ_c(L) = φ_c∞ + X0 L^(−1/ν)
@@ -56,11 +55,19 @@ def _write_family(root: Path, rng, sizes=(500, 1000, 2000), n_samples=300):
         w.writerows(rows)
 
 
-def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
-    import fss_report
+def _report(argv):
+    """scripts/fss_report.py run as a process; (extrapolation, collapses) from the fits.json it wrote."""
+    import subprocess
 
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "fss_report.py"), *argv], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    fits = json.loads((Path(argv[argv.index("--out") + 1]) / "fits.json").read_text())
+    return fits["extrapolation"], fits["collapses"]
+
+
+def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
     _write_family(tmp_path / "rig", np.random.default_rng(3))
-    ext, col = fss_report.main([str(tmp_path / "rig"), "--out", str(tmp_path / "fss"), "--n-boot", "4"])
+    ext, col = _report([str(tmp_path / "rig"), "--out", str(tmp_path / "fss"), "--n-boot", "4"])
     # φ_c(N): the χ maximum of each size, where the exact form puts it
     for n, f in ext["phi_c_N"].items():
         truth = PHI_C + X0 * math.sqrt(float(n)) ** (-1 / NU)
@@ -94,18 +101,19 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
 
 
 def test_fss_report_with_one_size_says_what_is_missing(tmp_path):
-    import fss_report
+    import subprocess
 
     _write_family(tmp_path / "rig", np.random.default_rng(4), sizes=(1000,), n_samples=50)
-    ext, col = fss_report.main([str(tmp_path / "rig"), "--out", str(tmp_path / "fss"), "--n-boot", "2"])
+    ext, col = _report([str(tmp_path / "rig"), "--out", str(tmp_path / "fss"), "--n-boot", "2"])
     assert "needs 2" in ext["status"] and all("needs 2" in c["status"] for c in col.values())
     assert (tmp_path / "fss" / "table.md").exists()
-    with pytest.raises(SystemExit):
-        fss_report.main(["--n-boot", "x"])
+    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "fss_report.py"), "--n-boot", "x"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--n-boot" in bad.stderr
 
 
 def test_a_flat_phi_c_of_L_leaves_nu_undetermined_and_says_so():
-    import fss_report
+    from analysis import fss as fss_report
 
     def sizes(values):
         return {n: (None, {"status": "ok", "phi_c": v, "phi_c_err": 0.0008, "window": [0.79, 0.81]}, {})

@@ -1,0 +1,230 @@
+"""Finite-size scaling of the rigidity transition: the method of ``scripts/fss_report.py`` as library functions.
+
+One FSS family is every curve of a campaign whose key equals the family once its ``|n=<N>`` is removed
+(:func:`family_of`, :func:`sizes_of`: φ_c(N) by :mod:`analysis.campaign`'s method, with the correct and the
+LF-DEM-style labels). Then φ_c∞ and ν from φ_c(L) (:func:`extrapolations`, L = √N and the box side), the
+collapses of f_rig, χ and ξ/L with free and with each 2D class's exponents (:func:`collapses`, the class
+preference as 𝒩 ΔS), and exponents that do not go through χ's fit (:func:`cluster_exponents`: D of the
+largest rigid cluster, τ of the cluster sizes, χ at its grid maximum against L). The script writes their
+tables and figures.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from . import campaign as rr
+from .scaling import extrapolate_phi_c, fit_collapse
+
+__all__ = ["FAMILY", "CLASSES", "PAPER", "COLLAPSES", "PHI_AT_PEAK", "family_of", "sizes_of", "lfdem_label_sizes",
+           "collapse_data", "collapses", "extrapolations", "cluster_exponents"]
+
+FAMILY = "normal-0.2|sigma=100|kn=2000|rs=0.6608"
+CLASSES = {
+    "2D percolation": {"nu": 4.0 / 3.0, "order": 5.0 / 48.0, "susceptibility": 43.0 / 24.0},
+    "2D Ising": {"nu": 1.0, "order": 1.0 / 8.0, "susceptibility": 7.0 / 4.0},
+}
+PAPER = {"phi_c_inf": 0.7946, "nu": 1.33, "beta_over_nu": 0.14 / 1.33, "gamma_over_nu": 2.4 / 1.33}
+#: the collapses: (name, scaling quantity, points.csv / ξ column, its error)
+COLLAPSES = (
+    ("f_rig", "order", "f_rig", "f_rig_err"),
+    ("chi", "susceptibility", "chi", "chi_err"),
+    ("xi_gr", "correlation_length", "xi_gr", "xi_gr_err"),
+    ("xi_cluster", "correlation_length", "xi_cluster", "xi_cluster_err"),
+)
+
+
+def family_of(key: str) -> str:
+    return "|".join(p for p in key.split("|") if not p.startswith("n="))
+
+
+def sizes_of(results: Path, family: str = FAMILY) -> dict:
+    """{N: (points, φ_c fit, ξ per φ)} of the family's curves (points pooled over seeds per φ)."""
+    out = {}
+    for key, pts in rr.load(results).items():
+        if family_of(key) != family:
+            continue
+        n = int(pts[0][0]["n"])
+        fit = rr.fit_curve_phi_c(pts, "f_rig", n)
+        out[n] = (pts, fit, rr.curve_xi(results, pts))
+    return dict(sorted(out.items()))
+
+
+def lfdem_label_sizes(sizes: dict) -> dict:
+    """The same sizes with φ_c(N) from the LF-DEM-style labels (f_rig_lfdem: sliding contacts relabelled
+    non-sliding at LF-DEM's measured rate), for the written-label transition's own extrapolation."""
+    return {n: (pts, rr.fit_curve_phi_c(pts, "f_rig_lfdem", n), xi) for n, (pts, _, xi) in sizes.items()}
+
+
+def collapse_data(sizes: dict, column: str, err_column: str) -> dict:
+    """{L = √N: (φ, value, error)} over the finished points with a finite, positive error."""
+    data = {}
+    for n, (pts, _, xi) in sizes.items():
+        phi, v, e = [], [], []
+        for r, s in pts:
+            if s is None:
+                continue
+            src = xi.get(f"{rr.to_float(r['phi']):.4f}", {}) if column.startswith("xi") else r
+            val, err = rr.to_float(src.get(column)), rr.to_float(src.get(err_column))
+            if math.isfinite(val) and math.isfinite(err) and err > 0:
+                phi.append(rr.to_float(r["phi"]))
+                v.append(val)
+                e.append(err)
+        if len(phi) >= 3:
+            data[math.sqrt(n)] = (np.array(phi), np.array(v), np.array(e))
+    return data
+
+
+def _fit_entry(fit) -> dict:
+    return {"phi_c": fit.phi_c, "phi_c_err": fit.phi_c_err, "nu": fit.nu, "nu_err": fit.nu_err,
+            "ratio": fit.ratio, "ratio_err": fit.ratio_err, "S": fit.quality, "n_terms": fit.n_terms,
+            "fixed": list(fit.fixed), "error_rule": fit.error_rule, "success": bool(fit.success)}
+
+
+def collapses(sizes: dict, n_boot: int = 50) -> dict:
+    out = {}
+    for name, quantity, col, ecol in COLLAPSES:
+        data = collapse_data(sizes, col, ecol)
+        if len(data) < 2:
+            out[name] = {"status": f"{len(data)} sizes with >= 3 points: a collapse needs 2"}
+            continue
+        entry = {"status": "ok", "sizes_L": sorted(data)}
+        for which, fix in [("free", None)] + [
+                (cls, {"nu": ex["nu"]} if quantity == "correlation_length" else {"nu": ex["nu"], "ratio": ex[quantity]})
+                for cls, ex in CLASSES.items()]:
+            with warnings.catch_warnings(record=True) as caught:  # the fitter's edge warnings go into the entry
+                warnings.simplefilter("always")
+                entry[which] = _fit_entry(fit_collapse(data, quantity, fix=fix, n_boot=n_boot))
+            entry[which]["warnings"] = [str(w.message) for w in caught]
+        sp, si = entry["2D percolation"], entry["2D Ising"]
+        entry["delta_S_ising_minus_percolation"] = si["S"] - sp["S"]
+        # 𝒩 S is a χ² over the collapse terms: 𝒩 ΔS < 1 is no preference at all
+        lr = entry["delta_S_ising_minus_percolation"] * min(sp["n_terms"], si["n_terms"])
+        entry["likelihood_ratio_stat"] = lr
+        entry["prefers"] = "neither (𝒩 ΔS < 1)" if abs(lr) < 1 else ("2D percolation" if lr > 0 else "2D Ising")
+        out[name] = entry
+    return out
+
+
+def _a_rms(xi: dict) -> float:
+    """The rms radius of a size's particles, from its pair files (1.0, the a = rms-radius unit, without them)."""
+    return next((float(e["a_rms"]) for e in xi.values() if "a_rms" in e), 1.0)
+
+
+def extrapolations(sizes: dict) -> dict:
+    ok = [(n, f) for n, (_, f, _) in sizes.items() if f.get("status") == "ok"]
+    out = {"phi_c_N": {str(n): {"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"], "window": f["window"]}
+                       for n, f in ok}}
+    if len(ok) < 2:
+        out["status"] = f"{len(ok)} sizes with a phi_c: the extrapolation needs 2 (nu fixed) or 4 (nu free)"
+        return out
+    n = np.array([k for k, _ in ok], float)
+    pc = np.array([f["phi_c"] for _, f in ok])
+    pe = np.array([f["phi_c_err"] for _, f in ok])
+    a2 = np.array([_a_rms(sizes[int(k)][2]) ** 2 for k in n])  # ⟨a²⟩ in the positions' unit (1 for a = rms radius)
+    lengths = {"sqrt_N": np.sqrt(n), "box_side": np.sqrt(np.pi * n * a2 / pc)}
+    for name, L in lengths.items():
+        fits = {}
+        runs = [("free", None)] if len(ok) >= 4 else []
+        if len(ok) < 4:  # three parameters through three points: no error, no test, often no solution
+            fits["free"] = {"status": f"nu free needs 4 sizes (3 parameters, 1 degree of freedom); {len(ok)} here"}
+        runs += [("nu=4/3", 4.0 / 3.0), ("nu=1", 1.0)]
+        for label, nu in runs:
+            try:
+                e = extrapolate_phi_c(L, pc, pe, nu=nu, nu0=1.2)
+            except ValueError as err:
+                fits[label] = {"status": str(err)}
+                continue
+            fits[label] = {"status": "ok", "phi_c_inf": e.phi_c_inf, "phi_c_inf_err": e.phi_c_inf_err,
+                           "amplitude": e.c, "amplitude_err": e.c_err, "nu": e.nu,
+                           "nu_err": e.nu_err, "chi2_red": e.chi2_red}
+            if nu is None and not (abs(e.c) > e.c_err and e.nu_err < e.nu):
+                # φ_c(L) flat within errors: ν (and with it φ_c∞) is not determined; say so, keep the numbers
+                fits[label] = {"status": f"not determined: no shift of phi_c with L is resolved (amplitude "
+                                         f"{e.c:.3g} ± {e.c_err:.3g}, nu {e.nu:.3g} ± {e.nu_err:.3g})",
+                               "raw": fits[label]}
+        out[name] = fits
+    out["status"] = "ok"
+    return out
+
+
+PHI_AT_PEAK = 0.805  # the grid point nearest every size's φ_c(N) (0.8041-0.8047): D is also read off here
+
+
+def _pooled_at(pts, phi):
+    for r, ser in pts:
+        if ser is not None and abs(rr.to_float(r["phi"]) - phi) < 1e-6:
+            return r, ser
+    return None, None
+
+
+def _largest_at_phi_c(pts, fit, n):
+    """⟨largest rigid cluster⟩ (particles) at φ_c(N): ln M linear in φ between the grid points either side,
+    its error from theirs and from φ_c(N)'s (the slope times φ_c_err): the last dominates near φ_c."""
+    rows = sorted(((rr.to_float(r["phi"]), rr.to_float(r.get("largest_cluster")) * n, rr.to_float(r.get("largest_cluster_err")) * n)
+                   for r, ser in pts if ser is not None), key=lambda t: t[0])
+    rows = [t for t in rows if math.isfinite(t[1]) and math.isfinite(t[2])]
+    pc, pe = fit["phi_c"], fit["phi_c_err"]
+    for (p0, m0, e0), (p1, m1, e1) in zip(rows, rows[1:]):
+        if p0 <= pc <= p1 and m0 > 0 and m1 > 0:
+            t = (pc - p0) / (p1 - p0)
+            slope = (math.log(m1) - math.log(m0)) / (p1 - p0)
+            m = math.exp((1 - t) * math.log(m0) + t * math.log(m1))
+            rel = math.sqrt(((1 - t) * e0 / m0) ** 2 + (t * e1 / m1) ** 2 + (slope * pe) ** 2)
+            return m, m * rel
+    return float("nan"), float("nan")
+
+
+def cluster_exponents(results: Path, sizes: dict) -> dict:
+    """Exponents that do not go through χ's fit: D from the largest rigid cluster at φ = PHI_AT_PEAK and at
+    φ_c(N); τ of n_s ∝ s^(−τ) from the committed cluster sizes (clusters/<member>.csv, block jackknife) at
+    PHI_AT_PEAK, for s_min = 10, 20, 50 up to N/10; χ at its grid maximum against L (γ/ν's effective value
+    between neighbouring sizes)."""
+    from .cluster_exponents import D_PERCOLATION, TAU_PERCOLATION, fit_power_law, fit_tau
+    from .points import read_clusters_csv
+
+    out = {"phi": PHI_AT_PEAK, "percolation": {"D": D_PERCOLATION, "tau": TAU_PERCOLATION}, "per_size": {}}
+    L, M, E, Lc, Mc, Ec, Lx, X, XE = ([] for _ in range(9))
+    for n, (pts, fit, _) in sizes.items():
+        entry = {}
+        r, ser = _pooled_at(pts, PHI_AT_PEAK)
+        if r is not None and math.isfinite(rr.to_float(r.get("largest_cluster"))):
+            m, e = rr.to_float(r["largest_cluster"]) * n, rr.to_float(r.get("largest_cluster_err")) * n
+            entry.update(largest=m, largest_err=e, seeds=str(r["seed"]))
+            L.append(math.sqrt(n)), M.append(m), E.append(e)
+            files = [results / "clusters" / Path(q.get("series", "")).name for q in r.get("_rows", [r])
+                     if q.get("series")]
+            files = [f for f in files if f.exists()]
+            entry["cluster_files"] = len(files)
+            if files:
+                blocks = [read_clusters_csv(f) for f in files]
+                counts = np.concatenate([b.counts for b in blocks], axis=0)
+                entry["tau"] = {}
+                for s_min in (10, 20, 50):
+                    if s_min < n // 10:
+                        t = fit_tau(counts, s_min, n // 10)
+                        entry["tau"][str(s_min)] = t._asdict()
+        if fit.get("status") == "ok":
+            m, e = _largest_at_phi_c(pts, fit, n)
+            if math.isfinite(m):
+                entry.update(largest_at_phi_c=m, largest_at_phi_c_err=e)
+                Lc.append(math.sqrt(n)), Mc.append(m), Ec.append(e)
+        done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
+        if done:
+            r = max(done, key=lambda t: rr.to_float(t[0]["chi"]))[0]
+            entry.update(chi_max=rr.to_float(r["chi"]), chi_max_err=rr.to_float(r["chi_err"]), chi_max_phi=rr.to_float(r["phi"]))
+            Lx.append(math.sqrt(n)), X.append(rr.to_float(r["chi"])), XE.append(rr.to_float(r["chi_err"]))
+        out["per_size"][str(n)] = entry
+    for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE)}.items():
+        ok = [i for i in range(len(a)) if b[i] > 0 and c[i] > 0 and math.isfinite(c[i])]
+        if len(ok) >= 2:
+            out[name] = fit_power_law([a[i] for i in ok], [b[i] for i in ok], [c[i] for i in ok])._asdict()
+        else:
+            out[name] = {"status": f"{len(ok)} sizes: too few"}
+    return out
+
+
