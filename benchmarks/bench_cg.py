@@ -18,7 +18,6 @@ Times are for information only (noisy on shared CPUs); nothing is asserted.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 from functools import partial
@@ -147,9 +146,8 @@ def dense_residual(op, x, b):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, nargs="+", default=[1000, 4000])
-    ap.add_argument("--delta", type=float, default=1e-3)
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=[1000, 4000], delta=0.001, many=('n',)))
     ap.add_argument("--rtol", type=float, default=1e-8)
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()

@@ -13,7 +13,6 @@ contact network builds up).
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import time
@@ -29,14 +28,10 @@ from jaxsusp.scene import Scene
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=1000)
-    ap.add_argument("--phi", type=float, nargs="+", default=[0.76, 0.78])
-    ap.add_argument("--sigma", type=float, default=100.0)
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=1000, phi=[0.76, 0.78], sigma=100.0, disp_max=0.001, cg_rtol=1e-08, many=('phi',)))
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--warmup", type=int, default=300)
-    ap.add_argument("--disp-max", type=float, default=1e-3)
-    ap.add_argument("--cg-rtol", type=float, default=1e-8)
     args = ap.parse_args()
     print(f"# jax {jax.__version__} on {jax.default_backend()}, {os.cpu_count()} cores, float64, "
           f"disp_max {args.disp_max:g}, cg_rtol {args.cg_rtol:g}")

@@ -14,7 +14,6 @@ steps per strain grow as the contact network builds up). "CG lockstep" = Σ max-
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import sys
@@ -22,13 +21,12 @@ import time
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=1000)
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=1000, sigma=100.0))
     ap.add_argument("--members", type=int, nargs="+", default=[1, 4, 8, 16])
     ap.add_argument("--strategies", nargs="+", default=["vmap", "sequential"])
     ap.add_argument("--phi-min", type=float, default=0.74)
     ap.add_argument("--phi-max", type=float, default=0.80)
-    ap.add_argument("--sigma", type=float, default=100.0)
     ap.add_argument("--chunk", type=int, default=20)
     ap.add_argument("--chunks", type=int, default=3)
     ap.add_argument("--warmup", type=int, default=200)

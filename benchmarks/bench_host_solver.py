@@ -16,7 +16,6 @@ only meaningful when both columns come from the same run under the same load.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
@@ -42,7 +41,8 @@ def time_steps(model, params, state, steps):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from jaxsusp.config import script_parser
+    ap = script_parser(__doc__, [])
     ap.add_argument("files", nargs="+")
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=3)

@@ -9,7 +9,6 @@ The O(N²) search is skipped above N = 4000 (memory).
 
 from __future__ import annotations
 
-import argparse
 import os
 
 import jax
@@ -23,8 +22,8 @@ from jaxsusp.packing import random_packing
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, nargs="+", default=[1000, 2000, 8000])
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=[1000, 2000, 8000], many=('n',)))
     ap.add_argument("--repeats", type=int, default=20)
     args = ap.parse_args()
     print(f"# jax {jax.__version__} on {jax.default_backend()}, {os.cpu_count()} cores, float64")

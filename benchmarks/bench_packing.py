@@ -10,7 +10,6 @@ rebuilds and the achieved max overlap / min radius.
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import statistics
@@ -24,9 +23,8 @@ from jaxsusp.packing import pack
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, nargs="+", default=[1000, 8000])
-    ap.add_argument("--phi", type=float, nargs="+", default=[0.80])
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=[1000, 8000], phi=[0.8], many=('n', 'phi')))
     ap.add_argument("--presets", nargs="+", default=["bidisperse-normal-0.2", "normal-0.48", "lognormal-0.448"])
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()

@@ -15,7 +15,6 @@ then ``rigid_fraction``), f_rig with the paper's boundary rule, the rigid fracti
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import sys
@@ -70,8 +69,8 @@ def contact_network(x, radii, side, z: float, p_ns: float, seed: int = 0):
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 3000, 8000])
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(sizes=[1000, 3000, 8000], many=('sizes',)))
     ap.add_argument("--z", type=float, nargs="+", default=[2.5, 3.0, 3.3, 3.6, 4.0, 5.0])
     ap.add_argument("--p-ns", type=float, default=0.8, help="probability a contact is non-sliding")
     ap.add_argument("--repeats", type=int, default=5)

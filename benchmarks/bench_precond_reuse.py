@@ -13,7 +13,6 @@ time of both solves with each preconditioner at rtol 1e-4, 1e-3 and 1e-8 (median
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -36,7 +35,8 @@ from jaxsusp.resistance import resistance_operator, strain_forcing  # noqa: E402
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from jaxsusp.config import script_parser
+    ap = script_parser(__doc__, [])
     ap.add_argument("run")
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--every", type=int, default=10)

@@ -39,8 +39,8 @@ def one(n, warmup, steps, solver="sequential", preconditioner="block_jacobi"):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, nargs="+", default=[1000, 2000, 4000, 8000])
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=[1000, 2000, 4000, 8000], many=('n',)))
     ap.add_argument("--warmup", type=int, default=300)
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--variants", nargs="+", default=["sequential/block_jacobi"])

@@ -13,7 +13,6 @@ a 1e-3-perturbed operator (δ → 1.001 δ), as a time step would.
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import time
@@ -168,9 +167,8 @@ def ensemble_table(n, repeats):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, nargs="+", default=[1000, 4000, 8000])
-    ap.add_argument("--phi", type=float, nargs="+", default=[0.70, 0.76, 0.80, 0.82])
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=[1000, 4000, 8000], phi=[0.7, 0.76, 0.8, 0.82], many=('n', 'phi')))
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--skips", action="store_true")
     ap.add_argument("--ensemble", action="store_true")

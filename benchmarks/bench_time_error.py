@@ -12,7 +12,6 @@ reference's own halving, "ref/2"), which is the floor below which no integrator 
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 
@@ -48,10 +47,8 @@ def integrate(model, state, params, window, chunk):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--phi", type=float, default=0.76)
-    ap.add_argument("--sigma", type=float, default=100.0)
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=200, phi=0.76, sigma=100.0))
     ap.add_argument("--pre", type=float, default=0.3)
     ap.add_argument("--window", type=float, default=0.05)
     ap.add_argument("--chunk", type=int, default=50)

@@ -15,7 +15,6 @@ A time budget (``--budget``, default 420 s) skips the rest of the table, saying 
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
@@ -93,7 +92,8 @@ def ensemble(m, args, n=1000):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from jaxsusp.config import script_parser
+    ap = script_parser(__doc__, [])
     ap.add_argument("--tiny", action="store_true", help="CPU smoke test sizes")
     ap.add_argument("--budget", type=float, default=420.0, help="seconds; the rest of the table is skipped")
     ap.add_argument("--warmup", type=int, default=200)

@@ -13,7 +13,6 @@ intra_op_parallelism_threads=1" python ...``.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -97,10 +96,10 @@ def profile(scene, state, spec, repeats: int, cg_rtol=None, solver=None):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(cg_rtol=None))
     ap.add_argument("file")
     ap.add_argument("--repeats", type=int, default=20)
-    ap.add_argument("--cg-rtol", type=float, default=None)
     ap.add_argument("--solver", default=None, help="the whole-step row with another solver (e.g. numba)")
     ap.add_argument("--reallocate", action="store_true",
                     help="re-allocate the neighbour list (capacity = 1.25 x count) before profiling")

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["load_toml", "RUN_KEYS", "config_to_scene", "settings_table", "command_parser"]
+__all__ = ["load_toml", "RUN_KEYS", "config_to_scene", "settings_table", "command_parser", "script_parser",
+           "scene_flags", "scene_kwargs"]
 
 
 def load_toml(path) -> dict:
@@ -78,3 +79,48 @@ def command_parser(doc: str | None, commands: dict) -> argparse.ArgumentParser:
         for flag, kw in arguments:
             p.add_argument(flag, **kw)
     return ap
+
+
+def scene_flags(*, many: tuple = (), **defaults) -> list:
+    """Command-line flags for :class:`~jaxsusp.scene.Scene` fields, built from the fields themselves: for each
+    ``name=default`` a ``--name`` (underscores as dashes) with the field's type (int, float, str; a bool as
+    ``--name`` / ``--no-name``), the ``choices`` of a ``Literal`` field and a help naming the field. Names in
+    ``many`` take several values (``nargs="+"``: a sweep over that field; the default then a list). Pass the
+    result (plus any flags of the script's own) to :func:`script_parser` or a :func:`command_parser` entry;
+    :func:`scene_kwargs` reads the values back. An unknown name is an error naming the Scene's fields."""
+    import dataclasses
+    import typing
+
+    from .scene import Scene
+
+    fields = {f.name: f for f in dataclasses.fields(Scene)}
+    hints = typing.get_type_hints(Scene)
+    out = []
+    for name, default in defaults.items():
+        if name not in fields:
+            raise ValueError(f"scene_flags: {name!r} is not a Scene field; fields: {sorted(fields)}")
+        hint = hints[name]
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        kw: dict = {"default": default, "help": f"Scene.{name} (default {default!r})"}
+        if typing.get_origin(hint) is typing.Literal:
+            kw["choices"] = list(typing.get_args(hint))
+        elif hint is bool:
+            kw["action"] = argparse.BooleanOptionalAction
+        else:
+            base = hint if isinstance(hint, type) else next((a for a in args if isinstance(a, type)), str)
+            kw["type"] = base if base in (int, float, str) else str
+        if name in many:
+            kw["nargs"] = "+"
+        out.append((f"--{name.replace('_', '-')}", kw))
+    return out
+
+
+def scene_kwargs(args, *names) -> dict:
+    """``{name: args.<name>}`` for the Scene fields a parser built with :func:`scene_flags` holds (``names``:
+    which; default every Scene field present on ``args``), ready for ``Scene(**...)``."""
+    import dataclasses
+
+    from .scene import Scene
+
+    wanted = names or [f.name for f in dataclasses.fields(Scene)]
+    return {n: getattr(args, n) for n in wanted if hasattr(args, n)}

@@ -20,7 +20,6 @@ Writes results/fss_calibration/coverage.json and table.md and prints the table.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -183,7 +182,8 @@ def table(summaries):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    from jaxsusp.config import script_parser
+    ap = script_parser(__doc__, [])
     ap.add_argument("--synthetic", type=int, default=120, help="replicas of synthetic data")
     ap.add_argument("--percolation", type=int, default=32, help="replicas of site-percolation data")
     ap.add_argument("--n-boot", type=int, default=40, help="bootstrap refits per fit")

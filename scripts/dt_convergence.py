@@ -4,7 +4,6 @@
                                      [--disp-max 1e-3 5e-4] [--cg-rtol 1e-8]
 """
 
-import argparse
 from pathlib import Path
 
 import jaxsusp  # noqa: F401
@@ -12,13 +11,9 @@ from jaxsusp import Scene, run
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--phi", type=float, default=0.76)
-    ap.add_argument("--sigma", type=float, default=100.0)
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=200, phi=0.76, sigma=100.0, disp_max=[0.001, 0.0005], cg_rtol=1e-08, many=('disp_max',)))
     ap.add_argument("--strain", type=float, default=2.0)
-    ap.add_argument("--disp-max", type=float, nargs="+", default=[1e-3, 5e-4])
-    ap.add_argument("--cg-rtol", type=float, default=1e-8)
     ap.add_argument("--out", default="out/dt")
     args = ap.parse_args()
     Path(args.out).mkdir(parents=True, exist_ok=True)

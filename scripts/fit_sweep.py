@@ -14,7 +14,6 @@ log η_r): it separates a constant factor in η_r (a unit choice) from the posit
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
@@ -26,7 +25,8 @@ from jaxsusp.run_file import summarise
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    from jaxsusp.config import script_parser
+    ap = script_parser(__doc__, [])
     ap.add_argument("out")
     ap.add_argument("--transient", type=float, default=None)
     ap.add_argument("--by", default="sizes")

@@ -3,7 +3,6 @@
     python scripts/low_phi_sanity.py [--out out/lowphi]
 """
 
-import argparse
 from pathlib import Path
 
 import jaxsusp  # noqa: F401
@@ -11,10 +10,9 @@ from jaxsusp import Scene, run
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=200, phi=0.5))
     ap.add_argument("--out", default="out/lowphi")
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--phi", type=float, default=0.5)
     args = ap.parse_args()
     Path(args.out).mkdir(parents=True, exist_ok=True)
     for label, kw in (("frictional (default)", {}), ("lubrication + repulsion only (contacts=False)", dict(contacts=False))):

@@ -12,7 +12,6 @@ Figures are shown inline from the PNG each figure cell writes (``IPython.display
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import nbformat
@@ -303,7 +302,8 @@ def build(name: str):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from jaxsusp.config import script_parser
+    ap = script_parser(__doc__, [])
     ap.add_argument("--no-run", action="store_true", help="write the notebooks without executing them")
     ap.add_argument("--only", default=None, help="just this notebook (file name)")
     args = ap.parse_args()

@@ -9,7 +9,6 @@ Prints a table and writes ``<out>/summary.json``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -21,16 +20,10 @@ from jaxsusp import Scene
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--sigma", type=float, default=25.0)
-    ap.add_argument("--kn", type=float, default=2000.0)
-    ap.add_argument("--mu", type=float, default=0.5)
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=200, sigma=25.0, kn=2000.0, mu=0.5, phi=[0.7, 0.73, 0.75, 0.77, 0.78], sizes=['normal-0.2', 'bidisperse-normal-0.2'], seed=0, many=('phi', 'sizes')))
     ap.add_argument("--strain", type=float, default=3.0)
     ap.add_argument("--transient", type=float, default=1.0)
-    ap.add_argument("--phi", type=float, nargs="+", default=[0.70, 0.73, 0.75, 0.77, 0.78])
-    ap.add_argument("--sizes", nargs="+", default=["normal-0.2", "bidisperse-normal-0.2"])
-    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="out/sweep")
     args = ap.parse_args()
     out = Path(args.out)

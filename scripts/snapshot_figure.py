@@ -5,7 +5,6 @@
 Takes the snapshot closest to ``--strain`` (default: the last one) and runs the pebble game on it.
 """
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -18,7 +17,8 @@ from jaxsusp.lees_edwards import Box  # noqa: E402
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from jaxsusp.config import script_parser
+    ap = script_parser(__doc__, [])
     ap.add_argument("run")
     ap.add_argument("out")
     ap.add_argument("--strain", type=float, default=None)

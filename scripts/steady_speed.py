@@ -12,7 +12,6 @@ comparable with LF-DEM's, run it as
 ``taskset -c 0 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``.
 """
 
-import argparse
 import os
 import time
 from pathlib import Path
@@ -24,19 +23,11 @@ from jaxsusp import Scene, run
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=1000)
-    ap.add_argument("--phi", type=float, default=0.78)
-    ap.add_argument("--sigma", type=float, default=100.0)
-    ap.add_argument("--kn", type=float, default=2000.0)
+    from jaxsusp.config import scene_flags, script_parser
+    ap = script_parser(__doc__, scene_flags(n=1000, phi=0.78, sigma=100.0, kn=2000.0, disp_max=0.001, cg_rtol=1e-08, seed=0, solver='sequential', preconditioner='block_jacobi'))
     ap.add_argument("--ratio", type=float, default=1.4)
     ap.add_argument("--transient", type=float, default=1.0)
     ap.add_argument("--strain", type=float, default=3.0)
-    ap.add_argument("--disp-max", type=float, default=1e-3)
-    ap.add_argument("--cg-rtol", type=float, default=1e-8)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--solver", default="sequential", choices=["sequential", "fused", "numba"])
-    ap.add_argument("--preconditioner", default="block_jacobi", choices=["block_jacobi", "pairs", "clusters"])
     ap.add_argument("--engine", default="jax", choices=["jax", "host"],
                     help="host: the whole step as compiled host code (needs --solver numba)")
     ap.add_argument("--analyse", action="store_true",

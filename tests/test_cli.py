@@ -67,3 +67,24 @@ def test_bad_config(cfg, match):
 def test_demo_bad_input_is_a_clear_error(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path), "--phi", "1.5"]) == 2
     assert "phi must be in (0, 0.9]" in capsys.readouterr().err
+
+
+def test_scene_flags_are_built_from_the_scene_fields():
+    """The scripts' one flag builder: types, Literal choices, bools and sweeps from Scene's own fields."""
+    import pytest
+
+    from jaxsusp import Scene
+    from jaxsusp.config import scene_flags, scene_kwargs, script_parser
+
+    ap = script_parser("doc", scene_flags(n=100, phi=0.78, sizes="normal-0.2", solver="sequential", einstein=False,
+                                          many=("phi",)) + [("--strain", {"type": float, "default": 1.0})])
+    a = ap.parse_args(["--n", "64", "--phi", "0.7", "0.72", "--solver", "numba", "--einstein"])
+    assert a.n == 64 and a.phi == [0.7, 0.72] and a.solver == "numba" and a.einstein is True and a.strain == 1.0
+    kw = scene_kwargs(a, "n", "sizes", "solver", "einstein")
+    assert Scene(phi=0.7, **kw).n == 64
+    with pytest.raises(SystemExit):
+        ap.parse_args(["--solver", "nope"])  # the Literal's choices
+    with pytest.raises(SystemExit):
+        ap.parse_args(["--n", "1.5"])  # an int field
+    with pytest.raises(ValueError, match="not a Scene field"):
+        scene_flags(bogus=1)
