@@ -68,7 +68,7 @@ def main():
         boxes.append(jaxsusp.Box(float(d["box"][0]), float(d["box"][1]), 0.0))
     box_all = jaxsusp.Box(jnp.asarray([b.lx for b in boxes]), jnp.asarray([b.ly for b in boxes]), jnp.zeros(m_max))
     spec, nl = nb.allocate(np.stack(pos), np.stack(rad), box_all, h_cut=0.5, skin=0.3)
-    spec = spec.__class__(**{**spec.__dict__, "capacity": nb._bucket(1.3 * spec.capacity)})
+    spec = spec.__class__(**{**spec.__dict__, "capacity": nb.capacity_bucket(1.3 * spec.capacity)})
     states = []
     model, _ = scenes[0].dynamics(spec)
     params = [jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), sc.dynamics(spec)[1]) for sc in scenes]

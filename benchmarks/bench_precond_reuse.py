@@ -29,7 +29,7 @@ from jaxsusp.contact import contact_forces  # noqa: E402
 from jaxsusp.dynamics import jitted_step  # noqa: E402
 from jaxsusp.geometry import pair_geometry  # noqa: E402
 from jaxsusp.linalg import cg  # noqa: E402
-from jaxsusp.mobility import _preconditioner  # noqa: E402
+from jaxsusp.mobility import build_preconditioner  # noqa: E402
 from jaxsusp.repulsion import repulsive_forces  # noqa: E402
 from jaxsusp.resistance import resistance_operator, strain_forcing  # noqa: E402
 
@@ -62,7 +62,7 @@ def main():
     @jax.jit
     def iterations(s, s_start, g_start):
         op, b1, b0 = ops(s)
-        precs = (_preconditioner(op, "block_jacobi"), P.cluster_block_jacobi(op, 2),
+        precs = (build_preconditioner(op, "block_jacobi"), P.cluster_block_jacobi(op, 2),
                  P.cluster_block_jacobi(op, 2, grouping=g_start), P.cluster_block_jacobi(ops(s_start)[0], 2))
         return jnp.stack([two_solves(op, b1, b0, s, pc, rtol) for pc in precs])
 
@@ -81,7 +81,7 @@ def main():
     op, b1, b0 = jax.jit(ops)(state)
     r = jnp.ones((n, 3))
     print("set-up + one application, ms (median):")
-    for name, fn in (("block-Jacobi", lambda o, g: _preconditioner(o, "block_jacobi")(r)),
+    for name, fn in (("block-Jacobi", lambda o, g: build_preconditioner(o, "block_jacobi")(r)),
                      ("grouping, clusters", lambda o, g: P.cluster_grouping(o, 2)),
                      ("clusters, grouping given", lambda o, g: P.cluster_block_jacobi(o, 2, grouping=g)(r)),
                      ("pairs, grouping given", lambda o, g: P.cluster_block_jacobi(o, 1, grouping=g)(r))):
@@ -95,7 +95,7 @@ def main():
         row = []
         for name, lv, g in (("block-Jacobi", 0, None), ("pairs", 1, g1), ("clusters", 2, g_start)):
             def full(op, b1, b0, s, g, lv=lv, rt=rt):
-                pc = _preconditioner(op, "block_jacobi") if lv == 0 else P.cluster_block_jacobi(op, lv, grouping=g)
+                pc = build_preconditioner(op, "block_jacobi") if lv == 0 else P.cluster_block_jacobi(op, lv, grouping=g)
                 return two_solves(op, b1, b0, s, pc, rt)
             f = jax.jit(full)
             it = int(f(op, b1, b0, state, g))

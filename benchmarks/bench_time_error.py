@@ -59,7 +59,7 @@ def main():
     radii = sc.particle_radii()
     res = pack(radii, args.phi, seed=0)
     spec, nl = nb.allocate(res.positions, radii, res.box, h_cut=sc.h_cut, skin=sc.skin)
-    spec = spec.__class__(**{**spec.__dict__, "capacity": nb._bucket(1.5 * spec.capacity)})
+    spec = spec.__class__(**{**spec.__dict__, "capacity": nb.capacity_bucket(1.5 * spec.capacity)})
     _, nl = nb.rebuild(spec, jnp.asarray(res.positions), jnp.asarray(radii), res.box)
     model, params = sc.dynamics(spec)
     params = jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), params)

@@ -19,7 +19,7 @@ from jaxsusp.contact import contact_forces
 from jaxsusp.repulsion import repulsive_forces
 from jaxsusp.resistance import resistance_operator, strain_forcing
 from jaxsusp.linalg import cg
-from jaxsusp.mobility import _preconditioner
+from jaxsusp.mobility import build_preconditioner
 path, rtol = _args.run, _args.cg_rtol
 scene, state, spec = load(path)
 model, params = scene.dynamics(spec)
@@ -31,7 +31,7 @@ def iters(s, x1a, x0a, x1b, x0b):
     geom = pair_geometry(s.positions, s.radii, s.box, s.nlist)
     b0 = contact_forces(fm, fp, geom, s.stretch, n).force + repulsive_forces(fm, fp, geom, n).force
     op = resistance_operator(fm, fp, geom, s.radii); b1 = strain_forcing(fm, fp, geom, n)
-    pc = _preconditioner(op, "block_jacobi")
+    pc = build_preconditioner(op, "block_jacobi")
     out = []
     for x1, x0 in ((x1a, x0a), (x1b, x0b)):
         _, i1 = cg(op.matvec, b1, x1, preconditioner=pc, rtol=rtol, maxiter=3000)

@@ -59,7 +59,7 @@ def single(n, solver, args, preconditioner="block_jacobi"):
     sc = Scene(n=n, phi=0.78, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=1, disp_max=2e-3, cg_rtol=1e-4,
                solver="numba" if engine == "host" else solver, preconditioner=preconditioner, engine=engine)
     st, spec = _prepare(sc)
-    spec = replace(spec, capacity=nb._bucket(1.3 * spec.capacity))  # room for the sheared network
+    spec = replace(spec, capacity=nb.capacity_bucket(1.3 * spec.capacity))  # room for the sheared network
     _, nl = nb.rebuild(spec, st.positions, st.radii, st.box)
     st = st._replace(nlist=nl, stretch=jnp.zeros(spec.capacity))
     model, params = sc.dynamics(spec)
@@ -76,7 +76,7 @@ def ensemble(m, args, n=1000):
     scenes = [Scene(n=n, phi=float(p), sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=k, disp_max=2e-3,
                     cg_rtol=1e-4) for k, p in enumerate(phis)]
     st0, spec = _prepare(scenes[-1])
-    spec = replace(spec, capacity=nb._bucket(1.4 * spec.capacity), cell_capacity=spec.cell_capacity + 4)
+    spec = replace(spec, capacity=nb.capacity_bucket(1.4 * spec.capacity), cell_capacity=spec.cell_capacity + 4)
     states = [_prepare(sc, spec)[0] for sc in scenes]
     model, _ = scenes[0].dynamics(spec)
     params = [jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), sc.dynamics(spec)[1]) for sc in scenes]

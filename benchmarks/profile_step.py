@@ -29,7 +29,7 @@ from jaxsusp import neighbours as nb  # noqa: E402
 from jaxsusp.contact import contact_forces  # noqa: E402
 from jaxsusp.dynamics import _stresses, jitted_step  # noqa: E402
 from jaxsusp.geometry import pair_geometry  # noqa: E402
-from jaxsusp.mobility import _preconditioner, solve_velocities  # noqa: E402
+from jaxsusp.mobility import build_preconditioner, solve_velocities  # noqa: E402
 from jaxsusp.repulsion import repulsive_forces  # noqa: E402
 from jaxsusp.resistance import resistance_operator, strain_forcing  # noqa: E402
 from jaxsusp.run_file import read_state  # noqa: E402
@@ -63,7 +63,7 @@ def profile(scene, state, spec, repeats: int, cg_rtol=None, solver=None):
     b0, cf, rf = forces(geom, state.stretch)
     assemble = jax.jit(lambda g, r: (resistance_operator(fm, fp, g, r), strain_forcing(fm, fp, g, n)))
     op, b1 = assemble(geom, state.radii)
-    prec = jax.jit(lambda op: _preconditioner(op, "block_jacobi")(b1))
+    prec = jax.jit(lambda op: build_preconditioner(op, "block_jacobi")(b1))
     kw = dict(rtol=params.cg_rtol, maxiter=model.cg_maxiter)
     solve = jax.jit(lambda op, b, x0: solve_velocities(op, b, x0, **kw))
     u1, i1 = solve(op, b1, state.u_rate)

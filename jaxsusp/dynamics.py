@@ -33,14 +33,14 @@ from .geometry import pair_geometry
 from .lees_edwards import wrap
 from .lubrication import pair_coefficients
 from .linalg import cg
-from .mobility import _preconditioner, solve_many, solve_velocities
+from .mobility import build_preconditioner, solve_many, solve_velocities
 from .model import ForceModel, ForceParams
 from .repulsion import repulsive_forces
-from .resistance import _blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets, velocity_stresslets
+from .resistance import pair_blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets, velocity_stresslets
 from .state import (ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, flag_overflow,  # noqa: F401
                     init_state, refresh, refresh_jitted, stack_records)
 
-__all__ = ["ErrorCode", "DynamicsModel", "DynamicsParams", "SimState", "StepRecord", "Evaluation", "evaluate", "make_step", "init_state", "run_chunk", "jitted_step", "stack_records", "ETA0"]
+__all__ = ["ErrorCode", "DynamicsModel", "DynamicsParams", "SimState", "StepRecord", "Evaluation", "evaluate", "make_advance", "make_step", "init_state", "run_chunk", "jitted_step", "stack_records", "ETA0"]
 
 def _tensor(s):
     """(xx, xy, yy, zz) sums → (xy, N1, N2)."""
@@ -52,7 +52,7 @@ def _dashpot_forces(model: ForceModel, fp: ForceParams, geom, u, u_affine_scale)
     ``u_affine_scale`` × the unit-rate affine motion; (P, 2)."""
     modes = pair_modes(model, fp, geom)
     coef = pair_coefficients(geom.a_i, geom.a_j)
-    k = _blocks(
+    k = pair_blocks(
         coef, jnp.where(modes.dash, modes.m_x, 0.0), jnp.where(modes.dash, modes.m_y, 0.0), geom.n, geom.t,
         model.lubrication == "tangential",
     )
@@ -144,7 +144,7 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None
             u1, info1 = solve_velocities(op, b1, state.u_rate, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
             u0, info0 = solve_velocities(op, b0, state.u_0, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
         else:  # one preconditioner set-up (the grouping) shared by both solves
-            prec = _preconditioner(op, model.preconditioner)
+            prec = build_preconditioner(op, model.preconditioner)
             u1, info1 = cg(op.matvec, b1, state.u_rate, preconditioner=prec, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
             u0, info0 = cg(op.matvec, b0, state.u_0, preconditioner=prec, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
     s1, s0, gu, s_c, s_r = _stresses(model, p, geom, state, u1, u0, cf, rf, n)
@@ -156,7 +156,7 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None
     return Evaluation(geom, cf, rf, u1, u0, info1, info0, s1, s0, gu, s_c, s_r, gdot, u, gdot * s1 + s0)
 
 
-def _make_advance(model: DynamicsModel):
+def make_advance(model: DynamicsModel):
     """``advance(state, params) -> (state, StepRecord, stale)``: one step without the
     neighbour-list refresh; ``stale`` says whether the list must be rebuilt (Verlet)."""
     fm = model.force
@@ -252,7 +252,7 @@ def _make_advance(model: DynamicsModel):
 
 def make_step(model: DynamicsModel):
     """Return ``step(state, params) -> (state, StepRecord)`` (pure; jit it, or scan it for small N)."""
-    advance = _make_advance(model)
+    advance = make_advance(model)
 
     def step(state: SimState, p: DynamicsParams):
         new, rec, stale = advance(state, p)

@@ -25,7 +25,7 @@ from .dynamics import evaluate
 from .state import ETA0, DynamicsModel, DynamicsParams, SimState
 from .lubrication import pair_coefficients
 from .model import ForceModel
-from .resistance import _blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets
+from .resistance import pair_blocks, pair_modes, resistance_operator, strain_forcing, strain_stresslets
 
 __all__ = ["PowerBalance", "power_balance"]
 
@@ -56,8 +56,8 @@ def power_balance(model: DynamicsModel, state: SimState, p: DynamicsParams) -> P
     modes = pair_modes(fm, fp, g)
     coef = pair_coefficients(g.a_i, g.a_j)
     tang = fm.lubrication == "tangential"
-    k_lub = np.asarray(_blocks(coef, modes.cx, modes.cy, g.n, g.t, tang))
-    k_dash = np.asarray(_blocks(coef, jnp.where(modes.dash, modes.m_x, 0.0), jnp.where(modes.dash, modes.m_y, 0.0),
+    k_lub = np.asarray(pair_blocks(coef, modes.cx, modes.cy, g.n, g.t, tang))
+    k_dash = np.asarray(pair_blocks(coef, jnp.where(modes.dash, modes.m_x, 0.0), jnp.where(modes.dash, modes.m_y, 0.0),
                                 g.n, g.t, tang))
     i, j, dy = np.asarray(g.i), np.asarray(g.j), np.asarray(g.dy, float)
     up = np.concatenate([u[i], u[j]], axis=1)

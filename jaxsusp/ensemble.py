@@ -45,12 +45,12 @@ import numpy as np
 from . import neighbours as nb
 from ._warnings import warn as _warn
 from .contact import remap_history
-from .dynamics import _make_advance
+from .dynamics import make_advance
 from .state import DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, refresh, stack_records
 from . import run_file
 from .run_file import RunResult, write_atomic
-from .runner import (_recovery_log, _check_jam, _check_overlap_max, _JamWatch, jam_floor, prepare_output, _grow_for_overflow,
-                     _init_member, _OverlapWatch, _overlap_hint, _snapshot, run)
+from .runner import (recovery_log, check_jam, check_overlap_max, JamWatch, jam_floor, prepare_output, grow_for_overflow,
+                     init_member, OverlapWatch, overlap_hint, snapshot_record, run)
 from .scene import Scene
 
 __all__ = ["STATIC_FIELDS", "Strategy", "check_compatible", "default_strategy", "ensemble_chunk", "ensemble_step", "run_ensemble"]
@@ -108,7 +108,7 @@ def _select(mask, new, old):
 
 def _step_body(model: DynamicsModel, states: SimState, params: DynamicsParams, active):
     """One step of every member; members with ``active`` False keep their state."""
-    new, rec, stale = jax.vmap(_make_advance(model))(states, params)
+    new, rec, stale = jax.vmap(make_advance(model))(states, params)
     stale = stale & active
     refresh_all = jax.vmap(partial(refresh, model.spec))
     new = jax.lax.cond(jnp.any(stale), lambda s: _select(stale, refresh_all(s), s), lambda s: s, new)
@@ -287,8 +287,8 @@ def run_ensemble(
         strategy = default_strategy(m_total)
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
-    overlap_max = _check_overlap_max(overlap_max)
-    jam_ratio, jam_strain = _check_jam(jam_ratio, jam_strain)
+    overlap_max = check_overlap_max(overlap_max)
+    jam_ratio, jam_strain = check_jam(jam_ratio, jam_strain)
     kw = dict(snapshot_interval=snapshot_interval, checkpoint_interval=checkpoint_interval, chunk=chunk,
               transient=transient, resume=resume, overlap_max=overlap_max, jam_ratio=jam_ratio,
               jam_strain=jam_strain)
@@ -311,7 +311,7 @@ def run_ensemble(
         t_start = time.perf_counter()
         members, states, specs = [], [], []
         for k, (sc, p, t) in enumerate(zip(scenes, paths, targets)):
-            st, sp, nxt = _init_member(sc, p, resume, dtype)
+            st, sp, nxt = init_member(sc, p, resume, dtype)
             members.append(_Member(k, sc, p, t, nxt, [], [], time.perf_counter()))
             if resume and p.exists():
                 outcome, js = run_file.outcome(p)
@@ -326,7 +326,7 @@ def run_ensemble(
         model, _ = scenes[0].dynamics(spec)
         params = [jax.tree.map(lambda v: jnp.asarray(v, dtype), sc.dynamics(spec)[1]._replace(overlap_max=overlap_max))
                   for sc in scenes]
-        watches = [_OverlapWatch(overlap_max, f"ensemble member {k} ({p}): ", _overlap_hint(sc))
+        watches = [OverlapWatch(overlap_max, f"ensemble member {k} ({p}): ", overlap_hint(sc))
                    for k, (p, sc) in enumerate(zip(paths, scenes))]
         jams = []
         for sc, p in zip(scenes, paths):
@@ -336,14 +336,14 @@ def run_ensemble(
 
                 with h5py.File(p, "r") as f:
                     ref = f["checkpoint"].attrs.get("jam_ref_rate")
-            jams.append(_JamWatch(jam_ratio if sc.sigma is not None else 0.0, jam_strain, ref, floor=jam_floor(sc)))
+            jams.append(JamWatch(jam_ratio if sc.sigma is not None else 0.0, jam_strain, ref, floor=jam_floor(sc)))
 
         for mem in members:  # capacity growths logged so far (a resumed file keeps its history)
-            mem.growth = _recovery_log(mem.path, "capacity_growth") if resume else []
+            mem.growth = recovery_log(mem.path, "capacity_growth") if resume else []
         # fresh files: initial snapshot + checkpoint (as run() does)
         for mem, st, pr in zip(members, states, params):
             if not mem.path.exists():
-                mem.snaps.append(_snapshot(model, pr, st))
+                mem.snaps.append(snapshot_record(model, pr, st))
                 mem.next_snap = snapshot_interval
                 write_atomic(mem.path, mem.scene, [], mem.snaps, st, spec, {"next_snapshot": mem.next_snap})
                 mem.snaps = []
@@ -374,7 +374,7 @@ def run_ensemble(
                     raise RuntimeError(f"ensemble: unrecoverable errors {[repr(ErrorCode(int(e))) for e in errs]}")
                 if np.any(errs & int(ErrorCode.PAIR_OVERFLOW)):
                     cap = spec.capacity
-                    spec, start = _grow_for_overflow(spec, start, batched=True)
+                    spec, start = grow_for_overflow(spec, start, batched=True)
                     model = replace(model, spec=spec)
                     for b, k in enumerate(batch):  # the chunk is redone from its start: no pair dropped
                         if not active[b]:
@@ -427,7 +427,7 @@ def run_ensemble(
                     continue  # nothing to write: the state stays on the device
                 st = _take(batch_states, b)
                 if s_now >= mem.next_snap:
-                    mem.snaps.append(_snapshot(model, _take(batch_params, b), st))
+                    mem.snaps.append(snapshot_record(model, _take(batch_params, b), st))
                     while mem.next_snap <= s_now:
                         mem.next_snap += snapshot_interval
                 if write_all or ended:

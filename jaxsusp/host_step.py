@@ -543,7 +543,7 @@ def _record_types(model, state, params):
 
 def advance(model, state, params):
     """One host step without the neighbour refresh: ``(state, record, stale, contact_states)`` with the
-    fields of :func:`jaxsusp.dynamics._make_advance`'s advance (tests compare them term by term)."""
+    fields of :func:`jaxsusp.dynamics.make_advance`'s advance (tests compare them term by term)."""
     _check(model, state)
     hs = _HostState(state)
     out = np.zeros(17)

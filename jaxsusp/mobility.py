@@ -12,12 +12,12 @@ from .linalg import CGInfo, block_jacobi, cg, cg_fused, cg_multi, jacobi
 from .model import ForceModel, ForceParams
 from .resistance import ResistanceOperator, resistance_operator
 
-__all__ = ["solve_velocities", "solve_many", "pair_force"]
+__all__ = ["solve_velocities", "solve_many", "pair_force", "build_preconditioner"]
 
 Preconditioner = Literal["block_jacobi", "pairs", "clusters", "jacobi", "none"]
 
 
-def _preconditioner(op: ResistanceOperator, kind: Preconditioner):
+def build_preconditioner(op: ResistanceOperator, kind: Preconditioner):
     if kind == "block_jacobi":
         return block_jacobi(op.block_diagonal())
     if kind in ("pairs", "clusters"):
@@ -47,7 +47,7 @@ def solve_velocities(
     must be checked (``jaxsusp.linalg.check`` on the host): non-convergence is
     reported, never hidden.
     """
-    return cg(op.matvec, rhs, x0, preconditioner=_preconditioner(op, preconditioner), rtol=rtol, maxiter=maxiter)
+    return cg(op.matvec, rhs, x0, preconditioner=build_preconditioner(op, preconditioner), rtol=rtol, maxiter=maxiter)
 
 
 def solve_many(
@@ -65,13 +65,13 @@ def solve_many(
     ``strategy``: ``"fused"`` (one loop, one pass over the pair blocks per iteration for all K vectors,
     :func:`jaxsusp.linalg.cg_fused`) or a :func:`jaxsusp.linalg.cg_multi` strategy."""
     if strategy == "fused":
-        return cg_fused(op.matvec_batched, rhs, x0, preconditioner=_preconditioner(op, preconditioner), rtol=rtol,
+        return cg_fused(op.matvec_batched, rhs, x0, preconditioner=build_preconditioner(op, preconditioner), rtol=rtol,
                         maxiter=maxiter)
     return cg_multi(
         op.matvec,
         rhs,
         x0,
-        preconditioner=_preconditioner(op, preconditioner),
+        preconditioner=build_preconditioner(op, preconditioner),
         rtol=rtol,
         maxiter=maxiter,
         strategy=strategy,

@@ -46,6 +46,7 @@ __all__ = [
     "rebuild",
     "needs_rebuild",
     "pair_cutoffs",
+    "capacity_bucket",
 ]
 
 _CAPACITY_BUCKET = 256
@@ -105,7 +106,7 @@ class NeighbourList(NamedTuple):
         return self.i < self.reference.shape[-2]
 
 
-def _bucket(x: float, bucket: int = _CAPACITY_BUCKET) -> int:
+def capacity_bucket(x: float, bucket: int = _CAPACITY_BUCKET) -> int:
     return int(max(bucket, bucket * math.ceil(x / bucket)))
 
 
@@ -156,7 +157,7 @@ def make_spec(
     rho = number_density if number_density is not None else n / (lx * ly)
     if capacity is None:
         # expected pairs within r_list for a homogeneous system, with headroom
-        capacity = _bucket(1.3 * 0.5 * n * rho * math.pi * r_list**2 + 64)
+        capacity = capacity_bucket(1.3 * 0.5 * n * rho * math.pi * r_list**2 + 64)
     if not use_cells:
         return NeighbourSpec(n, int(capacity), h_cut, skin, r_cut_max)
     if cell_capacity is None:
@@ -270,7 +271,7 @@ def _grow(spec: NeighbourSpec, nlist: NeighbourList, headroom: float) -> Neighbo
     occ = int(np.max(np.asarray(nlist.max_occupancy)))
     capacity = spec.capacity
     if count > spec.capacity:
-        capacity = _bucket(headroom * count)
+        capacity = capacity_bucket(headroom * count)
     cell_capacity = spec.cell_capacity
     if spec.method == "cell" and occ > spec.cell_capacity:
         cell_capacity = int(math.ceil(headroom * occ)) + 1
@@ -346,9 +347,9 @@ def allocate(
     spec = make_spec(n, float(np.max(rad)), boxes, h_cut, skin, capacity, method=method)
     spec, nlist = rebuild(spec, jnp.asarray(pos), rad_arg, box, headroom, batched=batched)
     count = int(np.max(np.asarray(nlist.count)))
-    if capacity is None and spec.capacity > _bucket(headroom * count):
+    if capacity is None and spec.capacity > capacity_bucket(headroom * count):
         # the density estimate (from the largest radius) is generous for polydisperse systems: every pair
         # kernel and matvec runs over the capacity, so keep only the headroom (overflow re-allocates)
-        spec = replace(spec, capacity=_bucket(headroom * count))
+        spec = replace(spec, capacity=capacity_bucket(headroom * count))
         spec, nlist = rebuild(spec, jnp.asarray(pos), rad_arg, box, headroom, batched=batched)
     return spec, nlist

@@ -37,6 +37,7 @@ from .model import ForceModel, ForceParams
 
 __all__ = [
     "PairModes",
+    "pair_blocks",
     "pair_modes",
     "ResistanceOperator",
     "resistance_operator",
@@ -93,7 +94,7 @@ def pair_modes(model: ForceModel, params: ForceParams, geom: PairGeometry) -> Pa
     return PairModes(lub, dash, m_x, m_y, cx, cy)
 
 
-def _blocks(coef: PairCoefficients, m_x, m_y, n, t, tangential: bool = True):
+def pair_blocks(coef: PairCoefficients, m_x, m_y, n, t, tangential: bool = True):
     """(P, 6, 6) pair blocks K_p in the order (u_x, u_y, ω)_i, (u_x, u_y, ω)_j
     (:func:`jaxsusp.pair_physics.pair_block` over the slots; ``t`` is e_z × n, implied by ``n``).
 
@@ -157,7 +158,7 @@ def resistance_operator(
     """Assemble the per-pair blocks of R_FU (lubrication + contact dashpots) and the drag."""
     modes = pair_modes(model, params, geom)
     coef = pair_coefficients(geom.a_i, geom.a_j)
-    blocks = _blocks(coef, modes.m_x, modes.m_y, geom.n, geom.t, model.lubrication == "tangential")
+    blocks = pair_blocks(coef, modes.m_x, modes.m_y, geom.n, geom.t, model.lubrication == "tangential")
     return ResistanceOperator(blocks, geom.i, geom.j, drag_diagonal(radii))
 
 
@@ -186,7 +187,7 @@ def strain_forcing(
     f = _pp.strain_forcing(coef.XG.T, coef.YG.T, coef.YH.T, modes.cx, modes.cy, n[:, 0], n[:, 1])
     out = _segment_pairs(jnp.stack(f[:3], axis=-1), jnp.stack(f[3:], axis=-1), geom, n_particles)
     if model.contacts:
-        k = _blocks(
+        k = pair_blocks(
             coef, jnp.where(modes.dash, modes.m_x, 0.0), jnp.where(modes.dash, modes.m_y, 0.0), n, geom.t,
             model.lubrication == "tangential",
         )

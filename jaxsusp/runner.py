@@ -4,6 +4,11 @@ The run file (HDF5, format "jaxsusp-1": scene, rheology, snapshots, checkpoint) 
 :mod:`jaxsusp.run_file`, its one home. A killed run leaves the last checkpoint's file intact; it resumes from
 ``/checkpoint`` and continues bit for bit as an uninterrupted run (same chunking), losing at most one
 checkpoint interval.
+
+Beyond ``__all__`` (the user's face) the helpers the sibling drivers share (:mod:`jaxsusp.ensemble`,
+:mod:`jaxsusp.sweep`) are public names here: ``check_overlap_max``, ``overlap_hint``, ``OverlapWatch``,
+``JamWatch``, ``check_jam``, ``jam_floor``, ``grow_for_overflow``, ``recovery_log``, ``snapshot_record``,
+``init_member``, ``prepare_output``.
 """
 
 from __future__ import annotations
@@ -38,14 +43,14 @@ from .scene import Scene
 
 __all__ = ["RunResult", "run", "initial_state", "steady_mean", "SimulationError"]
 
-def _check_overlap_max(overlap_max: float) -> float:
+def check_overlap_max(overlap_max: float) -> float:
     v = float(overlap_max)
     if not (math.isfinite(v) and 0.0 < v <= 1.0):
         raise ValueError(f"overlap_max must be in (0, 1] (overlap / smaller radius), got {overlap_max}")
     return v
 
 
-def _overlap_hint(scene) -> str:
+def overlap_hint(scene) -> str:
     """The parameter behind large overlaps (docs/stability.md: the largest overlap ≈ 0.8 σ/k_n of the smaller
     radius under stress control)."""
     if scene.sigma is None:
@@ -64,7 +69,7 @@ def _above(value: float, bound: float) -> str:
     return repr(value)
 
 
-class _OverlapWatch:
+class OverlapWatch:
     """Reports each excursion of the maximum overlap above the bound once when it starts and once when
     it ends (chunk granularity), instead of once per chunk. The per-step values are in the file."""
 
@@ -90,7 +95,7 @@ class _OverlapWatch:
 _snapshot_eval = {}
 
 
-def _snapshot(model: DynamicsModel, params: DynamicsParams, state: SimState) -> dict:
+def snapshot_record(model: DynamicsModel, params: DynamicsParams, state: SimState) -> dict:
     key = model
     if key not in _snapshot_eval:
 
@@ -122,7 +127,7 @@ def _snapshot(model: DynamicsModel, params: DynamicsParams, state: SimState) -> 
     }
 
 
-def _grow_for_overflow(spec, state: SimState, batched: bool = False):
+def grow_for_overflow(spec, state: SimState, batched: bool = False):
     """Re-allocate the neighbour list of ``state`` with a larger capacity (history remapped).
 
     ``batched``: ``state`` is a stacked ensemble; one larger capacity serves every member."""
@@ -134,7 +139,7 @@ def _grow_for_overflow(spec, state: SimState, batched: bool = False):
         # the overflow happened later in the chunk: grow both capacities ahead of it
         new_spec = replace(
             new_spec,
-            capacity=nb._bucket(1.25 * max(spec.capacity, int(np.max(np.asarray(nl.count)))) + 1),
+            capacity=nb.capacity_bucket(1.25 * max(spec.capacity, int(np.max(np.asarray(nl.count)))) + 1),
             cell_capacity=new_spec.cell_capacity + 2 if new_spec.method == "cell" else 0,
         )
         new_spec, nl = build(new_spec)
@@ -172,7 +177,7 @@ def _check_initial(scene: Scene, initial):
     return np.mod(pos, [lx, ly]), lx, ly
 
 
-def _init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
+def init_member(scene: Scene, path: Path, resume: bool, dtype, initial=None):
     """Initial state of one run: its checkpoint (resume), the given ``initial`` configuration or a fresh
     packing. Returns (state, spec, next_snapshot)."""
     if resume and path.exists():
@@ -219,7 +224,7 @@ def initial_state(scene: Scene, initial=None):
     return state, model, jax.tree.map(lambda v: jnp.asarray(v, dtype), params)
 
 
-class _JamWatch:
+class JamWatch:
     """Shear jamming under stress control (chunk granularity; ``ratio = 0`` disables it).
 
     Jammed: over the trailing stretch of at least ``min_chunks`` chunks lasting at least the time in
@@ -278,7 +283,7 @@ class _JamWatch:
         return False
 
 
-JAM_FLOOR_ETA_R = 1e3  # the jamming rule's least reference rate is that of a flowing η_r = 1000 (see _JamWatch)
+JAM_FLOOR_ETA_R = 1e3  # the jamming rule's least reference rate is that of a flowing η_r = 1000 (see JamWatch)
 
 
 def jam_floor(scene) -> float:
@@ -287,7 +292,7 @@ def jam_floor(scene) -> float:
     return float(scene.sigma) / JAM_FLOOR_ETA_R if scene.sigma is not None else 0.0
 
 
-def _check_jam(jam_ratio: float, jam_strain: float) -> tuple[float, float]:
+def check_jam(jam_ratio: float, jam_strain: float) -> tuple[float, float]:
     r, w = float(jam_ratio), float(jam_strain)
     if not (math.isfinite(r) and 0.0 <= r < 1.0):
         raise ValueError(f"jam_ratio must be in [0, 1) (0 disables jamming detection), got {jam_ratio}")
@@ -372,7 +377,7 @@ def _advance(model, spec, start, params, chunk, overlap_abort):
         state1, rec = run_chunk(m, start, p, chunk)
         err = ErrorCode(int(state1.errors))
         if err & ErrorCode.PAIR_OVERFLOW:
-            spec, start = _grow_for_overflow(spec, start)
+            spec, start = grow_for_overflow(spec, start)
             model, m = replace(model, spec=spec), replace(m, spec=spec)
             continue
         why = _failure_reason(err, rec, overlap_abort)
@@ -401,7 +406,7 @@ def _blame(scene: Scene, e: _StepFailure) -> str:
     return "(see docs/stability.md)"
 
 
-def _recovery_log(path: Path, key: str = "recoveries") -> list:
+def recovery_log(path: Path, key: str = "recoveries") -> list:
     if not path.exists():
         return []
     with h5py.File(path, "r") as f:
@@ -474,21 +479,21 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
         raise ValueError(f"strain must be > 0, got {strain}")
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
-    overlap_max = _check_overlap_max(overlap_max)
+    overlap_max = check_overlap_max(overlap_max)
     overlap_abort = max(0.5, overlap_max) if overlap_abort is None else float(overlap_abort)
     if not (math.isfinite(overlap_abort) and overlap_max <= overlap_abort <= 2.0):
         raise ValueError(f"overlap_abort must be in [overlap_max, 2] (overlap / smaller radius), got {overlap_abort}")
-    jam_ratio, jam_strain = _check_jam(jam_ratio, jam_strain)
+    jam_ratio, jam_strain = check_jam(jam_ratio, jam_strain)
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     stream = sys.stderr if (progress if progress is not None else sys.stderr.isatty()) else None
     dtype = jnp.float64 if scene.precision == "float64" else jnp.float32
     t0 = time.perf_counter()
 
-    state, spec, next_snap = _init_member(scene, path, resume, dtype, initial)
+    state, spec, next_snap = init_member(scene, path, resume, dtype, initial)
     model, params = scene.dynamics(spec)
     params = jax.tree.map(lambda v: jnp.asarray(v, dtype), params._replace(overlap_max=overlap_max))
-    watch = _OverlapWatch(overlap_max, hint=_overlap_hint(scene))
+    watch = OverlapWatch(overlap_max, hint=overlap_hint(scene))
     jam_ref = None
     if resume and path.exists():
         outcome, jammed_at = run_file.outcome(path)
@@ -497,12 +502,12 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
             return summarise(path, transient, t0)
         with h5py.File(path, "r") as f:
             jam_ref = f["checkpoint"].attrs.get("jam_ref_rate")
-    jam = _JamWatch(jam_ratio if scene.sigma is not None else 0.0, jam_strain, jam_ref, floor=jam_floor(scene))
+    jam = JamWatch(jam_ratio if scene.sigma is not None else 0.0, jam_strain, jam_ref, floor=jam_floor(scene))
 
     rows: list = []
     snaps: list = []
     if not path.exists():
-        snaps.append(_snapshot(model, params, state))
+        snaps.append(snapshot_record(model, params, state))
         next_snap = snapshot_interval
         write_atomic(path, scene, rows, snaps, state, spec, {"next_snapshot": next_snap})
         snaps = []
@@ -510,8 +515,8 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
     steps_done = 0
     eta_show = float("nan")
     bar = _Progress(stream, strain)
-    recoveries = _recovery_log(path) if resume else []
-    growth = _recovery_log(path, "capacity_growth") if resume else []
+    recoveries = recovery_log(path) if resume else []
+    growth = recovery_log(path, "capacity_growth") if resume else []
     while float(state.box.strain) < strain:
         start = state
         capacity = spec.capacity
@@ -541,7 +546,7 @@ def _run_locked(scene, strain, out, *, snapshot_interval, checkpoint_interval, c
         rows.append(jax.tree.map(np.asarray, rec))
         steps_done += chunk
         if float(state.box.strain) >= next_snap:
-            snaps.append(_snapshot(model, params, state))
+            snaps.append(snapshot_record(model, params, state))
             while next_snap <= float(state.box.strain):
                 next_snap += snapshot_interval
         eta_show = float(np.mean(rec.eta_r))

@@ -32,7 +32,7 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 from .ensemble import STATIC_FIELDS, Strategy, run_ensemble
 from .run_file import outcome as run_outcome
-from .runner import _check_overlap_max
+from .runner import check_overlap_max
 from .scene import Scene
 
 __all__ = ["SweepMember", "SweepResult", "expand", "group", "load_config", "phi_sweep", "sweep", "sweep_from_config"]
@@ -187,7 +187,7 @@ def sweep(
     strain = float(strain)
     if not (math.isfinite(strain) and strain > 0):
         raise ValueError(f"strain must be > 0, got {strain}")
-    _check_overlap_max(overlap_max)
+    check_overlap_max(overlap_max)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     varying = [k for k in (grid or {}) if len(grid[k]) > 1] if grid is not None else []

@@ -49,7 +49,7 @@ import numpy as np
 
 from . import neighbours as nb
 from .contact import SLIDING, remap_history
-from .dynamics import _make_advance
+from .dynamics import make_advance
 from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, init_state, refresh
 from .lees_edwards import Box
 
@@ -145,7 +145,7 @@ def _select(mask, a, b):
 
 def _make_tangent_step(model: DynamicsModel, names: tuple):
     """``step(states, T, params, theta0) -> (states', T', rec, rec_tangent)`` over a batch of windows."""
-    advance = _make_advance(model)
+    advance = make_advance(model)
     spec = model.spec
 
     def one(state, t, params, theta0):

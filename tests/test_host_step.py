@@ -50,7 +50,7 @@ def _jax_advance(model):
     """The JAX step's advance for ``model`` (its preconditioner aside: one compilation per force model)."""
     key = replace(model, engine="jax", preconditioner="clusters")
     if key not in _ADVANCE:
-        _ADVANCE[key] = jax.jit(dyn._make_advance(key))
+        _ADVANCE[key] = jax.jit(dyn.make_advance(key))
     return _ADVANCE[key], key
 
 

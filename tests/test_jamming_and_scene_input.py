@@ -9,29 +9,29 @@ import pytest
 
 import jaxsusp  # noqa: F401
 from jaxsusp import Scene, run
-from jaxsusp.runner import _JamWatch
+from jaxsusp.runner import JamWatch
 
 
 def test_jam_watch_rule():
-    w = _JamWatch(1e-4, 0.05, min_chunks=3)
+    w = JamWatch(1e-4, 0.05, min_chunks=3)
     dt = np.full(10, 0.01)
     assert not w.update(np.full(10, 0.1), dt)  # flowing: reference 0.1
     assert w.ref == pytest.approx(0.1)
     for _ in range(2):
         assert not w.update(np.full(10, 1e-9), np.full(10, 1.0))  # slow, but not yet 3 chunks
     assert w.update(np.full(10, 1e-9), np.full(10, 1.0))  # 3 slow chunks lasting > 0.05/0.1
-    w2 = _JamWatch(1e-4, 0.05, min_chunks=3)
+    w2 = JamWatch(1e-4, 0.05, min_chunks=3)
     w2.update(np.full(10, 0.1), dt)
     w2.update(np.full(10, 1e-9), np.full(10, 1.0))
     assert not w2.update(np.full(10, 0.05), dt)  # recovered: the slow streak resets
-    assert not _JamWatch(0.0, 0.05).update(np.full(3, 0.0), np.ones(3))  # disabled
+    assert not JamWatch(0.0, 0.05).update(np.full(3, 0.0), np.ones(3))  # disabled
     # a jammed packing whose shear rate oscillates about zero (|γ̇| far above ratio x ref): the net strain decides
-    w3 = _JamWatch(1e-4, 0.05, min_chunks=3)
+    w3 = JamWatch(1e-4, 0.05, min_chunks=3)
     w3.update(np.full(10, 0.9), dt)
     osc = 0.02 * (-1.0) ** np.arange(10)
     hits = [w3.update(osc, np.full(10, 0.01)) for _ in range(6)]
     assert hits == [False, False, True, True, True, True]  # three chunks of the window without the flowing one
-    w4 = _JamWatch(1e-4, 0.05, min_chunks=3)  # the same oscillation on a slow positive drift is flowing
+    w4 = JamWatch(1e-4, 0.05, min_chunks=3)  # the same oscillation on a slow positive drift is flowing
     w4.update(np.full(10, 0.9), dt)
     assert not any(w4.update(osc + 0.01, np.full(10, 0.01)) for _ in range(12))
 
@@ -178,18 +178,18 @@ def test_jam_watch_floor_ends_a_run_jammed_from_its_first_step():
     the floor the window it sets (0.05 / 1e-15) never ends (issue 31: φ = 0.9 ran forever)."""
     dt = np.full(50, 0.0014)
     tiny = 1e-13 * (-1.0) ** np.arange(50)
-    w = _JamWatch(1e-4, 0.05, min_chunks=5)
+    w = JamWatch(1e-4, 0.05, min_chunks=5)
     assert not any(w.update(tiny, dt) for _ in range(200))  # the old rule: never
-    w = _JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)  # sigma = 100: floor 100 / 1e3
+    w = JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)  # sigma = 100: floor 100 / 1e3
     hits = [w.update(tiny, dt) for _ in range(12)]
     # the window at the floor rate lasts 0.05 / 0.1 = 0.5 time units = 7.1 chunks of 0.07
     assert hits.index(True) == 7 and "net strain" in w.reason
     # a slow but flowing run (eta_r = 1e4, ten times the floor's) is not jammed
-    w = _JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)
+    w = JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)
     assert not any(w.update(np.full(50, 100 / 1e4), dt, strain=0.01 * (k + 1)) for k in range(100))
     # pushed backwards by the release of initial overlaps, then creeping forward: still jammed once a window has
     # passed with the accumulated strain below zero
-    w = _JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)
+    w = JamWatch(1e-4, 0.05, min_chunks=5, floor=0.1)
     out = [w.update(np.full(50, -0.5 if k == 0 else 1e-3), dt, strain=-0.035 + 7e-5 * k) for k in range(10)]
     assert out.index(True) == 7 and "accumulated strain" in w.reason
 

@@ -66,7 +66,7 @@ def test_dashpot_formula_matches_the_simulator_blocks():
     import jax.numpy as jnp
 
     from jaxsusp.lubrication import pair_coefficients
-    from jaxsusp.resistance import _blocks
+    from jaxsusp.resistance import pair_blocks
 
     rng = np.random.default_rng(3)
     m = 20
@@ -77,7 +77,7 @@ def test_dashpot_formula_matches_the_simulator_blocks():
     u_i, u_j = rng.normal(size=(m, 2)), rng.normal(size=(m, 2))
     w_i, w_j = rng.normal(size=m), rng.normal(size=m)
     delta = 1e-3
-    k = np.asarray(_blocks(pair_coefficients(jnp.asarray(a_i), jnp.asarray(a_j)), jnp.zeros(m),
+    k = np.asarray(pair_blocks(pair_coefficients(jnp.asarray(a_i), jnp.asarray(a_j)), jnp.zeros(m),
                            jnp.full(m, -np.log(delta)), jnp.asarray(n), jnp.asarray(t)))
     up = np.concatenate([u_i, w_i[:, None], u_j, w_j[:, None]], axis=1)
     f_i = -np.einsum("pab,pb->pa", k, up)[:, :2]

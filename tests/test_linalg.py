@@ -109,7 +109,7 @@ def dense(prob, logc=None, drag=None):
     return a.reshape(3 * n, 3 * n)
 
 
-def _preconditioner(op, kind):
+def build_preconditioner(op, kind):
     if kind == "none":
         return None
     blocks = diag_blocks(op, op["drag"].shape[0])
@@ -124,7 +124,7 @@ def _solve(op, b, x0, rtol, maxiter, kind, stabilise_every):
         partial(matvec, op),
         b,
         x0,
-        preconditioner=_preconditioner(op, kind),
+        preconditioner=build_preconditioner(op, kind),
         rtol=rtol,
         maxiter=maxiter,
         stabilise_every=stabilise_every,

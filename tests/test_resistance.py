@@ -185,13 +185,13 @@ def test_operator_is_jittable_and_vmappable():
 def test_squeeze_only_blocks_skip_the_tangential_terms_exactly():
     """The static squeeze-only path (Y terms not traced) equals the full path with Y multipliers 0."""
     from jaxsusp.lubrication import pair_coefficients
-    from jaxsusp.resistance import _blocks
+    from jaxsusp.resistance import pair_blocks
 
     pos, rad, box, nl, geom = scene()
     modes = pair_modes(ForceModel(), P, geom)
     coef = pair_coefficients(geom.a_i, geom.a_j)
-    full = _blocks(coef, modes.m_x, 0.0 * modes.m_y, geom.n, geom.t, True)
-    skip = _blocks(coef, modes.m_x, modes.m_y, geom.n, geom.t, False)
+    full = pair_blocks(coef, modes.m_x, 0.0 * modes.m_y, geom.n, geom.t, True)
+    skip = pair_blocks(coef, modes.m_x, modes.m_y, geom.n, geom.t, False)
     np.testing.assert_array_equal(np.asarray(full), np.asarray(skip))
 
 

@@ -20,7 +20,7 @@ from jaxsusp.contact import contact_forces
 from jaxsusp.dynamics import jitted_step
 from jaxsusp.geometry import pair_geometry
 from jaxsusp.run_file import read_state
-from jaxsusp.runner import _snapshot
+from jaxsusp.runner import snapshot_record
 
 SCENE = Scene(n=40, phi=0.78, sigma=100.0)
 WRT = ("mu", "kn", "sigma", "F0", "tau_n")
@@ -53,7 +53,7 @@ def test_window_derivatives_are_exact(tmp_path):
         starts = [tangent.window_start(SCENE, spec, f[f"snapshots/{int(np.argmin(abs(strains - s))):06d}"])
                   for s in res.starts]
     model, params = SCENE.dynamics(spec)
-    snap = _snapshot(model, params, state)
+    snap = snapshot_record(model, params, state)
     with h5py.File(tmp_path / "snap.h5", "w") as f:
         g = f.create_group("s")
         for key, val in snap.items():
