@@ -86,7 +86,7 @@ def _a_rms(snap) -> float:
     return float(np.sqrt(np.mean(np.asarray(snap.radii, float) ** 2)))
 
 
-def _relabel(states: np.ndarray, rate: float, rng) -> np.ndarray:
+def relabel_states(states: np.ndarray, rate: float, rng) -> np.ndarray:
     st = states.copy()
     sl = st == STATE_SLIDING
     flip = sl & (rng.random(st.shape[0]) < rate)
@@ -106,8 +106,8 @@ def point_series(path, transient: float, *, relabel_rate: float = LFDEM_RELABEL,
         hists.append(_rigid_pairs(snap, r))
         sizes.append(np.asarray(r.cluster_sizes, dtype=np.int64))
         rng = np.random.default_rng([seed, k])
-        r_lf = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, _relabel(snap.states, relabel_rate, rng))
-        r_ns = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, _relabel(snap.states, 1.0, rng))
+        r_lf = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, relabel_states(snap.states, relabel_rate, rng))
+        r_ns = analyze_snapshot(snap.positions, snap.radii, None, snap.pairs, relabel_states(snap.states, 1.0, rng))
         fr = snap.states > 0
         cols["strain"].append(snap.strain)
         cols["f_rig"].append(r.f_rig)

@@ -43,7 +43,8 @@ def main():
     import jaxsusp  # noqa: F401
     from jaxsusp import neighbours as nb
     from jaxsusp.dynamics import init_state, run_chunk
-    from jaxsusp.ensemble import _chunk, _stack
+    from jaxsusp.ensemble import members_chunk
+    from jaxsusp.state import stack_trees
     from jaxsusp.packing import pack
     from jaxsusp.scene import Scene
 
@@ -111,12 +112,12 @@ def main():
                 bs, bp = _stack(sts), _stack(prs)
                 active = np.ones(m, bool)
                 tc = time.perf_counter()
-                jax.block_until_ready(_chunk(model, bs, bp, active, args.chunk, n_dev))
+                jax.block_until_ready(members_chunk(model, bs, bp, active, args.chunk, n_dev))
                 compile_s = time.perf_counter() - tc
                 walls, dstrain, its_max, its_mean = [], 0.0, 0.0, 0.0
                 for _ in range(args.chunks):
                     tc = time.perf_counter()
-                    new, rec = _chunk(model, bs, bp, active, args.chunk, n_dev)
+                    new, rec = members_chunk(model, bs, bp, active, args.chunk, n_dev)
                     jax.block_until_ready(new)
                     walls.append(time.perf_counter() - tc)
                     dstrain += float(np.sum(np.asarray(new.box.strain - bs.box.strain)))

@@ -31,6 +31,7 @@ from jaxsusp import Scene, tangent  # noqa: E402
 from jaxsusp.config import script_parser  # noqa: E402
 from jaxsusp.dynamics import jitted_step  # noqa: E402
 from jaxsusp.run_file import read_state  # noqa: E402
+from jaxsusp.state import stack_trees  # noqa: E402
 
 ARGS = [
     ("--n", dict(type=int, default=200, help="particles")),
@@ -85,8 +86,8 @@ def main(argv=None):
     names = tuple(x for x in a.wrt.split(",") if x)
     rows = []
     for n_steps in (int(x) for x in a.steps.split(",")):
-        tangent._steps.clear()  # a fresh compile for every window length
-        wd = tangent.window_derivatives(model, params, tangent._stack(starts), names, n_steps, strategy=a.strategy)
+        jaxsusp.clear_caches()  # a fresh compile for every window length
+        wd = tangent.window_derivatives(model, params, stack_trees(starts), names, n_steps, strategy=a.strategy)
         lam = wd.lyapunov()
         rows.append(dict(n=a.n, phi=a.phi, windows=a.windows, k=len(names), n_steps=n_steps, strategy=a.strategy,
                          window_strain=float(np.mean(wd.strain)), compile_s=wd.compile_s,
@@ -102,7 +103,7 @@ def main(argv=None):
               f"{r['plain_step_s']:.3g} | {r['ratio']:.2f} | {r['lyapunov']:.3g} |")
     if a.fd:
         n_steps = min(int(x) for x in a.steps.split(","))
-        wd = tangent.window_derivatives(model, params, tangent._stack(starts[:1]), names, n_steps)
+        wd = tangent.window_derivatives(model, params, stack_trees(starts[:1]), names, n_steps)
         user = {"mu": scene.mu, "kn": scene.kn, "sigma": scene.sigma, "F0": 1.0, "tau_n": scene.tau_n,
                 "kt_ratio": scene.kt_ratio, "delta": scene.delta, "debye_length": scene.debye_length}
 
@@ -119,7 +120,7 @@ def main(argv=None):
         for k, name in enumerate(names):
             h = 1e-6 * user[name]
             scale = tangent.PARAMETERS[name][1]
-            v = [window_value(tangent._with(params, (name,), [(user[name] + sg * h) * scale])) for sg in (1, -1)]
+            v = [window_value(tangent.with_parameters(params, (name,), [(user[name] + sg * h) * scale])) for sg in (1, -1)]
             fd = (v[0] - v[1]) / (2 * h)
             ad = float(wd.derivative[0, k])
             rows.append(dict(fd_parameter=name, ad=ad, fd=fd, rel=abs(ad - fd) / abs(fd), n_steps=n_steps))

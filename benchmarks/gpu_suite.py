@@ -28,7 +28,8 @@ import jaxsusp  # noqa: F401
 from jaxsusp import Scene
 from jaxsusp import neighbours as nb
 from jaxsusp.dynamics import init_state, run_chunk
-from jaxsusp.ensemble import _chunk, _stack
+from jaxsusp.ensemble import members_chunk
+from jaxsusp.state import stack_trees
 from jaxsusp.lees_edwards import Box
 from jaxsusp.packing import pack
 
@@ -82,10 +83,10 @@ def ensemble(m, args, n=1000):
     params = [jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), sc.dynamics(spec)[1]) for sc in scenes]
     bs, bp = _stack(states), _stack(params)
     active = np.ones(m, bool)
-    bs, _ = _chunk(model, bs, bp, active, args.warmup, 1)
+    bs, _ = members_chunk(model, bs, bp, active, args.warmup, 1)
     jax.block_until_ready(bs)
     s0 = np.asarray(bs.box.strain)
-    wall, (new, rec) = _timed(lambda: _chunk(model, bs, bp, active, args.steps, 1))
+    wall, (new, rec) = _timed(lambda: members_chunk(model, bs, bp, active, args.steps, 1))
     dstrain = float(np.sum(np.asarray(new.box.strain) - s0))
     it = np.asarray(rec.cg_iterations, float)
     return 1e3 * wall / args.steps, m * args.steps / wall, dstrain / args.steps, it.max(axis=1).sum() / it.mean(axis=1).sum()

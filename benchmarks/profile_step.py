@@ -27,7 +27,7 @@ from _timing import median_time  # noqa: E402
 from jaxsusp import Scene  # noqa: E402
 from jaxsusp import neighbours as nb  # noqa: E402
 from jaxsusp.contact import contact_forces  # noqa: E402
-from jaxsusp.dynamics import _stresses, jitted_step  # noqa: E402
+from jaxsusp.dynamics import stresses, jitted_step  # noqa: E402
 from jaxsusp.geometry import pair_geometry  # noqa: E402
 from jaxsusp.mobility import build_preconditioner, solve_velocities  # noqa: E402
 from jaxsusp.repulsion import repulsive_forces  # noqa: E402
@@ -68,7 +68,7 @@ def profile(scene, state, spec, repeats: int, cg_rtol=None, solver=None):
     solve = jax.jit(lambda op, b, x0: solve_velocities(op, b, x0, **kw))
     u1, i1 = solve(op, b1, state.u_rate)
     u0, i0 = solve(op, b0, state.u_0)
-    stresses = jax.jit(lambda g, u1, u0, cf, rf: _stresses(model, params, g, state, u1, u0, cf, rf, n))
+    stress_fn = jax.jit(lambda g, u1, u0, cf, rf: stresses(model, params, g, state, u1, u0, cf, rf, n))
     step = jitted_step(model)
     build = jax.jit(lambda s: nb.build(spec, s.positions, s.radii, s.box))
     matvec = jax.jit(lambda op, u: op.matvec(u))
@@ -80,7 +80,7 @@ def profile(scene, state, spec, repeats: int, cg_rtol=None, solver=None):
         ("one matvec", median_time(lambda: matvec(op, u1), repeats), ""),
         ("CG solve, rate part (U'_1)", median_time(lambda: solve(op, b1, state.u_rate), repeats), f"{int(i1.iterations)} it"),
         ("CG solve, rate-independent (U'_0)", median_time(lambda: solve(op, b0, state.u_0), repeats), f"{int(i0.iterations)} it"),
-        ("stresses", median_time(lambda: stresses(geom, u1, u0, cf, rf), repeats), ""),
+        ("stresses", median_time(lambda: stress_fn(geom, u1, u0, cf, rf), repeats), ""),
         ("neighbour-list build (when due)", median_time(lambda: build(state), repeats), ""),
         ("whole step (jitted_step)", median_time(lambda: step(state, params), repeats), model.solver),
     ]

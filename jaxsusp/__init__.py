@@ -49,6 +49,7 @@ _LAZY = {
     "phi_sweep": (".sweep", "phi_sweep"),
     "sweep": (".sweep", "sweep"),
     "initial_state": (".runner", "initial_state"),
+    "clear_caches": (".caches", "clear_caches"),
     "make_step": (".dynamics", "make_step"),
     "evaluate": (".dynamics", "evaluate"),
     "SimState": (".state", "SimState"),
@@ -61,7 +62,7 @@ _LAZY = {
 }
 
 __all__ = ["sizes", "lees_edwards", "neighbours", "packing", "Box", "Scene", "run", "RunResult", "run_ensemble", "sweep",
-           "phi_sweep", "SweepResult", "sensitivity", "Sensitivity", "initial_state", "make_step", "evaluate", "SimState",
+           "phi_sweep", "SweepResult", "sensitivity", "Sensitivity", "initial_state", "clear_caches", "make_step", "evaluate", "SimState",
            "StepRecord", "DynamicsModel", "DynamicsParams", "pair_physics", "x64_enabled", "__version__"]
 
 

@@ -26,6 +26,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .caches import register as register_cache
 from . import neighbours as nb
 from . import pair_physics as _pp
 from .contact import advance_stretch, contact_forces, pair_virial
@@ -62,7 +63,7 @@ def _dashpot_forces(model: ForceModel, fp: ForceParams, geom, u, u_affine_scale)
     return -jnp.einsum("pab,pb->pa", k, up)[:, 3:5]
 
 
-def _stresses(model: DynamicsModel, p: DynamicsParams, geom, state, u1, u0, cf, rf, n):
+def stresses(model: DynamicsModel, p: DynamicsParams, geom, state, u1, u0, cf, rf, n):
     """Stress tensors (xx, xy, yy, zz) per unit area: rate part per unit rate S1, rate-independent S0 (bulk
     sums over the pair slots: no per-particle scatter)."""
     fm, fp = model.force, p.force
@@ -147,7 +148,7 @@ def evaluate(model: DynamicsModel, state: SimState, p: DynamicsParams, geom=None
             prec = build_preconditioner(op, model.preconditioner)
             u1, info1 = cg(op.matvec, b1, state.u_rate, preconditioner=prec, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
             u0, info0 = cg(op.matvec, b0, state.u_0, preconditioner=prec, rtol=p.cg_rtol, maxiter=model.cg_maxiter)
-    s1, s0, gu, s_c, s_r = _stresses(model, p, geom, state, u1, u0, cf, rf, n)
+    s1, s0, gu, s_c, s_r = stresses(model, p, geom, state, u1, u0, cf, rf, n)
     if model.control == "stress":
         gdot = (p.sigma - s0[1]) / s1[1]
     else:
@@ -263,7 +264,7 @@ def make_step(model: DynamicsModel):
     return step
 
 
-_jitted_steps: dict = {}
+_jitted_steps: dict = register_cache({})
 
 
 def jitted_step(model: DynamicsModel):

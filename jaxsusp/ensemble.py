@@ -46,7 +46,7 @@ from . import neighbours as nb
 from ._warnings import warn as _warn
 from .contact import remap_history
 from .dynamics import make_advance
-from .state import DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, refresh, stack_records
+from .state import DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, refresh, stack_records, stack_trees
 from . import run_file
 from .run_file import RunResult, write_atomic
 from .runner import (recovery_log, check_jam, check_overlap_max, JamWatch, jam_floor, prepare_output, grow_for_overflow,
@@ -179,10 +179,6 @@ class _Member:
     written: bool = False
     jammed: float | None = None  # strain at which the member shear-jammed
     growth: list | None = None  # pair-list capacity growths (shared capacity: the same events for all members)
-
-
-def _stack(trees):
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
 
 
 def _take(tree, k):
@@ -354,8 +350,8 @@ def run_ensemble(
         # run bit for bit (a shrinking batch changed the program: differences of 1e-17 after a member finished).
         batch = list(range(m_total)) if any(float(states[k].box.strain) < targets[k] and members[k].jammed is None
                                             for k in range(m_total)) else []
-        batch_states = _stack([states[k] for k in batch]) if batch else None
-        batch_params = _stack([params[k] for k in batch]) if batch else None
+        batch_states = stack_trees([states[k] for k in batch]) if batch else None
+        batch_params = stack_trees([params[k] for k in batch]) if batch else None
         last_ckpt = time.perf_counter()
         steps = 0
         while batch:
@@ -365,7 +361,7 @@ def run_ensemble(
             if not active.any():
                 break
             start = batch_states
-            states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
+            states1, rec = members_chunk(model, start, batch_params, active, chunk, n_dev)
             errs = np.asarray(states1.errors)
             tries = 0
             while np.any(((errs & int(ErrorCode.PAIR_OVERFLOW | ErrorCode.CG_NOT_CONVERGED)) > 0) & active):
@@ -388,7 +384,7 @@ def run_ensemble(
                     model = replace(model, cg_maxiter=model.cg_maxiter * 2)
                     _warn(f"ensemble: CG did not converge for members {[batch[b] for b in np.flatnonzero(cg_bad)]}:"
                           f" retrying with halved disp_max and dt_max, maxiter {model.cg_maxiter}")
-                states1, rec = _chunk(model, start, batch_params, active, chunk, n_dev)
+                states1, rec = members_chunk(model, start, batch_params, active, chunk, n_dev)
                 errs = np.asarray(states1.errors)
             over = (errs & int(ErrorCode.OVERLAP_TOO_LARGE)) > 0
             if np.any(over):
@@ -455,7 +451,7 @@ def run_ensemble(
         return out
 
 
-def _chunk(model, states, params, active, n_steps, n_dev):
+def members_chunk(model, states, params, active, n_steps, n_dev):
     m = len(active)
     if n_dev <= 1:
         return ensemble_chunk(model, states, params, jnp.asarray(active), n_steps)

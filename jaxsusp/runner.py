@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .caches import register as register_cache
 from . import neighbours as nb
 from ._warnings import warn as _warn
 from .contact import contact_forces, remap_history
@@ -59,7 +60,7 @@ def overlap_hint(scene) -> str:
             f"lowers them, see docs/stability.md)")
 
 
-def _above(value: float, bound: float) -> str:
+def above_bound(value: float, bound: float) -> str:
     """``value`` with the fewest significant digits (≥ 3) that still read as above ``bound``: a peak of
     0.1004 over a bound of 0.1 prints as 0.1004, not "0.1"."""
     for digits in range(3, 17):
@@ -82,7 +83,7 @@ class OverlapWatch:
         if over and self.since is None:
             self.since, self.peak = strain, peak
             _warn(f"{self.label}overlap above {self.bound:g} of the smaller radius near strain {strain:.4f} "
-                  f"(max {_above(peak, self.bound)}){self.hint}; per-step values in /rheology/max_overlap, one more warning "
+                  f"(max {above_bound(peak, self.bound)}){self.hint}; per-step values in /rheology/max_overlap, one more warning "
                   f"when it falls back")
         elif over:
             self.peak = max(self.peak, peak)
@@ -92,7 +93,7 @@ class OverlapWatch:
             self.since = None
 
 
-_snapshot_eval = {}
+_snapshot_eval: dict = register_cache({})
 
 
 def snapshot_record(model: DynamicsModel, params: DynamicsParams, state: SimState) -> dict:

@@ -20,12 +20,13 @@ from typing import Literal, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .caches import register as register_cache
 from . import neighbours as nb
 from .contact import remap_history
 from .lees_edwards import Box
 from .model import ForceModel, ForceParams
 
-__all__ = ["ETA0", "ErrorCode", "DynamicsModel", "DynamicsParams", "SimState", "StepRecord", "init_state",
+__all__ = ["stack_trees", "ETA0", "ErrorCode", "DynamicsModel", "DynamicsParams", "SimState", "StepRecord", "init_state",
            "refresh", "refresh_jitted", "flag_overflow", "stack_records", "check_engine", "ENGINES", "SOLVERS"]
 
 ENGINES = ("jax", "host")
@@ -170,7 +171,7 @@ def refresh(spec: nb.NeighbourSpec, state: SimState) -> SimState:
     return state._replace(nlist=new, stretch=remap_history(state.nlist, new, state.stretch))
 
 
-_jitted_refresh: dict = {}
+_jitted_refresh: dict = register_cache({})
 
 
 def refresh_jitted(spec: nb.NeighbourSpec):
@@ -187,6 +188,12 @@ def flag_overflow(state: SimState, rec: StepRecord):
 
 
 @jax.jit
+def stack_trees(trees):
+    """Pytrees of one structure → one pytree of stacked leaves (leading axis: the list's): per-step records
+    into a chunk's record, states or parameters into an ensemble's."""
+    return jax.tree.map(lambda *x: jnp.stack(x), *trees)
+
+
 def stack_records(recs):
     """A list of per-step records → one record of stacked arrays (leading axis: steps)."""
-    return jax.tree.map(lambda *x: jnp.stack(x), *recs)
+    return stack_trees(recs)

@@ -47,10 +47,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .caches import register as register_cache
 from . import neighbours as nb
 from .contact import SLIDING, remap_history
 from .dynamics import make_advance
-from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, init_state, refresh
+from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, flag_overflow, init_state, refresh, stack_trees
 from .lees_edwards import Box
 
 __all__ = ["PARAMETERS", "OBSERVABLES", "SLIDING_MARGIN", "WindowDerivatives", "Sensitivity", "window_derivatives",
@@ -106,7 +107,7 @@ def _get(params: DynamicsParams, where):
     return getattr(params.force, where[1]) if where[0] == "force" else getattr(params, where[0])
 
 
-def _with(params: DynamicsParams, names: tuple, theta):
+def with_parameters(params: DynamicsParams, names: tuple, theta):
     """``params`` with the internal values of ``names`` replaced by ``theta`` (internal units)."""
     force = params.force
     top = {}
@@ -150,7 +151,7 @@ def _make_tangent_step(model: DynamicsModel, names: tuple):
 
     def one(state, t, params, theta0):
         def g(theta):
-            new, rec, stale = advance(_shifted(state, t, theta - theta0), _with(params, names, theta))
+            new, rec, stale = advance(_shifted(state, t, theta - theta0), with_parameters(params, names, theta))
             return (_diff(new), _record(rec)), (new, rec, stale)
 
         def push(v):  # one tangent direction; jacfwd would insist the aux (CG info) is unbatched
@@ -180,7 +181,7 @@ def _make_tangent_step(model: DynamicsModel, names: tuple):
     return jax.jit(step)
 
 
-_steps: dict = {}
+_steps: dict = register_cache({})
 
 
 def _compiled(model: DynamicsModel, names: tuple, states, t, params, theta0):
@@ -407,10 +408,6 @@ def window_start(scene, spec: nb.NeighbourSpec, snapshot: h5py.Group) -> SimStat
     return state
 
 
-def _stack(states):
-    return jax.tree.map(lambda *x: jnp.stack(x), *states)
-
-
 class Sensitivity(Mapping):
     """Result of :func:`sensitivity`: a mapping ``name → (derivative, standard error)`` of the steady mean of
     ``observable``, in the Scene's units. Also: ``value`` / ``value_err`` (the observable's mean over the
@@ -514,6 +511,6 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
     jscene = replace(scene, engine="jax", solver="sequential" if scene.solver == "numba" else scene.solver,
                      precision="float64")
     model, params = jscene.dynamics(spec)
-    wd = window_derivatives(model, params, _stack(starts), wrt, n_steps, observable=observable, chunk=chunk,
+    wd = window_derivatives(model, params, stack_trees(starts), wrt, n_steps, observable=observable, chunk=chunk,
                             strategy=strategy)
     return Sensitivity(wd, snap_strain[sel], time.perf_counter() - t_wall)

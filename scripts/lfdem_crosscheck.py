@@ -84,13 +84,13 @@ def _err(x):
 
 def _network_stats(n, pairs_states, ratios):
     """Per-snapshot sliding fraction, Z, f_rig (boundary, all), f_rig with LF-DEM-style labels."""
-    from analysis.points import LFDEM_RELABEL, _relabel
+    from analysis.points import LFDEM_RELABEL, relabel_states
     from analysis.snapshots import analyze_contacts, contacts_from_states
 
     rows = []
     for k, (pairs, st) in enumerate(pairs_states):
         r = analyze_contacts(n, contacts_from_states(pairs, st))
-        rl = analyze_contacts(n, contacts_from_states(pairs, _relabel(st, LFDEM_RELABEL, np.random.default_rng(k))))
+        rl = analyze_contacts(n, contacts_from_states(pairs, relabel_states(st, LFDEM_RELABEL, np.random.default_rng(k))))
         rows.append(((st == 1).sum() / max(len(st), 1), 2.0 * len(st) / n, r.f_rig, r.f_rig_all, rl.f_rig))
     a = np.asarray(rows)
     names = ("sliding_fraction", "z", "f_rig", "f_rig_incl", "f_rig_lfdem_labels")

@@ -114,13 +114,9 @@ def make_scene(c: dict, allow_soft: bool = False) -> Scene:
 
 
 def _clear_caches():
-    import jax
+    import jaxsusp
 
-    from jaxsusp import dynamics, runner
-
-    jax.clear_caches()
-    dynamics._jitted_steps.clear()
-    runner._snapshot_eval.clear()
+    jaxsusp.clear_caches()
 
 
 def measure(h5: Path, sc: Scene) -> dict:

@@ -15,14 +15,6 @@ def _release_compiled_programs():
     programs (every scene shape, solver and preconditioner variant), and one process holding all of
     them grows large enough that XLA:CPU crashed compiling a late one (segfault seen once in CI)."""
     yield
-    jax.clear_caches()
-    from jaxsusp import dynamics, state
+    import jaxsusp
 
-    dynamics._jitted_steps.clear()
-    state._jitted_refresh.clear()
-    from jaxsusp import runner
-
-    runner._snapshot_eval.clear()
-    from jaxsusp import tangent
-
-    tangent._steps.clear()
+    jaxsusp.clear_caches()  # JAX's and every jaxsusp cache of compiled programs

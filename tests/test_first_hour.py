@@ -129,9 +129,9 @@ def test_run_result_strain_is_where_the_run_ended(small_run):
 
 
 def test_overlap_message_is_not_a_rounding_artefact():
-    from jaxsusp.runner import _above
+    from jaxsusp.runner import above_bound
 
-    assert _above(0.1004, 0.1) == "0.1004" and _above(0.139, 0.1) == "0.139" and _above(0.10000004, 0.1) == "0.10000004"
+    assert above_bound(0.1004, 0.1) == "0.1004" and above_bound(0.139, 0.1) == "0.139" and above_bound(0.10000004, 0.1) == "0.10000004"
 
 
 def test_progress_without_a_terminal_is_plain_lines_and_excludes_compilation():

@@ -79,7 +79,7 @@ def test_window_derivatives_are_exact(tmp_path):
     for k, name in enumerate(WRT):
         h = 1e-6 * base[name]
         scale = tangent.PARAMETERS[name][1]
-        vals = [_window_value(model, tangent._with(params, (name,), [(base[name] + s * h) * scale]), starts[0],
+        vals = [_window_value(model, tangent.with_parameters(params, (name,), [(base[name] + s * h) * scale]), starts[0],
                               wd.n_steps) for s in (1, -1)]
         fd = (vals[0] - vals[1]) / (2 * h)
         # central-difference error ~ h² f''' + eps f / h: 1e-5 relative is far above both
