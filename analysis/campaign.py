@@ -21,7 +21,7 @@ import numpy as np
 
 from .correlated import pool_runs
 from .exponents import fit_beta, fit_gamma
-from .phi_c import fit_phi_c, log_chi_parabola
+from .phi_c import fit_phi_c
 from .points import read_pairs_csv, xi_from_pairs, xi_from_series
 
 __all__ = ["HALF_WIDTHS", "FAST", "to_float", "step_setting", "curve_key", "load", "pool", "fit_curve_phi_c",

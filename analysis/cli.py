@@ -4,7 +4,6 @@ of runs, jaxsusp HDF5 trajectories and LF-DEM output folders alike (one row inte
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np

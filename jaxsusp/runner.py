@@ -15,13 +15,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import NamedTuple
 
 import h5py
 import jax
@@ -33,7 +30,7 @@ from . import neighbours as nb
 from ._warnings import warn as _warn
 from .contact import contact_forces, remap_history
 from .engines import run_chunk
-from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, StepRecord, init_state
+from .state import DynamicsModel, DynamicsParams, ErrorCode, SimState, init_state
 from .geometry import pair_geometry
 from .lees_edwards import Box
 from .packing import pack

@@ -28,9 +28,7 @@ fewer than 2 sizes it writes what it has and says what is missing.
 from __future__ import annotations
 
 import json
-import math
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np

@@ -302,7 +302,7 @@ def test_sigkill_during_a_checkpoint_write_loses_at_most_one_interval(tmp_path, 
                          "    if len(calls) == 3:\n"
                          "        open(MARK, 'w').close(); time.sleep(120)\n"
                          "    return real(*a, **k)\n"
-                         "runner.os.replace = hook\n",
+                         "os.replace = hook\n",
         "inside_checkpoint_write": "from jaxsusp import run_file\nreal = run_file.write_state\n"
                                    "def hook(g, *a, **k):\n"
                                    "    calls.append(1)\n"
