@@ -17,364 +17,26 @@ shear-jams is recorded with ``outcome = jammed`` and the campaign goes on. For a
 ``taskset -c 0 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``.
 
 Config: ``[campaign]`` (name, runs, strain, transient, snapshot_interval, checkpoint_interval,
-chunk), ``[scene]`` (base Scene fields; ``radius_scale = "rms"`` takes a = √⟨a²⟩ of the preset),
+chunk, and ``velocity = true`` for C_vy and rigid / non-rigid speeds per point), ``[scene]`` (base Scene fields; ``radius_scale = "rms"`` takes a = √⟨a²⟩ of the preset),
 and ``[[points]]`` tables, each with lists ``sizes`` and ``phi`` (and optionally any other Scene
-field as a list): points are run table by table, φ-major, in the order given.
+field as a list): points are run table by table, φ-major, in the order given. The driver is
+``analysis.campaign_driver`` (this script is its command line); the report is ``scripts/rigidity_report.py``.
 """
 
 from __future__ import annotations
 
-import contextlib
-import csv
-import fcntl
-import itertools
-import json
-import math
-import os
-import subprocess
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
-import jaxsusp  # noqa: F401  (float64)
-from jaxsusp import Scene, run, sizes as jsizes
-from jaxsusp.config import load_toml
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from analysis.points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_pairs, point_row,  # noqa: E402
-                             point_series, write_clusters_csv, write_pairs_csv)
-
 ROOT = Path(__file__).resolve().parents[1]
-KEY_COLUMNS = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale"]
-POINT_COLUMNS = KEY_COLUMNS + [
-    "strain_from", "strain_to", "n_snapshots", "f_rig", "f_rig_err", "f_rig_incl", "f_rig_incl_err",
-    "chi", "chi_err", "chi_eq13", "tau_int", "n_independent", "z", "z_err", "sliding_fraction",
-    "sliding_fraction_err", "largest_cluster", "largest_cluster_err", "eta_r", "eta_r_err",
-    "steps_per_strain", "f_rig_lfdem", "f_rig_lfdem_err", "chi_lfdem", "chi_lfdem_err", "f_rig_nosliding",
-    "f_rig_nosliding_err", "chi_nosliding", "chi_nosliding_err", "outcome", "jammed_strain",
-    "cpu_seconds", "disp_max", "cg_rtol", "mu", "series", "xi_cluster", "xi_cluster_err",
-]  # fmt: skip
+sys.path.insert(0, str(ROOT))
 
-
-def rms_scale(sizes: str, n: int, seed: int) -> float:
-    r = jsizes.preset(sizes, n, seed=seed)
-    return float(1.0 / np.sqrt(np.mean(r**2)))
-
-
-FAST = (2e-3, 1e-4)  # the campaigns' step setting (disp_max, cg_rtol): not named in member names
-
-
-def member_name(sc: Scene) -> str:
-    name = (f"{sc.sizes}_sigma{sc.sigma:g}_kn{sc.kn:g}_n{sc.n}_phi{sc.phi:.4f}_seed{sc.seed}"
-            f"_rs{sc.radius_scale:.4f}")
-    if (sc.disp_max, sc.cg_rtol) != FAST:  # another setting of the same point is another member
-        name += f"_disp{sc.disp_max:g}_cg{sc.cg_rtol:g}"
-    return name
-
-
-def expand(cfg: dict, with_strain: bool = False) -> list:
-    """Scenes of the config in run order (with ``with_strain``: (scene, strain) pairs; a ``[[points]]``
-    table may set its own ``strain``, e.g. longer runs near the χ maximum)."""
-    base = dict(cfg.get("scene", {}))
-    default_strain = float(cfg.get("campaign", {}).get("strain", 4.0))
-    out = []
-    for table in cfg.get("points", []):
-        table = dict(table)
-        strain = float(table.pop("strain", default_strain))
-        if "sizes" not in table or "phi" not in table:
-            raise ValueError("every [[points]] table needs lists 'sizes' and 'phi'")
-        extra = {k: (v if isinstance(v, list) else [v]) for k, v in table.items() if k not in ("sizes", "phi")}
-        keys = list(extra)
-        for phi in table["phi"]:
-            for sz in table["sizes"]:
-                for combo in itertools.product(*(extra[k] for k in keys)):
-                    d = dict(base)
-                    d.update(dict(zip(keys, combo)))
-                    d.update(sizes=sz, phi=float(phi))
-                    if d.get("radius_scale") == "rms":
-                        d["radius_scale"] = rms_scale(sz, int(d.get("n", 200)), int(d.get("seed", 0)))
-                    sc = Scene.from_dict(d)
-                    out.append((sc, strain) if with_strain else sc)
-    if with_strain:  # a point listed twice runs to the larger strain, at its first place in the order
-        best = {}
-        for sc, s in out:
-            best[sc] = max(best.get(sc, 0.0), s)
-        seen, uniq = set(), []
-        for sc, _ in out:
-            if sc not in seen:
-                seen.add(sc)
-                uniq.append((sc, best[sc]))
-        return uniq
-    return list(dict.fromkeys(out))
-
-
-def settings(cfg: dict) -> dict:
-    c = dict(cfg.get("campaign", {}))
-    name = c.get("name", "rigidity")
-    return {
-        "name": name,
-        "runs": Path(os.path.expanduser(c.get("runs", f"~/jaxsusp-runs/{name}"))),
-        "results": ROOT / "results" / name,
-        "strain": float(c.get("strain", 4.0)),
-        "transient": float(c.get("transient", 1.0)),
-        "snapshot_interval": float(c.get("snapshot_interval", 0.02)),
-        "checkpoint_interval": float(c.get("checkpoint_interval", 120.0)),
-        "chunk": int(c.get("chunk", 100)),
-    }
-
-
-def _read_points(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def _write_csv(path: Path, columns, rows):
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: _fmt(r.get(k, "")) for k in columns})
-    os.replace(tmp, path)
-
-
-def _fmt(v):
-    if isinstance(v, float):
-        return "nan" if not math.isfinite(v) else f"{v:.8g}"
-    return v
-
-
-def _key(row: dict) -> tuple:
-    """A point: its scene and its step setting (two settings of one scene are two rows)."""
-    def g(k):
-        v = row.get(k, "")
-        return f"{float(v):g}" if v not in ("", None) else ""
-
-    return (row["sizes"], g("sigma"), g("kn"), int(row["n"]), f"{float(row['phi']):.4f}", int(row["seed"]),
-            f"{float(row['radius_scale']):.4f}", g("disp_max"), g("cg_rtol"))
-
-
-def _cpu_file(st, name) -> Path:
-    return st["runs"] / f"{name}.cpu.json"
-
-
-def _cpu_seconds(st, name) -> float:
-    p = _cpu_file(st, name)
-    return float(json.loads(p.read_text())["cpu_seconds"]) if p.exists() else 0.0
-
-
-def _scene_key(sc: Scene) -> tuple:
-    return _key({"sizes": sc.sizes, "sigma": sc.sigma, "kn": sc.kn, "n": sc.n, "phi": sc.phi, "seed": sc.seed,
-                 "radius_scale": sc.radius_scale, "disp_max": sc.disp_max, "cg_rtol": sc.cg_rtol})
-
-
-def committed(st, sc: Scene, strain: float) -> dict | None:
-    """The committed points.csv row that already covers this point to ``strain`` (or recorded it jammed),
-    else None: a campaign whose run files are gone re-creates only what the committed results lack."""
-    key = _scene_key(sc)
-    for r in _read_points(st["results"] / "points.csv"):
-        if _key(r) != key:
-            continue
-        if r.get("outcome") == "jammed":
-            return r
-        try:
-            if float(r.get("strain_to") or "nan") >= strain - 0.01:
-                return r
-        except ValueError:
-            pass
-    return None
-
-
-def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
-    """Analyse a finished run file and write its series CSV and its points.csv row."""
-    name = member_name(sc)
-    res_dir = st["results"]
-    (res_dir / "series").mkdir(parents=True, exist_ok=True)
-    row = {"sizes": sc.sizes, "sigma": sc.sigma, "kn": sc.kn, "n": sc.n, "phi": sc.phi, "seed": sc.seed,
-           "radius_scale": sc.radius_scale, "outcome": outcome, "jammed_strain": jammed_strain,
-           "cpu_seconds": _cpu_seconds(st, name), "disp_max": sc.disp_max, "cg_rtol": sc.cg_rtol, "mu": sc.mu,
-           "series": f"series/{name}.csv"}
-    try:
-        ser = point_series(h5, st["transient"])
-    except ValueError:
-        ser = None  # jammed before the transient ended: no steady snapshots
-    if ser is not None:
-        cols = ser.columns
-        _write_csv(res_dir / "series" / f"{name}.csv", SERIES_COLUMNS,
-                   [{k: (int(cols[k][i]) if k.startswith("n_") or k == "largest_cluster" else float(cols[k][i]))
-                     for k in SERIES_COLUMNS} for i in range(cols["strain"].shape[0])])
-        (res_dir / "pairs").mkdir(parents=True, exist_ok=True)
-        write_pairs_csv(res_dir / "pairs" / f"{name}.csv", cols["strain"], ser.pairs, ser.a_rms)
-        (res_dir / "clusters").mkdir(parents=True, exist_ok=True)
-        write_clusters_csv(res_dir / "clusters" / f"{name}.csv",
-                           cluster_blocks(cols["strain"], ser.cluster_sizes, ser.n_particles))
-        if ser.columns["strain"].shape[0] >= 2:
-            row.update(point_row(ser, h5, st["transient"]))
-    else:
-        row["series"] = ""
-    with _locked(res_dir / ".points.lock"):  # two campaigns (one per core) may finish a point at once
-        pts = [r for r in _read_points(res_dir / "points.csv") if _key(r) != _key(row)]
-        pts.append({k: ("" if v is None else v) for k, v in row.items()})
-        pts.sort(key=lambda r: (r["sizes"], float(r["sigma"]), float(r["kn"]), int(r["n"]),
-                                float(r["radius_scale"]), float(r["phi"]), int(r["seed"])))
-        _write_csv(res_dir / "points.csv", POINT_COLUMNS, pts)
-    return row
-
-
-@contextlib.contextmanager
-def _locked(path: Path):
-    with open(path, "w") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-
-
-def commit(st, message: str):
-    rel = os.path.relpath(st["results"], ROOT)
-    for attempt in range(10):
-        a = subprocess.run(["git", "-C", str(ROOT), "add", "--", rel], capture_output=True, text=True)
-        c = subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", message, "--", rel],
-                           capture_output=True, text=True)
-        if a.returncode == 0 and (c.returncode == 0 or "nothing" in c.stdout + c.stderr):
-            return
-        time.sleep(5 + 5 * attempt)  # the index may be locked by a concurrent git command
-    print(f"# commit failed: {c.stderr.strip()}", flush=True)
-
-
-def cmd_run(cfg, args):
-    st = settings(cfg)
-    st["runs"].mkdir(parents=True, exist_ok=True)
-    t_end = time.time() + 3600.0 * args.max_hours if args.max_hours else None
-    for sc, strain in expand(cfg, with_strain=True):
-        name = member_name(sc)
-        if args.only and args.only not in name:
-            continue
-        if any(k in name for k in args.skip):
-            continue
-        if t_end is not None and time.time() > t_end:
-            print("# --max-hours reached", flush=True)
-            break
-        h5 = st["runs"] / f"{name}.h5"
-        if committed(st, sc, strain) is not None:  # done: re-analyse a kept run file with `analyse`
-            where = "" if h5.exists() else ", no run file here"
-            print(f"# {name}: committed to strain {strain:g}{where}: skipped", flush=True)
-            continue
-        print(f"# {name}: to strain {strain:g}", flush=True)
-        w0 = time.perf_counter()
-        # legs of 0.5 strain: the CPU seconds are booked after each leg, so a killed campaign loses at
-        # most one leg of accounting (and one checkpoint interval of simulation)
-        target = 0.0
-        while True:
-            target = min(target + 0.5, strain)
-            c0 = time.process_time()
-            res = run(sc, target, h5, snapshot_interval=st["snapshot_interval"],
-                      checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"], transient=st["transient"],
-                      progress=False)
-            cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
-            _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
-            if res.outcome != "done" or target >= strain:
-                break
-        row = record(st, sc, h5, res.outcome, res.jammed_strain)
-        print(f"#   {res.outcome}: strain {res.strain:.3f}, eta_r {row.get('eta_r', float('nan')):.1f}, "
-              f"f_rig {row.get('f_rig', float('nan')):.4f}, chi {row.get('chi', float('nan')):.3f} "
-              f"± {row.get('chi_err', float('nan')):.3f}, wall {time.perf_counter() - w0:.0f} s, "
-              f"cpu total {cpu:.0f} s", flush=True)
-        if args.commit:
-            commit(st, f"{st['name']}: {name} ({res.outcome}, strain {res.strain:.2f})")
-
-
-def cmd_analyse(cfg, args):
-    st = settings(cfg)
-    import h5py
-
-    for sc in expand(cfg):
-        h5 = st["runs"] / f"{member_name(sc)}.h5"
-        if not h5.exists():
-            continue
-        with h5py.File(h5, "r") as f:
-            a = f["checkpoint"].attrs
-            outcome, js = str(a.get("outcome", "done")), float(a.get("jammed_strain", float("nan")))
-        record(st, sc, h5, outcome, js)
-        print(f"# analysed {h5.name}", flush=True)
-
-
-def cmd_backfill(cfg, args):
-    """For every finished point recorded before they existed: write its rigid-pair histogram
-    (``pairs/<member>.csv``), its cluster sizes (``clusters/<member>.csv``) and add the ``xi2_*`` columns to
-    its series (the other columns and points.csv are left as they are; the report recomputes both
-    correlation lengths and the cluster exponents from these files)."""
-    st = settings(cfg)
-    import csv
-
-    import h5py
-
-    for sc in expand(cfg):
-        name = member_name(sc)
-        h5, out = st["runs"] / f"{name}.h5", st["results"] / "pairs" / f"{name}.csv"
-        series = st["results"] / "series" / f"{name}.csv"
-        if not h5.exists() or not series.exists():
-            continue  # not finished (or not recorded) yet
-        with open(series, newline="") as f:
-            rows = list(csv.DictReader(f))
-        missing_xi2 = bool(rows) and "xi2_num" not in rows[0]
-        clusters = st["results"] / "clusters" / f"{name}.csv"
-        with h5py.File(h5, "r") as f:
-            if str(f["checkpoint"].attrs.get("outcome", "done")) != "done":
-                continue
-        if not clusters.exists():
-            try:
-                strain, sizes, n = point_cluster_sizes(h5, st["transient"])
-            except ValueError:
-                strain = None
-            if strain is not None and strain.size == len(rows) and np.allclose(
-                    strain, [float(r["strain"]) for r in rows], atol=1e-6):
-                clusters.parent.mkdir(parents=True, exist_ok=True)
-                write_clusters_csv(clusters, cluster_blocks(strain, sizes, n))
-                print(f"# backfilled cluster sizes of {name}: {strain.size} snapshots", flush=True)
-                if args.commit:
-                    commit(st, f"{st['name']}: cluster sizes of {name}")
-        if out.exists() and not missing_xi2:
-            continue
-        try:
-            strain, hist, a_rms, xi2 = point_pairs(h5, st["transient"])
-        except ValueError:
-            continue
-        if strain.size != len(rows) or not np.allclose(strain, [float(r["strain"]) for r in rows], atol=1e-6):
-            print(f"# {name}: the run file's snapshots differ from its series (extended?): left alone", flush=True)
-            continue
-        out.parent.mkdir(parents=True, exist_ok=True)
-        if not out.exists():
-            write_pairs_csv(out, strain, hist, a_rms)
-        if missing_xi2:
-            head = list(rows[0]) + list(xi2)
-            for k, r in enumerate(rows):
-                r.update({c: float(xi2[c][k]) for c in xi2})
-            _write_csv(series, head, rows)
-        print(f"# backfilled {name}: {strain.size} snapshots", flush=True)
-        if args.commit:
-            commit(st, f"{st['name']}: rigid-pair histogram and xi2 sums of {name}")
-
-
-def cmd_list(cfg, args):
-    st = settings(cfg)
-    for sc, strain in expand(cfg, with_strain=True):
-        h5 = st["runs"] / f"{member_name(sc)}.h5"
-        done = committed(st, sc, strain)
-        status = "exists" if h5.exists() else "-"
-        if done is not None:
-            status += f" (committed: {done.get('outcome') or 'done'}, strain {done.get('strain_to') or '-'})"
-        print(f"{member_name(sc)}  {status}")
+import jaxsusp  # noqa: E402,F401  (float64)
+from analysis import campaign_driver as driver  # noqa: E402
+from jaxsusp.config import command_parser, load_toml  # noqa: E402
 
 
 def main(argv=None):
-    from jaxsusp.config import command_parser
-
     ap = command_parser(__doc__, {
         "run": [("config", {}), ("--only", {"default": ""}),
                 ("--skip", {"action": "append", "default": [], "help": "skip members whose name contains it"}),
@@ -386,7 +48,15 @@ def main(argv=None):
     })  # fmt: skip
     args = ap.parse_args(argv)
     cfg = load_toml(args.config)
-    {"run": cmd_run, "analyse": cmd_analyse, "backfill": cmd_backfill, "list": cmd_list}[args.command](cfg, args)
+    if args.command == "run":
+        driver.run_points(cfg, ROOT, only=args.only, skip=args.skip, commit_each=args.commit,
+                          max_hours=args.max_hours)
+    elif args.command == "analyse":
+        driver.analyse_points(cfg, ROOT)
+    elif args.command == "backfill":
+        driver.backfill_points(cfg, ROOT, commit_each=args.commit)
+    else:
+        print("\n".join(driver.list_points(cfg, ROOT)))
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ from analysis.points import SERIES_COLUMNS, point_row, point_series
 from jaxsusp import Scene, run
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
 
 
 def test_point_series_and_row(tmp_path):
@@ -101,7 +100,7 @@ def test_point_series_and_row(tmp_path):
 
 
 def test_config_expansion_orders_points_and_takes_the_longest_strain():
-    import rigidity_campaign as rc
+    from analysis import campaign_driver as rc
 
     cfg = {"campaign": {"strain": 2.0}, "scene": {"n": 100, "sigma": 100, "radius_scale": "rms"},
            "points": [{"sizes": ["normal-0.2", "bidisperse-normal-0.2"], "phi": [0.79, 0.80]},
@@ -119,14 +118,13 @@ def test_config_expansion_orders_points_and_takes_the_longest_strain():
     assert rc.member_name(replace(fast, cg_rtol=1e-3)).endswith("_rs0.6608_disp0.002_cg0.001")
 
 
-def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path, monkeypatch):
-    import rigidity_campaign as rc
+def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path):
+    from analysis import campaign_driver as rc
 
-    monkeypatch.setattr(rc, "ROOT", tmp_path)
     cfg = {"campaign": {"name": "c", "runs": str(tmp_path / "runs"), "strain": 4.0},
            "scene": {"n": 100, "sigma": 100, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4},
            "points": [{"sizes": ["normal-0.2"], "phi": [0.79, 0.80, 0.81, 0.82]}]}
-    st = rc.settings(cfg)
+    st = rc.settings(cfg, tmp_path)
     st["results"].mkdir(parents=True)
     scenes = [s for s, _ in rc.expand(cfg, with_strain=True)]
     base = {"sizes": "normal-0.2", "sigma": "100", "kn": "2000", "n": "100", "seed": "0", "radius_scale": "1",
@@ -135,7 +133,7 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path, 
             dict(base, phi="0.8", strain_to="2.5", outcome="done"),          # shorter than the config: rerun
             dict(base, phi="0.81", strain_to="", outcome="jammed"),          # jammed: skipped
             dict(base, phi="0.82", strain_to="4.0", outcome="done", cg_rtol="1e-08")]  # another setting: rerun
-    rc._write_csv(st["results"] / "points.csv", list(rows[0]) + ["strain_to", "outcome"], rows)
+    rc.write_csv(st["results"] / "points.csv", list(rows[0]) + ["strain_to", "outcome"], rows)
     assert [rc.committed(st, s, 4.0) is not None for s in scenes] == [True, False, True, False]
     assert rc.committed(st, scenes[0], 6.0) is None  # extending the strain re-creates the point
     ran = []
@@ -144,17 +142,15 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path, 
         ran.append(sc.phi)
         raise RuntimeError("stop")
 
-    monkeypatch.setattr(rc, "run", fake_run)
-    args = type("A", (), {"only": "", "skip": [], "max_hours": 0.0, "commit": False})()
     with pytest.raises(RuntimeError):
-        rc.cmd_run(cfg, args)
+        rc.run_points(cfg, tmp_path, simulate=fake_run)
     assert ran == [0.80]  # 0.79 was skipped, 0.80 is the first point to simulate
     # a committed point is skipped with its run file present too (no re-analysis, no new commit: the
     # `analyse` command re-analyses kept run files)
     (st["runs"] / f"{rc.member_name(scenes[0])}.h5").write_bytes(b"")
     ran.clear()
     with pytest.raises(RuntimeError):
-        rc.cmd_run(cfg, args)
+        rc.run_points(cfg, tmp_path, simulate=fake_run)
     assert ran == [0.80]
 
 
@@ -240,12 +236,12 @@ def test_the_issue_figure_holds_the_n1000_curves_and_other_sizes_go_to_their_own
 
 
 def test_shipped_rigidity_config_is_the_issue_scene():
-    import rigidity_campaign as rc
+    from analysis import campaign_driver as rc
 
     from jaxsusp.config import load_toml
 
     cfg = load_toml(ROOT / "examples" / "rigidity_n1000_sigma100.toml")
-    st = rc.settings(cfg)
+    st = rc.settings(cfg, ROOT)
     assert st["snapshot_interval"] <= 0.02 and st["transient"] >= 1.0 and st["chunk"] <= 50
     pts = rc.expand(cfg, with_strain=True)
     assert all((s.sigma, s.kn, s.mu, s.kt_ratio, s.n) == (100.0, 2000.0, 0.5, 0.9, 1000) for s, _ in pts)
