@@ -34,7 +34,7 @@ import numpy as np
 from jaxsusp.lees_edwards import Box
 
 from ._checks import _check_int
-from .structure import _min_image_np
+from .structure import min_image_np
 
 __all__ = ["ClusterGeometry", "ClusterCorrelationLength", "cluster_geometry", "cluster_correlation_length"]
 
@@ -86,7 +86,7 @@ def cluster_geometry(positions, box: Box, particle_cluster, contacts, *, tol: fl
     if pairs.size:
         same = (lab[pairs[:, 0]] >= 0) & (lab[pairs[:, 0]] == lab[pairs[:, 1]])
         p = pairs[same]
-        d = _min_image_np(box, x[p[:, 1]] - x[p[:, 0]])
+        d = min_image_np(box, x[p[:, 1]] - x[p[:, 0]])
         for (i, j), dij in zip(p.tolist(), d):
             adj.setdefault(i, []).append((j, dij))
             adj.setdefault(j, []).append((i, -dij))

@@ -22,8 +22,8 @@ from scipy import stats
 
 from ._checks import DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_int, _check_positive, _rng
 
-__all__ = [
-    "pool_runs","AutocorrelationTime", "BlockingResult", "BootstrapResult", "autocorrelation_time", "block_average", "bootstrap"]
+__all__ = ["pool_runs", "AutocorrelationTime", "BlockingResult", "BootstrapResult", "autocorrelation_time",
+           "block_average", "bootstrap", "block_length_arg", "resample_indices"]
 
 class BlockingResult(NamedTuple):
     """Mean of a correlated series with its blocking error.
@@ -170,7 +170,7 @@ def _auto_block_length(x: np.ndarray) -> int:
     return int(min(max(1, math.ceil(10.0 * tau)), max(1, n // 5)))
 
 
-def _resample_indices(n: int, n_boot: int, block_length: int, rng) -> np.ndarray:
+def resample_indices(n: int, n_boot: int, block_length: int, rng) -> np.ndarray:
     """(n_boot, n) indices of a moving-block bootstrap (iid when block_length == 1)."""
     if block_length <= 1:
         return rng.integers(0, n, size=(n_boot, n))
@@ -180,7 +180,8 @@ def _resample_indices(n: int, n_boot: int, block_length: int, rng) -> np.ndarray
     return idx[:, :n]
 
 
-def _block_length_arg(x: np.ndarray, block_length) -> int:
+def block_length_arg(x: np.ndarray, block_length) -> int:
+    """The bootstrap block length: an int ≥ 1, or "auto" (from the series' integrated autocorrelation time)."""
     if isinstance(block_length, str):
         if block_length != "auto":
             raise ValueError(
@@ -209,8 +210,8 @@ def bootstrap(
     """
     x = _as_1d("x", x, min_len=2)
     n_boot = _check_int("n_boot", n_boot, 2)
-    b = _block_length_arg(x, block_length)
-    idx = _resample_indices(x.shape[0], n_boot, b, _rng(seed))
+    b = block_length_arg(x, block_length)
+    idx = resample_indices(x.shape[0], n_boot, b, _rng(seed))
     samples = np.asarray(statistic(x[idx], axis=-1), dtype=np.float64)
     value = float(statistic(x, axis=-1))
     return BootstrapResult(value, float(samples.std(ddof=1)), samples, b)

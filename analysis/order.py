@@ -17,7 +17,7 @@ import numpy as np
 
 from .pebble import RigidityResult
 from ._checks import DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_int, _check_samples, _rng
-from .correlated import _block_length_arg, _resample_indices, autocorrelation_time, block_average
+from .correlated import block_length_arg, resample_indices, autocorrelation_time, block_average
 
 __all__ = ["RigidFraction", "rigid_fraction", "OrderParameter", "OrderParameterScan", "binomial_susceptibility",
            "order_parameter", "order_parameter_scan", "susceptibility", "susceptibility_eq13"]
@@ -152,9 +152,9 @@ def order_parameter(
         raise ValueError("m must be rigid fractions in [0, 1]")
     blk = block_average(m)
     act = autocorrelation_time(m)
-    b = _block_length_arg(m, block_length)
+    b = block_length_arg(m, block_length)
     n_boot = _check_int("n_boot", n_boot, 2)
-    idx = _resample_indices(m.shape[0], n_boot, b, _rng(seed))
+    idx = resample_indices(m.shape[0], n_boot, b, _rng(seed))
     mb = m[idx]
     f = float(m.mean())
     return OrderParameter(

@@ -15,7 +15,7 @@ import numpy as np
 
 from ._checks import (DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_errors, _check_int, _check_n_boot,
                       _check_same_length, _check_samples, _rng)
-from .correlated import _block_length_arg, _resample_indices
+from .correlated import block_length_arg, resample_indices
 from .order import susceptibility
 
 __all__ = ["CriticalPoint", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
@@ -273,7 +273,7 @@ def _seed_level_chi(runs, n_particles, block_length, n_boot, rng) -> np.ndarray:
             sel = draws[:, pos] == g
             if not np.any(sel):
                 continue
-            ii = _resample_indices(r.shape[0], int(sel.sum()), _block_length_arg(r, block_length), rng)
+            ii = resample_indices(r.shape[0], int(sel.sum()), block_length_arg(r, block_length), rng)
             x = r[ii]
             s1[sel] += x.sum(axis=1)
             s2[sel] += (x * x).sum(axis=1)
@@ -300,7 +300,7 @@ def _phi_c_replicates(
                     Y[:, j] = ys
                     continue
                 s = samples[c]
-                ii = _resample_indices(s.shape[0], n_boot, _block_length_arg(s, block_length), rng)
+                ii = resample_indices(s.shape[0], n_boot, block_length_arg(s, block_length), rng)
                 Y[:, j] = np.log(susceptibility(s[ii], n_particles, axis=1))
         Y[~np.isfinite(Y)] = np.nan
         u = phi[cols] - center

@@ -48,6 +48,7 @@ __all__ = [
     "correlation_length",
     "correlation_length_from_histogram",
     "kdtree_pairs",
+    "min_image_np",
     "pair_correlation",
     "pair_correlation_from_histogram",
     "pair_distances",
@@ -122,7 +123,7 @@ def _bins(boxes, r_max, n_bins) -> np.ndarray:
     return np.linspace(0.0, r_max, _check_int("n_bins", n_bins, 1) + 1)
 
 
-def _min_image_np(box: Box, dr: np.ndarray) -> np.ndarray:
+def min_image_np(box: Box, dr: np.ndarray) -> np.ndarray:
     """numpy copy of :func:`jaxsusp.lees_edwards.minimum_image` (the same sliding-brick rule:
     remove the y image k = round(dy/ly) with its x offset k·s, then the x image). Calling
     the jax.numpy version eagerly on chunks of changing shape recompiles each primitive per
@@ -144,7 +145,7 @@ def pair_distances(points, box: Box, *, chunk_pairs: int = DEFAULT_CHUNK_PAIRS):
     for a in range(0, n - 1, rows):
         b = min(a + rows, n - 1)
         dr = pts[None, a:, :] - pts[a:b, None, :]  # (rows, n - a, 2): j - i
-        d = np.sqrt(np.sum(_min_image_np(box, dr) ** 2, axis=-1))
+        d = np.sqrt(np.sum(min_image_np(box, dr) ** 2, axis=-1))
         ii = np.arange(a, b)[:, None]
         jj = np.arange(a, n)[None, :]
         upper = jj > ii

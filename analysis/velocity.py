@@ -274,3 +274,55 @@ def speed_summary(runs: Sequence[VelocityBlocks]) -> dict:
     return {"speed_rigid": vr, "speed_rigid_err": vr_e, "speed_nonrigid": vn, "speed_nonrigid_err": vn_e,
             "speed_ratio": ratio, "speed_ratio_err": ratio_e, "rigid_fraction": float(nr.sum() / (nr.sum() + nn.sum())),
             "n_blocks": int(nb)}
+
+
+# --- the report: every velocity file of a campaign's results, pooled by scene, without simulating -------------
+
+CVY_COLUMNS = ["sizes", "phi", "sigma", "n", "r", "c_vy", "c_vy_err"]
+SHORT_RANGE = 3.0  # r below this (≈ 1.5 mean diameters at a = rms radius): the paper's "short distances"
+
+
+def _group_key(row: dict) -> tuple:
+    return (row["sizes"], round(float(row["phi"]), 4), float(row["sigma"]), int(row["n"]))
+
+
+def load_velocity_results(results) -> dict:
+    """``{(sizes, phi, sigma, n): [VelocityBlocks of each seed]}`` from ``<results>/points.csv`` rows whose
+    ``velocity/<member>.csv`` exists."""
+    from pathlib import Path
+
+    results = Path(results)
+    with open(results / "points.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    groups: dict = {}
+    for r in rows:
+        member = Path(r.get("series") or "").stem
+        p = results / "velocity" / f"{member}.csv"
+        if member and p.exists():
+            groups.setdefault(_group_key(r), []).append(read_velocity_csv(p))
+    return groups
+
+
+def block_lag1(pooled: PooledCvy) -> float:
+    """Median over r bins of the lag-1 autocorrelation of consecutive block means (≈ 0 when blocks are
+    independent; seeds' boundaries included, which only lowers it)."""
+    b = pooled.blocks - pooled.blocks.mean(0)
+    num = (b[1:] * b[:-1]).sum(0)
+    den = (b * b).sum(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = num / den
+    return float(np.nanmedian(rho))
+
+
+def compare(a: PooledCvy, b: PooledCvy, r_split: float = SHORT_RANGE) -> dict:
+    """Bin-by-bin z = (a − b)/√(err_a² + err_b²) below and above ``r_split``: the mean z², the fraction of
+    |z| > 2 (≈ 1 and 0.05 when the two agree within their errors; neighbouring bins are correlated, so these
+    are descriptive, not a test)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z = (a.c_vy - b.c_vy) / np.hypot(a.c_vy_err, b.c_vy_err)
+    out = {}
+    for name, m in (("short", (a.r < r_split) & (a.r > 0.5)), ("long", a.r >= r_split)):
+        zz = z[m & np.isfinite(z)]
+        out[name] = {"r_range": [float(a.r[m].min()), float(a.r[m].max())], "mean_z2": float(np.mean(zz**2)),
+                     "frac_abs_z_gt_2": float(np.mean(np.abs(zz) > 2)), "n_bins": int(zz.size)}
+    return out

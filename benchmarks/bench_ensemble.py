@@ -109,7 +109,7 @@ def main():
                 lockstep = 1.0
             else:
                 n_dev = len(jax.devices()) if strategy == "shard" else 1
-                bs, bp = _stack(sts), _stack(prs)
+                bs, bp = stack_trees(sts), stack_trees(prs)
                 active = np.ones(m, bool)
                 tc = time.perf_counter()
                 jax.block_until_ready(members_chunk(model, bs, bp, active, args.chunk, n_dev))

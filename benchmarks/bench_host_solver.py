@@ -28,7 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import jaxsusp  # noqa: F401,E402
 from jaxsusp.engines import run_chunk  # noqa: E402
-from profile_step import load  # noqa: E402  (a run file's scene and checkpointed state)
+from _timing import load  # noqa: E402  (a run file's scene and checkpointed state)
 
 
 def time_steps(model, params, state, steps):

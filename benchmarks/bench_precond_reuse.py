@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_time  # noqa: E402
-from profile_step import load  # noqa: E402
+from _timing import load  # noqa: E402
 
 from jaxsusp import preconditioners as P  # noqa: E402
 from jaxsusp.contact import contact_forces  # noqa: E402

@@ -3,7 +3,7 @@
     python benchmarks/bench_scaling.py [--n 1000 2000 4000 8000] [--warmup 300] [--steps 150]
         [--variants sequential/block_jacobi numba/clusters ...] [--top-pads 0 268435456]
 
-Scene as ``gpu_suite.py`` (bidisperse twin of α = 0.133, φ = 0.78, σ = 100, fast setting). Each N runs
+Scene as ``gpu_suite.py`` (``_timing.single``) (bidisperse twin of α = 0.133, φ = 0.78, σ = 100, fast setting). Each N runs
 in its own process (so its peak resident memory is its own), is sheared ``--warmup`` steps and timed
 over ``--steps`` (median of 3 blocks); each ``--variants`` entry (``solver/preconditioner``; solver ``host``: ``engine="host"``) in turn at
 each N, so that their ratios are side by side. Fitted exponent: least squares of log(ms/step) on log N. The
@@ -29,10 +29,10 @@ def one(n, warmup, steps, solver="sequential", preconditioner="block_jacobi"):
     import resource
 
     sys.path.insert(0, str(HERE))
-    import gpu_suite
+    from _timing import single
 
     ns = argparse.Namespace(warmup=warmup, steps=steps)
-    ms, it, dg = gpu_suite.single(n, solver, ns, preconditioner)
+    ms, it, dg = single(n, solver, ns, preconditioner)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
     print(json.dumps({"n": n, "variant": f"{solver}/{preconditioner}", "ms": ms, "it": it, "dstrain": dg,
                       "rss_mib": rss}))

@@ -94,8 +94,8 @@ def main(argv=None):
                          tangent_step_s=wd.run_s / n_steps, plain_step_s=plain, plain_compile_s=plain_compile,
                          ratio=wd.run_s / n_steps / (a.windows * plain),
                          lyapunov=float(np.nanmean(lam)), sliding=float(wd.n_sliding.mean())))
-    print(f"\n| N | φ | windows × params (strategy) | steps | strain | compile s (tangent / plain) | s per step (tangent / "
-          f"plain) | tangent ÷ (windows × plain) | λ per strain |")
+    print("\n| N | φ | windows × params (strategy) | steps | strain | compile s (tangent / plain) | s per step (tangent / "
+          "plain) | tangent ÷ (windows × plain) | λ per strain |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']} | {r['phi']} | {r['windows']} × {r['k']} ({r['strategy']}) | {r['n_steps']} | {r['window_strain']:.3g} | "
@@ -115,7 +115,7 @@ def main(argv=None):
                 den += float(rec.shear_rate) * float(rec.dt)
             return num / (den * float(tangent.ETA0))
 
-        print(f"\n| parameter | d eta_r / d theta (tangent) | central difference | relative difference | steps |")
+        print("\n| parameter | d eta_r / d theta (tangent) | central difference | relative difference | steps |")
         print("|---|---|---|---|---|")
         for k, name in enumerate(names):
             h = 1e-6 * user[name]

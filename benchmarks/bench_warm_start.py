@@ -12,7 +12,7 @@ from jaxsusp.config import script_parser
 _args = script_parser(__doc__, [("run", {"help": "run file (HDF5) whose checkpoint is continued"}),
                                 ("cg_rtol", {"type": float, "help": "CG relative tolerance"})]).parse_args()
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from profile_step import load
+from _timing import load
 from jaxsusp.dynamics import jitted_step
 from jaxsusp.geometry import pair_geometry
 from jaxsusp.contact import contact_forces

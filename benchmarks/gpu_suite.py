@@ -15,78 +15,40 @@ A time budget (``--budget``, default 420 s) skips the rest of the table, saying 
 
 from __future__ import annotations
 
-import statistics
 import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-import jaxsusp  # noqa: F401
-from jaxsusp import Scene
-from jaxsusp import neighbours as nb
-from jaxsusp.dynamics import init_state, run_chunk
-from jaxsusp.ensemble import members_chunk
-from jaxsusp.state import stack_trees
-from jaxsusp.lees_edwards import Box
-from jaxsusp.packing import pack
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-
-def _prepare(sc: Scene, spec=None):
-    r = sc.particle_radii()
-    res = pack(r, sc.phi, seed=sc.seed)
-    box = Box(res.box.lx, res.box.ly, 0.0)
-    if spec is None:
-        spec, nl = nb.allocate(res.positions, r, box, h_cut=sc.h_cut, skin=sc.skin)
-    else:
-        spec, nl = nb.rebuild(spec, jnp.asarray(res.positions), jnp.asarray(r), box)
-    return init_state(jnp.asarray(res.positions), jnp.asarray(r), box, spec, nl), spec
-
-
-def _timed(fn, blocks=3):
-    walls, out = [], None
-    for _ in range(blocks):
-        t = time.perf_counter()
-        out = fn()
-        jax.block_until_ready(out)
-        walls.append(time.perf_counter() - t)
-    return statistics.median(walls), out
-
-
-def single(n, solver, args, preconditioner="block_jacobi"):
-    engine = "host" if solver == "host" else "jax"  # "host": the whole step on the host (engine="host")
-    sc = Scene(n=n, phi=0.78, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=1, disp_max=2e-3, cg_rtol=1e-4,
-               solver="numba" if engine == "host" else solver, preconditioner=preconditioner, engine=engine)
-    st, spec = _prepare(sc)
-    spec = replace(spec, capacity=nb.capacity_bucket(1.3 * spec.capacity))  # room for the sheared network
-    _, nl = nb.rebuild(spec, st.positions, st.radii, st.box)
-    st = st._replace(nlist=nl, stretch=jnp.zeros(spec.capacity))
-    model, params = sc.dynamics(spec)
-    st, _ = run_chunk(model, st, params, args.warmup)
-    jax.block_until_ready(st)
-    box0 = float(st.box.strain)
-    wall, (st2, rec) = _timed(lambda: run_chunk(model, st, params, args.steps))
-    dstrain = float(st2.box.strain) - box0
-    return 1e3 * wall / args.steps, float(np.mean(np.asarray(rec.cg_iterations))), dstrain / args.steps
+import jaxsusp  # noqa: E402,F401
+from _timing import median_blocks, prepare, single  # noqa: E402
+from jaxsusp import Scene  # noqa: E402
+from jaxsusp import neighbours as nb  # noqa: E402
+from jaxsusp.ensemble import members_chunk  # noqa: E402
+from jaxsusp.state import stack_trees  # noqa: E402
 
 
 def ensemble(m, args, n=1000):
     phis = np.linspace(0.74, 0.80, m)
     scenes = [Scene(n=n, phi=float(p), sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=k, disp_max=2e-3,
                     cg_rtol=1e-4) for k, p in enumerate(phis)]
-    st0, spec = _prepare(scenes[-1])
+    st0, spec = prepare(scenes[-1])
     spec = replace(spec, capacity=nb.capacity_bucket(1.4 * spec.capacity), cell_capacity=spec.cell_capacity + 4)
-    states = [_prepare(sc, spec)[0] for sc in scenes]
+    states = [prepare(sc, spec)[0] for sc in scenes]
     model, _ = scenes[0].dynamics(spec)
     params = [jax.tree.map(lambda v: jnp.asarray(v, jnp.float64), sc.dynamics(spec)[1]) for sc in scenes]
-    bs, bp = _stack(states), _stack(params)
+    bs, bp = stack_trees(states), stack_trees(params)
     active = np.ones(m, bool)
     bs, _ = members_chunk(model, bs, bp, active, args.warmup, 1)
     jax.block_until_ready(bs)
     s0 = np.asarray(bs.box.strain)
-    wall, (new, rec) = _timed(lambda: members_chunk(model, bs, bp, active, args.steps, 1))
+    wall, (new, rec) = median_blocks(lambda: members_chunk(model, bs, bp, active, args.steps, 1))
     dstrain = float(np.sum(np.asarray(new.box.strain) - s0))
     it = np.asarray(rec.cg_iterations, float)
     return 1e3 * wall / args.steps, m * args.steps / wall, dstrain / args.steps, it.max(axis=1).sum() / it.mean(axis=1).sum()

@@ -17,14 +17,11 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-import h5py
 import jax
-import jax.numpy as jnp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import jaxsusp  # noqa: F401,E402
-from _timing import median_time  # noqa: E402
-from jaxsusp import Scene  # noqa: E402
+from _timing import load, median_time  # noqa: E402,F401  (load: the run file's checkpoint)
 from jaxsusp import neighbours as nb  # noqa: E402
 from jaxsusp.contact import contact_forces  # noqa: E402
 from jaxsusp.dynamics import stresses, jitted_step  # noqa: E402
@@ -32,14 +29,6 @@ from jaxsusp.geometry import pair_geometry  # noqa: E402
 from jaxsusp.mobility import build_preconditioner, solve_velocities  # noqa: E402
 from jaxsusp.repulsion import repulsive_forces  # noqa: E402
 from jaxsusp.resistance import resistance_operator, strain_forcing  # noqa: E402
-from jaxsusp.run_file import read_state  # noqa: E402
-
-
-def load(path):
-    with h5py.File(path, "r") as f:
-        scene = Scene.from_json(f.attrs["scene"])
-        state, spec = read_state(f["checkpoint"])
-    return scene, state, spec
 
 
 def profile(scene, state, spec, repeats: int, cg_rtol=None, solver=None):

@@ -53,6 +53,10 @@ class SimulationError(RuntimeError):
     pass
 
 
+class OutputError(OSError):
+    """The output path cannot be written (read-only file system, no permission, a file where a folder is needed)."""
+
+
 class RunResult(NamedTuple):
     """Outcome of :func:`run`. ``eta_r``: steady relative viscosity σ/(η₀⟨γ̇⟩) after the transient,
     ``eta_r_err`` its block-averaging error; ``strain`` the accumulated strain where the run ended (its

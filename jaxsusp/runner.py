@@ -35,11 +35,11 @@ from .geometry import pair_geometry
 from .lees_edwards import Box
 from .packing import pack
 from . import run_file
-from .run_file import (FORMAT, MAX_RETRIES, RunResult, SimulationError, check_readable, check_run_file,  # noqa: F401
+from .run_file import (FORMAT, MAX_RETRIES, OutputError, RunResult, SimulationError, check_readable, check_run_file,  # noqa: F401
                        read_state, same_scene, steady_mean, summarise, write_atomic, write_state)
 from .scene import Scene
 
-__all__ = ["RunResult", "run", "initial_state", "steady_mean", "SimulationError"]
+__all__ = ["RunResult", "run", "initial_state", "steady_mean", "SimulationError", "OutputError"]
 
 def check_overlap_max(overlap_max: float) -> float:
     v = float(overlap_max)

@@ -306,7 +306,16 @@ def main():
     ap = script_parser(__doc__, [])
     ap.add_argument("--no-run", action="store_true", help="write the notebooks without executing them")
     ap.add_argument("--only", default=None, help="just this notebook (file name)")
+    ap.add_argument("--check", action="store_true",
+                    help="write nothing; exit 1 naming every stored notebook whose cells differ from what this writes")
     args = ap.parse_args()
+    if args.check:
+        stale = [name for name in NOTEBOOKS if (not args.only or name == args.only)
+                 and [(c.cell_type, c.source) for c in nbformat.read(HERE / name, as_version=4).cells]
+                 != [(c.cell_type, c.source) for c in build(name).cells]]
+        for name in stale:
+            print(f"{name} is not what scripts/make_notebooks.py writes: run `python scripts/make_notebooks.py`")
+        raise SystemExit(1 if stale else 0)
     for name in NOTEBOOKS:
         if args.only and name != args.only:
             continue

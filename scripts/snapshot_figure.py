@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import numpy as np  # noqa: E402
 
 from analysis.snapshots import analyze_snapshot, plot_snapshot  # noqa: E402
 from analysis.trajectory import iter_snapshots  # noqa: E402

@@ -156,7 +156,6 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path):
 
 def test_report_from_committed_style_files(tmp_path):
     """Synthetic curve with a known χ maximum at φ = 0.80: the report finds it inside its window."""
-    from analysis import campaign as rigidity_report
 
     rng = np.random.default_rng(0)
     n = 1000

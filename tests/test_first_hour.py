@@ -114,6 +114,15 @@ def test_an_unwritable_output_names_the_users_path(tmp_path, monkeypatch, capsys
     assert rc == 2 and "cannot write the output" in _one_error_line(err) and "run.h5" in err
 
 
+def test_an_output_under_a_file_names_the_folder_it_cannot_create(tmp_path):
+    from jaxsusp.runner import OutputError
+
+    (tmp_path / "plain").write_text("a file, not a folder")
+    out = tmp_path / "plain" / "sub" / "run.h5"
+    with pytest.raises(OutputError, match=r"cannot create the folder '.*plain/sub' for the output '.*run\.h5'"):
+        run(Scene(n=20, phi=0.5), 0.001, out)
+
+
 def test_an_output_that_is_a_folder_is_refused_by_name(tmp_path):
     with pytest.raises(ValueError, match=r"is a folder; give the path of the run's HDF5 file"):
         run(Scene(n=20, phi=0.5), 0.001, tmp_path)

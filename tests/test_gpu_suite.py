@@ -1,18 +1,19 @@
-"""The GPU benchmark suite's CPU path runs at a tiny size (so the prepared script is known to work)."""
+"""The GPU benchmark suite's CPU path runs at a tiny size (so the prepared script is known to work), as a process:
+no test imports a script."""
 
+import subprocess
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-
 import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-def test_gpu_suite_tiny(capsys):
-    import gpu_suite
-
-    assert gpu_suite.main(["--tiny"]) == 0
-    out = capsys.readouterr().out
-    assert "| N = 64 | sequential |" in out and "| N = 64 | fused |" in out and "2 × 64 (vmap)" in out
+def test_gpu_suite_tiny():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "gpu_suite.py"), "--tiny"], capture_output=True,
+                         text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "| N = 64 | sequential |" in out.stdout and "| N = 64 | fused |" in out.stdout
+    assert "2 × 64 (vmap)" in out.stdout

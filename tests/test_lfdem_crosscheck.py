@@ -144,10 +144,9 @@ def _lfdem_geometry(state, c: lfdem.IntSnapshot):
 @pytest.mark.parametrize("k", [10, 25])
 def test_velocities_match_lfdem_par(phi080, k):
     """One configuration: jaxsusp's U' and ω' from LF-DEM's state equal LF-DEM's written velocities."""
-    import jax.numpy as jnp
 
     from jaxsusp import Scene
-    from jaxsusp.dynamics import DynamicsModel, evaluate
+    from jaxsusp.dynamics import evaluate
     from dataclasses import replace
 
     pars, ints = phi080

@@ -3,7 +3,8 @@ current code runs them top to bottom at the tiny size (SIZE = "tiny"). The store
 SIZE = "small" by ``python scripts/make_notebooks.py`` (minutes), the documented command that regenerates them."""
 
 import base64
-import importlib.util
+import subprocess
+import sys
 import re
 import shutil
 from pathlib import Path
@@ -18,11 +19,10 @@ NOTEBOOKS = ROOT / "notebooks"
 SWEEP_NOTEBOOKS = ["quickstart.ipynb", "phi_sweep_maron_pierce.ipynb", "rigidity_sweep.ipynb", "calibrate_friction.ipynb"]
 
 
-def _generator():
-    spec = importlib.util.spec_from_file_location("make_notebooks", ROOT / "scripts" / "make_notebooks.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def _check(name):
+    """scripts/make_notebooks.py --check (run as a process: no test imports a script)."""
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / "make_notebooks.py"), "--check", "--only", name],
+                          capture_output=True, text=True)
 
 
 def _images(nb):
@@ -33,9 +33,8 @@ def _images(nb):
 @pytest.mark.parametrize("name", SWEEP_NOTEBOOKS)
 def test_stored_notebook_is_the_generators_and_has_its_figures(name):
     stored = nbformat.read(NOTEBOOKS / name, as_version=4)
-    fresh = _generator().build(name)
-    assert [(c.cell_type, c.source) for c in stored.cells] == [(c.cell_type, c.source) for c in fresh.cells], (
-        f"{name} is not what scripts/make_notebooks.py writes: run `python scripts/make_notebooks.py`")
+    out = _check(name)
+    assert out.returncode == 0, out.stdout + out.stderr
     assert 'SIZE = "small"' in stored.cells[1].source
     errors = [o for c in stored.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert not errors

@@ -1,8 +1,6 @@
-"""Stability grid corner cells at tiny size (the script's own code path) and its report."""
+"""Stability grid corner cells at tiny size (the grid's own code path, analysis.stability_grid) and its report."""
 
-import importlib.util
 import math
-import sys
 from pathlib import Path
 
 import pytest
@@ -13,10 +11,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _grid():
-    spec = importlib.util.spec_from_file_location("stability_grid", ROOT / "scripts" / "stability_grid.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from analysis import stability_grid
+
+    return stability_grid
 
 
 def test_tiny_design_covers_the_corners():
@@ -52,7 +49,6 @@ def test_corner_cells_finish_finite_with_a_closed_power_balance(tmp_path, phi, s
 
 def test_report_writes_tables_and_figures(tmp_path):
     g = _grid()
-    sys.path.insert(0, str(ROOT))
     from analysis.stability import summary, write_report
 
     rows = []
@@ -63,7 +59,7 @@ def test_report_writes_tables_and_figures(tmp_path):
                  power_residual=1e-5, power_residual_exact=1e-14, eta_r=100.0, z=3.0, cpu_seconds=10.0)
         rows.append(r)
     res = tmp_path / "results"
-    g._write(res / "cells.csv", rows)
+    g.write_cells(res / "cells.csv", rows)
     docs = tmp_path / "docs"
     docs.mkdir()
     (docs / "stability.md").write_text("# page\n<!-- grid-table -->\nold\n<!-- /grid-table -->\ntail\n")

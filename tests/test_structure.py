@@ -37,7 +37,7 @@ def test_numpy_minimum_image_equals_jaxsusp():
         box = Box(7.0, 5.0, strain)
         dr = rng.uniform(-12, 12, (500, 2))
         np.testing.assert_allclose(
-            stc._min_image_np(box, dr), np.asarray(minimum_image(box, dr)[0]), rtol=0, atol=1e-12
+            stc.min_image_np(box, dr), np.asarray(minimum_image(box, dr)[0]), rtol=0, atol=1e-12
         )
 
 

@@ -129,3 +129,41 @@ def test_pooled_errors_crossing_and_minimum_cover_the_truth():
     assert abs(rm - r_min_true) < 0.5  # the last replica's minimum lies near the true one
     with pytest.raises(ValueError, match="different r bins"):
         vel.pool_cvy([runs[0], runs[0]._replace(r_edges=EDGES * 2)])
+
+
+def test_velocity_report_from_committed_style_files(tmp_path):
+    """Poly and twin of one truth at φ = 0.74 (two seeds each), the twin shifted at short range only: the report
+    finds the crossing, agrees at long range and sees the short-range difference."""
+    import csv
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    rng = np.random.default_rng(5)
+    (tmp_path / "velocity").mkdir()
+    rows = []
+    for sizes in ("normal-0.2", "bidisperse-normal-0.2"):
+        truth = TRUTH + (0.3 * (R < 2.0) if sizes.startswith("bidisperse") else 0.0)
+        for seed in (0, 1):
+            member = f"{sizes}_sigma100_kn2000_n1000_phi0.7400_seed{seed}_rs0.6608"
+            vel.write_velocity_csv(tmp_path / "velocity" / f"{member}.csv", _synthetic_blocks(rng, truth, 10, 0.02))
+            rows.append(dict(sizes=sizes, sigma=100, kn=2000, n=1000, phi=0.74, seed=seed, radius_scale=0.6608,
+                             outcome="done", series=f"series/{member}.csv"))
+    with open(tmp_path / "points.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "velocity_report.py"), str(tmp_path)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    with open(tmp_path / "cvy.csv", newline="") as f:
+        got = list(csv.DictReader(f))
+    assert list(got[0]) == vel.CVY_COLUMNS and len(got) == 2 * R.size
+    s = json.loads((tmp_path / "summary.json").read_text())
+    poly = s["scenes"]["normal-0.2|phi=0.7400|sigma=100|n=1000"]
+    assert poly["n_seeds"] == 2 and poly["n_blocks"] == 20 and abs(poly["crossing"] - math.pi / 2) < 4 * poly["crossing_err"]
+    cmp = s["poly_vs_twin"]["normal-0.2|phi=0.7400|sigma=100|n=1000"]
+    assert cmp["short"]["mean_z2"] > 10 and cmp["long"]["mean_z2"] < 2.5
+    assert (tmp_path / "cvy.png").exists() and "| poly vs twin |" in (tmp_path / "table.md").read_text()

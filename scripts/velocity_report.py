@@ -1,0 +1,116 @@
+"""Issue 28's velocity numbers from the committed files alone (no simulation): the paper's appendix C_vy(r)
+(Fig. 11, poly against its bidisperse twin at φ = 0.74, 0.75) and the rigid / non-rigid speeds (Fig. 5).
+
+    python scripts/velocity_report.py [results/velocity]
+
+Reads ``points.csv`` and ``velocity/<member>.csv`` (``analysis.velocity``), pools the seeds of each scene,
+writes ``cvy.csv`` (``sizes, phi, sigma, n, r, c_vy, c_vy_err``: seeds pooled, errors from the block scatter),
+``summary.json`` (per scene: seeds, blocks, the block lag-1 correlation, the first zero crossing and the
+anticorrelation minimum with block-bootstrap errors, the rigid / non-rigid speeds; per φ: poly against twin,
+short and long range), ``table.md`` and ``cvy.png``. Without an argument it also rewrites RESULTS.md's
+block ``velocity-table`` (both tables).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from analysis import velocity as vel  # noqa: E402
+from analysis.campaign import update_results_md  # noqa: E402
+
+
+def _fmt(x, e, d=3):
+    return f"{x:.{d}f} ± {e:.{d}f}"
+
+
+def main(argv=None):
+    from jaxsusp.config import script_parser
+
+    ap = script_parser(__doc__, [])
+    ap.add_argument("folder", nargs="?", default=None, help="results folder (default results/velocity)")
+    args = ap.parse_args(argv)
+    folder = Path(args.folder) if args.folder else ROOT / "results" / "velocity"
+    groups = vel.load_velocity_results(folder)
+    if not groups:
+        raise SystemExit(f"no velocity files under {folder}/velocity: run the campaign first")
+    pooled, summary, rows = {}, {"scenes": {}, "poly_vs_twin": {}}, []
+    for key in sorted(groups):
+        sizes, phi, sigma, n = key
+        runs = groups[key]
+        p = vel.pool_cvy(runs)
+        pooled[key] = p
+        x, xe = vel.crossing(p)
+        rm, rme, cm, cme = vel.minimum(p)
+        name = f"{sizes}|phi={phi:.4f}|sigma={sigma:g}|n={n}"
+        summary["scenes"][name] = {"n_seeds": len(runs), "n_blocks": int(p.blocks.shape[0]),
+                                   "n_snapshots": int(p.weights.sum()), "block_lag1": vel.block_lag1(p),
+                                   "crossing": x, "crossing_err": xe, "r_min": rm, "r_min_err": rme,
+                                   "c_min": cm, "c_min_err": cme, "c_vy_first_bin": float(p.c_vy[0]),
+                                   **vel.speed_summary(runs)}
+        rows += [dict(sizes=sizes, phi=phi, sigma=sigma, n=n, r=f"{r:.4g}", c_vy=f"{c:.6g}", c_vy_err=f"{e:.3g}")
+                 for r, c, e in zip(p.r, p.c_vy, p.c_vy_err)]
+    with open(folder / "cvy.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=vel.CVY_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    for (sizes, phi, sigma, n), p in pooled.items():
+        twin = ("bidisperse-" + sizes, phi, sigma, n)
+        if not sizes.startswith("bidisperse-") and twin in pooled:
+            summary["poly_vs_twin"][f"{sizes}|phi={phi:.4f}|sigma={sigma:g}|n={n}"] = vel.compare(p, pooled[twin])
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+
+    lines = ["| scene | seeds × blocks | block lag-1 ρ | first zero of C_vy (a) | minimum: r (a) | minimum: C_vy "
+             "((γ̇a)²/a) | ⟨|v|⟩ rigid / non-rigid (γ̇a) | ratio | rigid fraction |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, s in summary["scenes"].items():
+        lines.append(f"| {name.replace('|', ', ')} | {s['n_seeds']} × {s['n_blocks'] // max(s['n_seeds'], 1)} | "
+                     f"{s['block_lag1']:.2f} | {_fmt(s['crossing'], s['crossing_err'], 2)} | "
+                     f"{_fmt(s['r_min'], s['r_min_err'], 2)} | {s['c_min']:.3g} ± {s['c_min_err']:.2g} | "
+                     f"{s['speed_rigid']:.3g} / {s['speed_nonrigid']:.3g} | "
+                     f"{_fmt(s['speed_ratio'], s['speed_ratio_err'], 3)} | {s['rigid_fraction']:.3f} |")
+    lines += ["", "| poly vs twin | short range: ⟨z²⟩, frac |z| > 2 | long range: ⟨z²⟩, frac |z| > 2 |", "|---|---|---|"]
+    for name, c in summary["poly_vs_twin"].items():
+        sh, lo = c["short"], c["long"]
+        lines.append(f"| {name.replace('|', ', ')} | {sh['mean_z2']:.2f}, {sh['frac_abs_z_gt_2']:.2f} "
+                     f"(r {sh['r_range'][0]:.2f}-{sh['r_range'][1]:.2f}, {sh['n_bins']} bins) | "
+                     f"{lo['mean_z2']:.2f}, {lo['frac_abs_z_gt_2']:.2f} (r {lo['r_range'][0]:.2f}-"
+                     f"{lo['r_range'][1]:.2f}, {lo['n_bins']} bins) |")
+    table = "\n".join(lines) + "\n\n(end of table)\n"
+    (folder / "table.md").write_text(table)
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    phis = sorted({k[1] for k in pooled if k[1] < 0.8})
+    if phis:
+        fig, axes = plt.subplots(1, len(phis), figsize=(5 * len(phis), 3.8), squeeze=False)
+        for ax, phi in zip(axes[0], phis):
+            for key, p in pooled.items():
+                if key[1] != phi:
+                    continue
+                lab = "twin (bidisperse)" if key[0].startswith("bidisperse-") else f"poly ({key[0]})"
+                ax.plot(p.r, p.c_vy, label=f"{lab}, {len(groups[key])} seeds")
+                ax.fill_between(p.r, p.c_vy - p.c_vy_err, p.c_vy + p.c_vy_err, alpha=0.3)
+            ax.axhline(0, color="k", lw=0.5)
+            ax.set(xlabel="r / a", ylabel="C_vy(r)  [(γ̇a)² / a]", title=f"φ = {phi:g}, σ = {key[2]:g}, N = {key[3]}")
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(folder / "cvy.png", dpi=120)
+    print(table)
+    if args.folder is None:
+        names = update_results_md(ROOT / "RESULTS.md", folder / "table.md",
+                                  {"velocity-table": ("| scene |", "(end of table)")})
+        print(f"RESULTS.md blocks rewritten: {names}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
