@@ -1,0 +1,241 @@
+"""Issue 28's jamming question: does a run our jam rule stops ever flow again, and how does the rule compare with
+LF-DEM's? A point of a campaign config is run with the rule off (``jam_ratio = 0``) for a CPU budget, far past
+where the rule would have stopped it; the rule is then replayed offline on the records, and what follows the
+would-be jam (strain advanced, time, rate excursions, the apparent viscosity) is measured.
+
+    python scripts/jam_continuation.py run CONFIG --only MEMBER_SUBSTR [--cpu-minutes 30] [--commit]
+    python scripts/jam_continuation.py report [results/jamming]
+
+``run`` simulates in a child process that is stopped when the budget is spent (the run file is only ever
+replaced atomically, so stopping loses at most one checkpoint interval); a second ``run`` continues the same
+file (``~/jaxsusp-runs/jamming/<member>.h5``). It then writes ``results/jamming/<member>.json`` (the rule's
+replay and the after-jam statistics) and ``results/jamming/<member>.csv`` (per chunk of 50 steps: time,
+strain, mean shear rate, η_r, contacts, largest overlap). ``report`` writes ``table.md`` and ``rate.png``.
+
+Rates are in the internal unit, in which the solvent alone shears at γ̇ = σ (η₀ = 1/6π, stress σ/6π): the
+apparent relative viscosity of a chunk is σ / γ̇.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+RUNS = Path(os.path.expanduser("~/jaxsusp-runs/jamming"))
+CHUNK = 50
+TARGET = 40.0  # a strain the jammed runs never reach: the budget ends them
+EXCURSION = 1e-2  # a chunk flows again when its mean rate exceeds this fraction of the reference rate
+
+
+def _scene(config: str, only: str):
+    from analysis import campaign_driver as driver
+    from jaxsusp.config import load_toml
+
+    cfg = load_toml(config)
+    hits = [sc for sc in driver.expand(cfg) if only in driver.member_name(sc)]
+    if len(hits) != 1:
+        raise SystemExit(f"--only {only!r} matches {len(hits)} points of {config}; give a unique part of a name "
+                         f"(scripts/rigidity_campaign.py list {config})")
+    sc = hits[0]
+    if sc.engine != "host":  # the fast CPU engine; the trajectory question does not depend on it
+        from dataclasses import replace
+
+        sc = replace(sc, engine="host", solver="numba")
+    return sc, driver.member_name(sc)
+
+
+def _child(scene_json: str, h5: str):
+    import warnings
+
+    import jaxsusp  # noqa: F401
+    from jaxsusp import Scene, run
+
+    warnings.simplefilter("ignore")  # overlap excursions are recorded per step in the file
+    run(Scene.from_json(scene_json), TARGET, h5, snapshot_interval=0.05, checkpoint_interval=60.0, chunk=CHUNK,
+        jam_ratio=0.0, progress=False)
+
+
+def replay(rh: dict, sigma: float, ratio: float = 1e-4, window: float = 0.05) -> dict:
+    """The default jam rule (``jaxsusp.runner.JamWatch``, with its floor) fed the recorded chunks in order:
+    where it would have stopped the run, and the reference rate it had then."""
+    from jaxsusp.runner import JAM_FLOOR_ETA_R, JamWatch
+
+    jam = JamWatch(ratio, window, None, floor=sigma / JAM_FLOOR_ETA_R)
+    g, dt, s = rh["shear_rate"], rh["dt"], rh["strain"]
+    for k in range(0, g.size - CHUNK + 1, CHUNK):
+        end = k + CHUNK
+        strain_after = float(s[end - 1] + g[end - 1] * dt[end - 1])
+        if jam.update(g[k:end], dt[k:end], strain_after):
+            return {"jam_step": end, "jam_strain": strain_after, "jam_time": float(np.sum(dt[:end])),
+                    "ref_rate": jam.ref, "reason": jam.reason}
+    return {"jam_step": None, "ref_rate": jam.ref}
+
+
+def chunks(rh: dict, sigma: float) -> dict:
+    g, dt = rh["shear_rate"], rh["dt"]
+    n = g.size // CHUNK
+    sl = slice(0, n * CHUNK)
+    t = dt[sl].reshape(n, CHUNK).sum(1)
+    moved = (g[sl] * dt[sl]).reshape(n, CHUNK).sum(1)
+    rate = moved / t
+    return {"time": np.cumsum(t), "strain": rh["strain"][CHUNK - 1:n * CHUNK:CHUNK] + g[CHUNK - 1:n * CHUNK:CHUNK]
+            * dt[CHUNK - 1:n * CHUNK:CHUNK], "rate": rate, "eta_app": np.where(rate != 0, sigma / rate, np.inf),
+            "n_contacts": rh["n_contacts"][sl].reshape(n, CHUNK).mean(1),
+            "max_overlap": rh["max_overlap"][sl].reshape(n, CHUNK).max(1), "dt": t / CHUNK}
+
+
+def analyse(h5: Path, sc, name: str, cpu_seconds: float) -> dict:
+    from analysis.trajectory import read_rheology
+
+    rh = read_rheology(h5)
+    rp = replay(rh, float(sc.sigma))
+    ch = chunks(rh, float(sc.sigma))
+    out = {"member": name, "scene": json.loads(sc.to_json()), "steps": int(rh["strain"].size),
+           "strain_end": float(ch["strain"][-1]) if ch["strain"].size else 0.0,
+           "time_end": float(ch["time"][-1]) if ch["time"].size else 0.0, "cpu_seconds": cpu_seconds,
+           "rule": rp, "excursion_fraction_of_ref": EXCURSION}
+    if rp["jam_step"] is not None:
+        k0 = rp["jam_step"] // CHUNK
+        after = {k: v[k0:] for k, v in ch.items()}
+        ref = rp["ref_rate"]
+        flowing = after["rate"] > EXCURSION * ref
+        starts = int(np.sum(flowing[1:] & ~flowing[:-1]) + (flowing[0] if flowing.size else 0))
+        t_after = float(after["time"][-1] - ch["time"][k0 - 1]) if after["time"].size else 0.0
+        s_after = float(after["strain"][-1] - rp["jam_strain"]) if after["strain"].size else 0.0
+        out["after_jam"] = {
+            "chunks": int(flowing.size), "time": t_after, "strain": s_after,
+            "time_in_ref_units": t_after * ref,  # the strain the reference rate would have given meanwhile
+            "mean_rate_over_ref": (s_after / t_after) / ref if t_after > 0 else float("nan"),
+            "eta_apparent": float(sc.sigma) * t_after / s_after if s_after > 0 else float("inf"),
+            "flowing_chunks": int(flowing.sum()), "flow_restarts": starts,
+            "max_rate_over_ref": float(np.max(after["rate"]) / ref) if flowing.size else float("nan"),
+            "min_rate": float(np.min(after["rate"])) if flowing.size else float("nan"),
+            "max_overlap": float(np.max(after["max_overlap"])) if flowing.size else float("nan"),
+            "mean_contacts": float(np.mean(after["n_contacts"])) if flowing.size else float("nan"),
+            "dt_mean": float(np.mean(after["dt"])) if flowing.size else float("nan"),
+        }
+    return out, ch
+
+
+def _write(name: str, out: dict, ch: dict, folder: Path):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{name}.json").write_text(json.dumps(out, indent=1) + "\n")
+    keys = ["time", "strain", "rate", "eta_app", "n_contacts", "max_overlap", "dt"]
+    stride = max(1, ch["time"].size // 4000)  # at most ~4000 rows a file
+    with open(folder / f"{name}.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        for k in range(0, ch["time"].size, stride):
+            w.writerow([f"{ch[c][k]:.8g}" for c in keys])
+
+
+def cmd_run(args):
+    sc, name = _scene(args.config, args.only)
+    RUNS.mkdir(parents=True, exist_ok=True)
+    h5 = RUNS / f"{name}.h5"
+    cpu_file = RUNS / f"{name}.cpu.json"
+    cpu = json.loads(cpu_file.read_text())["cpu_seconds"] if cpu_file.exists() else 0.0
+    budget = 60.0 * args.cpu_minutes
+    print(f"# {name}: rule off, {budget - cpu:.0f} CPU s left of {budget:.0f}", flush=True)
+    if cpu < budget:
+        child = subprocess.Popen([sys.executable, __file__, "_child", sc.to_json(), str(h5)])
+        t_prev = 0.0
+        while child.poll() is None:
+            time.sleep(5.0)
+            try:
+                with open(f"/proc/{child.pid}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+                t_now = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+            except (FileNotFoundError, ProcessLookupError):
+                break
+            cpu += t_now - t_prev
+            t_prev = t_now
+            cpu_file.write_text(json.dumps({"cpu_seconds": cpu}))
+            if cpu >= budget:
+                child.send_signal(signal.SIGTERM)
+                try:
+                    child.wait(timeout=60)
+                except subprocess.TimeoutExpired:
+                    child.kill()
+                break
+    out, ch = analyse(h5, sc, name, cpu)
+    folder = ROOT / "results" / "jamming"
+    _write(name, out, ch, folder)
+    print(json.dumps({k: out[k] for k in ("strain_end", "time_end", "rule", "after_jam") if k in out}, indent=1))
+    if args.commit:
+        subprocess.run(["git", "-C", str(ROOT), "add", "--", "results/jamming"], check=False)
+        subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", f"#28: jam continuation {name}", "--",
+                        "results/jamming"], check=False)
+
+
+def cmd_report(args):
+    folder = Path(args.folder) if args.folder else ROOT / "results" / "jamming"
+    runs = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
+    lines = ["| point | rule would stop at strain (time) | reference rate | after: time × ref | after: strain | "
+             "mean rate / ref | flowing chunks (> 1e-2 ref) | restarts | max rate / ref | CPU s |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in runs:
+        rp, a = r["rule"], r.get("after_jam")
+        if a is None:
+            lines.append(f"| {r['member']} | never (to strain {r['strain_end']:.3f}) | {rp['ref_rate']:.3g} | – | – | "
+                         f"– | – | – | – | {r['cpu_seconds']:.0f} |")
+            continue
+        lines.append(f"| {r['member']} | {rp['jam_strain']:.4f} ({rp['jam_time']:.3g}) | {rp['ref_rate']:.3g} | "
+                     f"{a['time_in_ref_units']:.3g} | {a['strain']:.3g} | {a['mean_rate_over_ref']:.2g} | "
+                     f"{a['flowing_chunks']} of {a['chunks']} | {a['flow_restarts']} | {a['max_rate_over_ref']:.2g} | "
+                     f"{r['cpu_seconds']:.0f} |")
+    table = "\n".join(lines) + "\n"
+    (folder / "table.md").write_text(table)
+    print(table)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in runs:
+        with open(folder / f"{r['member']}.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        t = np.array([float(x["time"]) for x in rows])
+        g = np.array([float(x["rate"]) for x in rows])
+        ref = r["rule"]["ref_rate"]
+        ax.semilogy(t * ref, np.abs(g) / ref, lw=0.6, label=r["member"].split("_n")[0] + f", φ = {r['scene']['phi']}")
+        if r["rule"]["jam_step"] is not None:
+            ax.axvline(r["rule"]["jam_time"] * ref, ls=":", color=ax.lines[-1].get_color())
+    ax.axhline(1e-4, color="k", lw=0.5, ls="--")
+    ax.set(xlabel="time × reference rate", ylabel="|γ̇| / reference rate (chunk means)",
+           title="runs continued past the jam rule (dotted: where it stops them; dashed: its ratio)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(folder / "rate.png", dpi=120)
+    return 0
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "_child":
+        return _child(argv[1], argv[2])
+    from jaxsusp.config import command_parser
+
+    ap = command_parser(__doc__, {
+        "run": [("config", {}), ("--only", {"required": True}), ("--cpu-minutes", {"type": float, "default": 30.0}),
+                ("--commit", {"action": "store_true"})],
+        "report": [("folder", {"nargs": "?", "default": None})],
+    })  # fmt: skip
+    args = ap.parse_args(argv)
+    return {"run": cmd_run, "report": cmd_report}[args.command](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
