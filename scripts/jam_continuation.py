@@ -44,6 +44,8 @@ def _scene(config: str, only: str):
 
     cfg = load_toml(config)
     hits = [sc for sc in driver.expand(cfg) if only in driver.member_name(sc)]
+    if len(hits) > 1:  # "normal-0.2_..." is also inside "bidisperse-normal-0.2_...": a prefix decides
+        hits = [sc for sc in hits if driver.member_name(sc).startswith(only)]
     if len(hits) != 1:
         raise SystemExit(f"--only {only!r} matches {len(hits)} points of {config}; give a unique part of a name "
                          f"(scripts/rigidity_campaign.py list {config})")
