@@ -48,6 +48,8 @@ ARGS = [
     ("--radius-scale", dict(default="1", help="radius scale, or 'rms' for a = sqrt(<a^2>) of the preset")),
     ("--seed", dict(type=int, default=0, help="packing seed (an independent start)")),
     ("--dry-name", dict(action="store_true", help="print the result JSON's path and stop")),
+    ("--extend", dict(action="store_true", help="add the --lengths not yet in an existing result JSON (its finite "
+                                                "difference kept; only the centre run is needed, re-created if gone)")),
     ("--runs", dict(default="~/jaxsusp-runs/derivatives", help="folder of the run files")),
     ("--out", dict(default="results/derivatives", help="folder of the committed JSON")),
 ]
@@ -80,8 +82,19 @@ def main(argv=None):
         return
     runs = Path(os.path.expanduser(a.runs))
     runs.mkdir(parents=True, exist_ok=True)
+    lengths = [float(v) for v in a.lengths.split(",")]
+    old = None
+    if a.extend:
+        if not (Path(a.out) / name).exists():
+            raise SystemExit(f"--extend: no {Path(a.out) / name} to extend; run the check without --extend first")
+        old = json.loads((Path(a.out) / name).read_text())
+        have = {round(r["window"], 9) for r in old["sensitivity"]}
+        lengths = [v for v in lengths if round(v, 9) not in have]
+        if not lengths:
+            print(f"# {name}: every window of --lengths is there already")
+            return
     rows = []
-    for f in (1 - a.rel, 1.0, 1 + a.rel):
+    for f in ((1.0,) if old else (1 - a.rel, 1.0, 1 + a.rel)):
         sc = replace(base, **{a.param: theta * f})
         label = "centre" if f == 1.0 else f"{a.param}{theta * f:.6g}"  # the centre run serves every parameter
         path = runs / f"n{a.n}_phi{a.phi:.4f}_sigma{a.sigma:g}{tag}_{label}.h5"
@@ -90,6 +103,8 @@ def main(argv=None):
         rows.append(dict(theta=theta * f, eta_r=res.eta_r, eta_r_err=res.eta_r_err, file=path.name,
                          cpu_s=time.process_time() - c0))
         print(f"# {a.param} = {theta * f:.4g}: eta_r {res.eta_r:.2f} ± {res.eta_r_err:.2f}", flush=True)
+    if old:
+        rows = old["finite_difference"]["points"]
     x = np.array([r["theta"] for r in rows])
     y = np.array([r["eta_r"] for r in rows])
     e = np.array([r["eta_r_err"] for r in rows])
@@ -104,8 +119,8 @@ def main(argv=None):
               transient=a.transient, seed=a.seed, points=rows)
     print(f"# finite difference: d eta_r / d {a.param} = {slope:.1f} ± {slope_err:.1f}", flush=True)
     centre = runs / rows[1]["file"]
-    sens = []
-    for length in (float(v) for v in a.lengths.split(",")):
+    sens = list(old["sensitivity"]) if old else []
+    for length in lengths:
         c0 = time.process_time()
         s = jaxsusp.sensitivity(centre, [a.param], window=length, windows=a.windows, transient=a.transient)
         d, err = s[a.param]
@@ -115,6 +130,7 @@ def main(argv=None):
                          per_window=s.windows.derivative[:, 0].tolist(), cpu_s=time.process_time() - c0))
         print(f"# window {length:g} ({s.n_steps} steps): {d:.1f} ± {err:.1f}; eta_r over windows {s.value:.1f}; "
               f"tangent growth {lam[0]:.3g} ± {lam[1]:.2g} per strain; {sens[-1]['cpu_s']:.0f} CPU s", flush=True)
+    sens.sort(key=lambda r: r["window"])
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / name).write_text(json.dumps(dict(scene=json.loads(base.to_json()), param=a.param, theta=theta,

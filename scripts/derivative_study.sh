@@ -23,16 +23,22 @@ checks=(
   "--phi 0.76 --param mu --seed 2 $L3"
   "--phi 0.70 --param mu --sizes normal-0.2 --radius-scale rms $L3"
   "--phi 0.78 --param mu --sizes normal-0.2 --radius-scale rms $L3"
+  # longer windows where the short ones are biased (k_n and sigma at 0.76, mu at 0.70): the bias against the
+  # variance beyond 0.16 strain; each adds its windows to the committed check (--extend)
+  "--phi 0.76 --param kn --lengths 0.32,0.64 --extend"
+  "--phi 0.76 --param sigma --lengths 0.32,0.64 --extend"
+  "--phi 0.70 --param mu --lengths 0.32,0.64 --extend"
+  "--phi 0.78 --param kn --lengths 0.32 --extend"
 )
 for c in "${checks[@]}"; do
   out=$(python scripts/derivative_check.py $c --dry-name)
-  if git ls-files --error-unmatch "$out" >/dev/null 2>&1 && [ -z "$(git status --porcelain "$out")" ] \
-     && grep -q '"curvature"' "$out"; then
+  if [[ "$c" != *--extend* ]] && git ls-files --error-unmatch "$out" >/dev/null 2>&1 \
+     && [ -z "$(git status --porcelain "$out")" ] && grep -q '"curvature"' "$out"; then
     echo "# $c: $out committed, skipped"; continue
   fi
   echo "# $c ($(date -u +%H:%M))"
   python scripts/derivative_check.py $c || { echo "# $c failed"; continue; }
-  if [ "$commit" = "--commit" ]; then
+  if [ "$commit" = "--commit" ] && [ -n "$(git status --porcelain "$out")" ]; then
     git add "$out" && git commit -q -m "#30: derivative check $(basename "$out" .json)" -- "$out"
   fi
 done
