@@ -37,8 +37,8 @@ __all__ = ["VELOCITY_BLOCKS", "R_MAX", "N_BINS", "SPEED_EDGES", "VelocityBlocks"
            "speed_summary"]
 
 VELOCITY_BLOCKS = 10  # blocks of consecutive steady snapshots per point (0.3 strain each at 4 strain, 0.02 apart)
-R_MAX = 20.0  # in units of a: below half the box side for N >= 500 at phi >= 0.7
-N_BINS = 80
+R_MAX = 30.0  # in units of a: below half the box side (32.6 at N = 1000, φ = 0.74, a = rms radius)
+N_BINS = 120
 SPEED_EDGES = np.logspace(-3, 1.5, 46)  # |v| / (γ̇ a)
 
 
@@ -169,32 +169,50 @@ def read_velocity_csv(path) -> VelocityBlocks:
 class PooledCvy(NamedTuple):
     r: np.ndarray  # bin centres
     c_vy: np.ndarray  # snapshot-weighted mean over all blocks of all seeds
-    c_vy_err: np.ndarray  # the standard error from the scatter of the block means
+    c_vy_err: np.ndarray  # its standard error: block scatter, inflated for the blocks' lag-1 correlation
     blocks: np.ndarray  # (B_total, R) the block means (for the bootstrap of derived numbers)
     weights: np.ndarray  # (B_total,) snapshots per block
     n_seeds: int
+    lag1: float  # median over r of the lag-1 correlation of consecutive blocks within a seed
+    seed_of_block: np.ndarray  # (B_total,) which run each block came from
+
+
+def _lag1(blocks: np.ndarray, seed: np.ndarray) -> float:
+    """Median over r bins of the correlation of consecutive block means of the same run (≈ 0 for independent
+    blocks; pairs across two runs are left out, since runs differ in mean by their own scatter)."""
+    b = blocks - blocks.mean(0)
+    same = seed[1:] == seed[:-1]
+    if not np.any(same):
+        return float("nan")
+    num = (b[1:][same] * b[:-1][same]).sum(0) / same.sum()
+    den = (b * b).mean(0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return float(np.nanmedian(num / den))
 
 
 def pool_cvy(runs: Sequence[VelocityBlocks]) -> PooledCvy:
-    """Blocks of several seeds pooled: the mean weighted by snapshots and its error from the block scatter
-    (blocks of ≈ 15 snapshots, 0.3 strain, are much longer than the velocity correlation time; the report
-    states the measured τ_int)."""
+    """Blocks of several seeds pooled: the mean weighted by snapshots; its error from the scatter of the block
+    means (blocks of ≈ 15 snapshots, 0.3 strain), multiplied by √((1 + ρ)/(1 − ρ)) when the blocks of a run
+    are positively correlated at lag 1 (ρ, the median over r; the AR(1) inflation of a mean's variance)."""
     if not runs:
         raise ValueError("pool_cvy needs at least one run")
     e = runs[0].r_edges
-    if any(not np.allclose(v.r_edges, e) for v in runs):
+    if any(v.r_edges.shape != e.shape or not np.allclose(v.r_edges, e) for v in runs):
         raise ValueError("pool_cvy: the runs have different r bins")
     blocks = np.concatenate([v.c_vy for v in runs])
     w = np.concatenate([v.n_snapshots for v in runs]).astype(float)
+    seed = np.concatenate([np.full(v.c_vy.shape[0], k) for k, v in enumerate(runs)])
     m = (w[:, None] * blocks).sum(0) / w.sum()
     nb = blocks.shape[0]
+    rho = _lag1(blocks, seed) if nb >= 3 else float("nan")
     if nb < 2:
         err = np.full_like(m, np.nan)
-    else:  # the weighted-mean error of (nearly) independent block means
+    else:  # the weighted-mean error of block means
         neff = w.sum() ** 2 / (w**2).sum()
         var = (w[:, None] * (blocks - m) ** 2).sum(0) / w.sum() * nb / (nb - 1)
-        err = np.sqrt(var / neff)
-    return PooledCvy(0.5 * (e[1:] + e[:-1]), m, err, blocks, w, len(runs))
+        inflate = (1 + rho) / (1 - rho) if math.isfinite(rho) and 0 < rho < 1 else 1.0
+        err = np.sqrt(var / neff * inflate)
+    return PooledCvy(0.5 * (e[1:] + e[:-1]), m, err, blocks, w, len(runs), rho, seed)
 
 
 def _crossing(r: np.ndarray, c: np.ndarray, r_from: float) -> float:
@@ -301,17 +319,6 @@ def load_velocity_results(results) -> dict:
         if member and p.exists():
             groups.setdefault(_group_key(r), []).append(read_velocity_csv(p))
     return groups
-
-
-def block_lag1(pooled: PooledCvy) -> float:
-    """Median over r bins of the lag-1 autocorrelation of consecutive block means (≈ 0 when blocks are
-    independent; seeds' boundaries included, which only lowers it)."""
-    b = pooled.blocks - pooled.blocks.mean(0)
-    num = (b[1:] * b[:-1]).sum(0)
-    den = (b * b).sum(0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho = num / den
-    return float(np.nanmedian(rho))
 
 
 def compare(a: PooledCvy, b: PooledCvy, r_split: float = SHORT_RANGE) -> dict:

@@ -49,7 +49,7 @@ def main(argv=None):
         rm, rme, cm, cme = vel.minimum(p)
         name = f"{sizes}|phi={phi:.4f}|sigma={sigma:g}|n={n}"
         summary["scenes"][name] = {"n_seeds": len(runs), "n_blocks": int(p.blocks.shape[0]),
-                                   "n_snapshots": int(p.weights.sum()), "block_lag1": vel.block_lag1(p),
+                                   "n_snapshots": int(p.weights.sum()), "block_lag1": p.lag1,
                                    "crossing": x, "crossing_err": xe, "r_min": rm, "r_min_err": rme,
                                    "c_min": cm, "c_min_err": cme, "c_vy_first_bin": float(p.c_vy[0]),
                                    **vel.speed_summary(runs)}

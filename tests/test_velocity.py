@@ -131,6 +131,29 @@ def test_pooled_errors_crossing_and_minimum_cover_the_truth():
         vel.pool_cvy([runs[0], runs[0]._replace(r_edges=EDGES * 2)])
 
 
+def test_correlated_blocks_get_a_larger_error_that_still_covers():
+    """Block means correlated at lag 1 (AR(1), ρ = 0.5, shared by all bins as a slow drift of a run would be):
+    the plain block error under-covers, the ρ-inflated one covers (68 % expected)."""
+    rng = np.random.default_rng(11)
+    hits, plain, rhos = [], [], []
+    for _ in range(150):
+        runs = []
+        for _seed in range(2):
+            x = np.zeros((20, R.size))
+            x[0] = rng.standard_normal(R.size)
+            for k in range(1, 20):
+                x[k] = 0.5 * x[k - 1] + math.sqrt(1 - 0.25) * rng.standard_normal(R.size)
+            b = _synthetic_blocks(rng, TRUTH, 20, 0.0)
+            runs.append(b._replace(c_vy=TRUTH + 0.05 * x))
+        p = vel.pool_cvy(runs)
+        rhos.append(p.lag1)
+        hits.append(np.abs(p.c_vy - TRUTH) < p.c_vy_err)
+        neff = p.weights.sum() ** 2 / (p.weights**2).sum()
+        plain.append(np.abs(p.c_vy - TRUTH) < p.blocks.std(0, ddof=1) / math.sqrt(neff))
+    assert 0.3 < np.median(rhos) < 0.55  # the estimate (biased low by the short series, as expected)
+    assert np.mean(plain) < 0.6 and 0.6 < np.mean(hits) < 0.8
+
+
 def test_velocity_report_from_committed_style_files(tmp_path):
     """Poly and twin of one truth at φ = 0.74 (two seeds each), the twin shifted at short range only: the report
     finds the crossing, agrees at long range and sees the short-range difference."""
