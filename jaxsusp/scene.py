@@ -24,7 +24,7 @@ SIGMA0_FACTOR = 6.0 * math.pi
 # ~16 % of a radius and the rigid-particle model stops being meaningful.
 KN_PER_SIGMA_MIN = 5.0
 _OMIT_IF_DEFAULT = {"solver": "sequential", "preconditioner": "block_jacobi", "engine": "jax", "allow_soft_contacts": False,
-                    "contacts": True}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
+                    "contacts": True, "step_rule": "bounded"}  # paper σ (units of σ₀ = F₀/(6πa²)) = 6π × internal stress (F₀/a²)
 
 
 _REAL_FIELDS = ("phi", "radius_scale", "sigma", "shear_rate", "mu", "kn", "kt_ratio", "delta", "debye_length", "h_cut",
@@ -64,6 +64,12 @@ class Scene:
 
     Under stress control ``kn`` must be at least :data:`KN_PER_SIGMA_MIN` × ``sigma`` (softer contacts
     overlap by more than ~16 % of a radius: docs/stability.md); ``allow_soft_contacts=True`` lifts the check.
+
+    ``step_rule``: "bounded" (default) takes dt = disp_max over the largest velocity (sliding and affine
+    included), capped at ``DynamicsParams.dt_max`` (1e-2) and at the softest contact's overdamped relaxation
+    time (stable forward Euler for the springs); "lfdem" is LF-DEM's rule, the displacement bound alone (no
+    cap: in a jammed, nearly static state the step grows as the velocities vanish, so the run keeps advancing
+    in strain; docs/conventions.md, "Shear jamming").
 
     ``contacts=False`` switches contact forces (springs, friction) off: lubrication and repulsion only
     (``kn`` and ``mu`` are then unused). With contacts on, ``kn`` must be > 0.
@@ -106,6 +112,7 @@ class Scene:
     engine: Literal["jax", "host"] = "jax"
     allow_soft_contacts: bool = False
     contacts: bool = True
+    step_rule: Literal["bounded", "lfdem"] = "bounded"
 
     def __post_init__(self):
         _check_types(self)
@@ -152,6 +159,9 @@ class Scene:
                 raise ValueError("solver='numba' needs the optional numba package: pip install 'jaxsusp[fast-cpu]'")
         if self.precision not in ("float64", "float32"):
             raise ValueError(f"precision must be 'float64' or 'float32', got {self.precision!r}")
+        if self.step_rule not in ("bounded", "lfdem"):
+            raise ValueError(f"step_rule must be 'bounded' (dt capped by dt_max and the contact relaxation time) "
+                             f"or 'lfdem' (the displacement bound alone), got {self.step_rule!r}")
         check_engine(self.engine, self.solver, self.precision)
         if self.contacts and self.kn <= 0:
             raise ValueError(f"kn must be > 0 (contact stiffness, units F0/a), got {self.kn:g}; for a run without "
@@ -219,6 +229,7 @@ class Scene:
             sigma=(self.sigma or 0.0) / SIGMA0_FACTOR,
             shear_rate=self.shear_rate or 0.0,
             disp_max=self.disp_max,
+            **({"spring_dt": 0.0, "dt_max": float("inf")} if self.step_rule == "lfdem" else {}),
             # float32 CG cannot reach float64 tolerances (jaxsusp.linalg): floor at 2e-6
             cg_rtol=self.cg_rtol if self.precision == "float64" else max(self.cg_rtol, 2e-6),
         )

@@ -113,6 +113,7 @@ def test_the_time_step_bounds_and_error_bits_match():
     assert err & dyn.ErrorCode.CG_NOT_CONVERGED and err & dyn.ErrorCode.OVERLAP_TOO_LARGE
     rec, _ = _compare(model, st, dyn.DynamicsParams(force=ForceParams(), cg_rtol=1e-12, spring_dt=0.0, dt_max=1e-9))
     assert float(rec.dt) == 1e-9 and not dyn.ErrorCode(int(rec.errors)) & dyn.ErrorCode.CG_NOT_CONVERGED
+    _compare(model, st, dyn.DynamicsParams(force=ForceParams(), cg_rtol=1e-12, spring_dt=0.0, dt_max=float("inf")))
 
 
 def test_a_host_chunk_rebuilds_the_list_where_the_jax_chunk_does():

@@ -247,3 +247,30 @@ def test_toml_strings_are_refused_by_field(tmp_path):
     p.write_text('[scene]\nn = 20\nphi = "0.78"\n[run]\nstrain = 0.1\nout = "x.h5"\n')
     with pytest.raises(ValueError, match=r"phi must be a real number, got '0\.78'"):
         config_to_scene(load_toml(p))
+
+
+def test_the_lfdem_step_rule_drops_both_caps_and_keeps_a_jammed_run_moving_in_strain():
+    """step_rule = "lfdem": dt = disp_max / (largest velocity) with neither dt_max nor the spring bound. On a
+    scene that jams at once (N = 150, φ = 0.86) the bounded rule's steps sit at the softest contact's relaxation
+    time once the overlaps have relaxed; LF-DEM's exceed it (measured: up to 3 ×; the forward-Euler springs
+    then ring, and the displacement bound holds dt near the stability edge — the run does not unjam)."""
+    from jaxsusp.dynamics import run_chunk
+    from jaxsusp.runner import initial_state
+
+    base = Scene(n=150, phi=0.86, sizes="bidisperse-normal-0.2", sigma=100, kn=2000, seed=2)
+    lf = Scene.from_dict({**json.loads(base.to_json()), "step_rule": "lfdem"})
+    assert "step_rule" not in base.to_json() and json.loads(lf.to_json())["step_rule"] == "lfdem"
+    with pytest.raises(ValueError, match="step_rule must be 'bounded'"):
+        Scene(step_rule="free")
+    st, _, _ = initial_state(base)
+    out = {}
+    for sc in (base, lf):
+        model, params = initial_state(sc)[1:]
+        if sc is lf:
+            assert params.spring_dt == 0.0 and params.dt_max == float("inf")
+        else:
+            assert params.spring_dt > 0 and params.dt_max == 1e-2
+        _, rec = run_chunk(model, st, params, 200)
+        out[sc.step_rule] = np.asarray(rec.dt)
+    assert np.all(out["lfdem"][:5] >= out["bounded"][:5] * (1 - 1e-12))  # the same until a cap binds
+    assert out["lfdem"].max() > 1.5 * out["bounded"].max()
