@@ -3,7 +3,7 @@ LF-DEM's? A point of a campaign config is run with the rule off (``jam_ratio = 0
 where the rule would have stopped it; the rule is then replayed offline on the records, and what follows the
 would-be jam (strain advanced, time, rate excursions, the apparent viscosity) is measured.
 
-    python scripts/jam_continuation.py run CONFIG --only MEMBER_SUBSTR [--cpu-minutes 30] [--commit]
+    python scripts/jam_continuation.py run CONFIG --only MEMBER_SUBSTR [--cpu-minutes 30] [--step-rule lfdem] [--commit]
     python scripts/jam_continuation.py report [results/jamming]
 
 ``run`` simulates in a child process that is stopped when the budget is spent (the run file is only ever
@@ -38,7 +38,7 @@ TARGET = 40.0  # a strain the jammed runs never reach: the budget ends them
 EXCURSION = 1e-2  # a chunk flows again when its mean rate exceeds this fraction of the reference rate
 
 
-def _scene(config: str, only: str):
+def _scene(config: str, only: str, step_rule: str = "bounded"):
     from analysis import campaign_driver as driver
     from jaxsusp.config import load_toml
 
@@ -54,7 +54,13 @@ def _scene(config: str, only: str):
         from dataclasses import replace
 
         sc = replace(sc, engine="host", solver="numba")
-    return sc, driver.member_name(sc)
+    name = driver.member_name(sc)
+    if step_rule != "bounded":  # LF-DEM's step rule (Scene.step_rule): another trajectory, another file
+        from dataclasses import replace
+
+        sc = replace(sc, step_rule=step_rule)
+        name += f"_step{step_rule}"
+    return sc, name
 
 
 def _child(scene_json: str, h5: str):
@@ -143,7 +149,7 @@ def _write(name: str, out: dict, ch: dict, folder: Path):
 
 
 def cmd_run(args):
-    sc, name = _scene(args.config, args.only)
+    sc, name = _scene(args.config, args.only, args.step_rule)
     RUNS.mkdir(parents=True, exist_ok=True)
     h5 = RUNS / f"{name}.h5"
     cpu_file = RUNS / f"{name}.cpu.json"
@@ -232,6 +238,8 @@ def main(argv=None):
 
     ap = command_parser(__doc__, {
         "run": [("config", {}), ("--only", {"required": True}), ("--cpu-minutes", {"type": float, "default": 30.0}),
+                ("--step-rule", {"default": "bounded", "choices": ["bounded", "lfdem"],
+                                 "help": "Scene.step_rule: 'lfdem' is LF-DEM's displacement rule without caps"}),
                 ("--commit", {"action": "store_true"})],
         "report": [("folder", {"nargs": "?", "default": None})],
     })  # fmt: skip
