@@ -33,7 +33,7 @@ from .structure import velocity_correlation
 from .trajectory import iter_snapshots, read_rheology
 
 __all__ = ["VELOCITY_BLOCKS", "R_MAX", "N_BINS", "SPEED_EDGES", "VelocityBlocks", "point_velocity",
-           "write_velocity_csv", "read_velocity_csv", "PooledCvy", "pool_cvy", "crossing", "minimum",
+           "write_velocity_csv", "read_velocity_csv", "PooledCvy", "pool_cvy", "crossing", "minimum", "plateau",
            "speed_summary"]
 
 VELOCITY_BLOCKS = 10  # blocks of consecutive steady snapshots per point (0.3 strain each at 4 strain, 0.02 apart)
@@ -261,6 +261,16 @@ def minimum(pooled: PooledCvy, *, r_from: float = 1.0, n_boot: int = 400, seed: 
     r0, c0 = _minimum(pooled.r, pooled.c_vy, r_from)
     b = _bootstrap(pooled, lambda c: np.array(_minimum(pooled.r, c, r_from)), n_boot, seed)
     return r0, float(np.std(b[:, 0], ddof=1)), c0, float(np.std(b[:, 1], ddof=1))
+
+
+def plateau(pooled: PooledCvy, *, r_from: float = 15.0, n_boot: int = 400, seed: int = 0) -> tuple[float, float]:
+    """The mean of C_vy over r ≥ ``r_from`` (the anticorrelated far field, which at N = 1000 runs flat to the
+    box's half side: Σ v_y = 0 in a periodic box makes it negative) and its block-bootstrap error."""
+    m = pooled.r >= r_from
+    if not np.any(m):
+        raise ValueError(f"plateau: no bin at r >= {r_from}")
+    b = _bootstrap(pooled, lambda c: float(np.mean(c[m])), n_boot, seed)
+    return float(np.mean(pooled.c_vy[m])), float(np.std(b, ddof=1))
 
 
 def speed_summary(runs: Sequence[VelocityBlocks]) -> dict:

@@ -5,8 +5,8 @@
 
 Reads ``points.csv`` and ``velocity/<member>.csv`` (``analysis.velocity``), pools the seeds of each scene,
 writes ``cvy.csv`` (``sizes, phi, sigma, n, r, c_vy, c_vy_err``: seeds pooled, errors from the block scatter),
-``summary.json`` (per scene: seeds, blocks, the block lag-1 correlation, the first zero crossing and the
-anticorrelation minimum with block-bootstrap errors, the rigid / non-rigid speeds; per φ: poly against twin,
+``summary.json`` (per scene: seeds, blocks, the block lag-1 correlation, the first zero crossing, the
+anticorrelation minimum (flagged when it sits at the box edge) and the far-field mean, with block-bootstrap errors, the rigid / non-rigid speeds; per φ: poly against twin,
 short and long range), ``table.md`` and ``cvy.png``. Without an argument it also rewrites RESULTS.md's
 block ``velocity-table`` (both tables).
 """
@@ -47,11 +47,13 @@ def main(argv=None):
         pooled[key] = p
         x, xe = vel.crossing(p)
         rm, rme, cm, cme = vel.minimum(p)
+        pl, ple = vel.plateau(p)
         name = f"{sizes}|phi={phi:.4f}|sigma={sigma:g}|n={n}"
         summary["scenes"][name] = {"n_seeds": len(runs), "n_blocks": int(p.blocks.shape[0]),
                                    "n_snapshots": int(p.weights.sum()), "block_lag1": p.lag1,
                                    "crossing": x, "crossing_err": xe, "r_min": rm, "r_min_err": rme,
-                                   "c_min": cm, "c_min_err": cme, "c_vy_first_bin": float(p.c_vy[0]),
+                                   "c_min": cm, "c_min_err": cme,
+                                   "min_at_edge": bool(rm > 0.9 * p.r[-1]), "plateau": pl, "plateau_err": ple, "c_vy_first_bin": float(p.c_vy[0]),
                                    **vel.speed_summary(runs)}
         rows += [dict(sizes=sizes, phi=phi, sigma=sigma, n=n, r=f"{r:.4g}", c_vy=f"{c:.6g}", c_vy_err=f"{e:.3g}")
                  for r, c, e in zip(p.r, p.c_vy, p.c_vy_err)]
@@ -66,12 +68,13 @@ def main(argv=None):
     (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
 
     lines = ["| scene | seeds × blocks | block lag-1 ρ | first zero of C_vy (a) | minimum: r (a) | minimum: C_vy "
-             "((γ̇a)²/a) | ⟨|v|⟩ rigid / non-rigid (γ̇a) | ratio | rigid fraction |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "((γ̇a)²/a) | far field ⟨C_vy⟩, r ≥ 15 a | ⟨|v|⟩ rigid / non-rigid (γ̇a) | ratio | rigid fraction |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, s in summary["scenes"].items():
         lines.append(f"| {name.replace('|', ', ')} | {s['n_seeds']} × {s['n_blocks'] // max(s['n_seeds'], 1)} | "
                      f"{s['block_lag1']:.2f} | {_fmt(s['crossing'], s['crossing_err'], 2)} | "
-                     f"{_fmt(s['r_min'], s['r_min_err'], 2)} | {s['c_min']:.3g} ± {s['c_min_err']:.2g} | "
+                     f"{_fmt(s['r_min'], s['r_min_err'], 2)}{' (box edge)' if s['min_at_edge'] else ''} | "
+                     f"{s['c_min']:.3g} ± {s['c_min_err']:.2g} | {s['plateau']:.3f} ± {s['plateau_err']:.3f} | "
                      f"{s['speed_rigid']:.3g} / {s['speed_nonrigid']:.3g} | "
                      f"{_fmt(s['speed_ratio'], s['speed_ratio_err'], 3)} | {s['rigid_fraction']:.3f} |")
     lines += ["", "| poly vs twin | short range: ⟨z²⟩, frac |z| > 2 | long range: ⟨z²⟩, frac |z| > 2 |", "|---|---|---|"]
