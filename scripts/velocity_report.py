@@ -47,13 +47,14 @@ def main(argv=None):
         pooled[key] = p
         x, xe = vel.crossing(p)
         rm, rme, cm, cme = vel.minimum(p)
-        pl, ple = vel.plateau(p)
+        r_far = min(15.0, 0.5 * float(p.r[-1]))
+        pl, ple = vel.plateau(p, r_from=r_far)
         name = f"{sizes}|phi={phi:.4f}|sigma={sigma:g}|n={n}"
         summary["scenes"][name] = {"n_seeds": len(runs), "n_blocks": int(p.blocks.shape[0]),
                                    "n_snapshots": int(p.weights.sum()), "block_lag1": p.lag1,
                                    "crossing": x, "crossing_err": xe, "r_min": rm, "r_min_err": rme,
                                    "c_min": cm, "c_min_err": cme,
-                                   "min_at_edge": bool(rm > 0.9 * p.r[-1]), "plateau": pl, "plateau_err": ple, "c_vy_first_bin": float(p.c_vy[0]),
+                                   "min_at_edge": bool(rm > 0.9 * p.r[-1]), "plateau": pl, "plateau_err": ple, "plateau_from": r_far, "c_vy_first_bin": float(p.c_vy[0]),
                                    **vel.speed_summary(runs)}
         rows += [dict(sizes=sizes, phi=phi, sigma=sigma, n=n, r=f"{r:.4g}", c_vy=f"{c:.6g}", c_vy_err=f"{e:.3g}")
                  for r, c, e in zip(p.r, p.c_vy, p.c_vy_err)]
@@ -68,7 +69,7 @@ def main(argv=None):
     (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
 
     lines = ["| scene | seeds × blocks | block lag-1 ρ | first zero of C_vy (a) | minimum: r (a) | minimum: C_vy "
-             "((γ̇a)²/a) | far field ⟨C_vy⟩, r ≥ 15 a | ⟨|v|⟩ rigid / non-rigid (γ̇a) | ratio | rigid fraction |",
+             "((γ̇a)²/a) | far field ⟨C_vy⟩, r ≥ 15 a (or half the range) | ⟨|v|⟩ rigid / non-rigid (γ̇a) | ratio | rigid fraction |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, s in summary["scenes"].items():
         lines.append(f"| {name.replace('|', ', ')} | {s['n_seeds']} × {s['n_blocks'] // max(s['n_seeds'], 1)} | "
