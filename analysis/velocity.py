@@ -1,5 +1,5 @@
 """Velocities of a campaign point: the gradient-direction velocity correlation C_vy(r) (the paper's appendix,
-Eq. (A1), Fig. 11) and the speeds of rigid against non-rigid particles (the quantitative form of Fig. 5), in
+Eq. (A1), Fig. 11) and the speeds of rigid against non-rigid particles (the quantitative form of Fig. 6, the issue's "Fig. 5"), in
 blocks of consecutive steady snapshots.
 
 Units: lengths in the scene's length a (the campaigns take a = the rms radius), velocities in units of γ̇ a —

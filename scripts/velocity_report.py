@@ -1,5 +1,5 @@
 """Issue 28's velocity numbers from the committed files alone (no simulation): the paper's appendix C_vy(r)
-(Fig. 11, poly against its bidisperse twin at φ = 0.74, 0.75) and the rigid / non-rigid speeds (Fig. 5).
+(Fig. 11, poly against its bidisperse twin at φ = 0.74, 0.75) and the rigid / non-rigid speeds (Fig. 6).
 
     python scripts/velocity_report.py [results/velocity]
 
