@@ -218,12 +218,14 @@ def cmd_report(args):
         t = np.array([float(x["time"]) for x in rows])
         g = np.array([float(x["rate"]) for x in rows])
         ref = r["rule"]["ref_rate"]
-        ax.semilogy(t * ref, np.abs(g) / ref, lw=0.6, label=r["member"].split("_n")[0] + f", φ = {r['scene']['phi']}")
+        rule = r["scene"].get("step_rule", "bounded")
+        ax.semilogy(t * ref, np.abs(g) / ref, lw=0.6,
+                    label=f"{r['member'].split('_n')[0]}, φ = {r['scene']['phi']}, step rule {rule}")
         if r["rule"]["jam_step"] is not None:
             ax.axvline(r["rule"]["jam_time"] * ref, ls=":", color=ax.lines[-1].get_color())
     ax.axhline(1e-4, color="k", lw=0.5, ls="--")
     ax.set(xlabel="time × reference rate", ylabel="|γ̇| / reference rate (chunk means)",
-           title="runs continued past the jam rule (dotted: where it stops them; dashed: its ratio)")
+           title="jam rule off (dotted: where it would stop; dashed: its ratio 1e-4)")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(folder / "rate.png", dpi=120)
