@@ -76,8 +76,10 @@ def main(argv=None):
                      f"{s['block_lag1']:.2f} | {_fmt(s['crossing'], s['crossing_err'], 2)} | "
                      f"{_fmt(s['r_min'], s['r_min_err'], 2)}{' (box edge)' if s['min_at_edge'] else ''} | "
                      f"{s['c_min']:.3g} ± {s['c_min_err']:.2g} | {s['plateau']:.3f} ± {s['plateau_err']:.3f} | "
-                     f"{s['speed_rigid']:.3g} / {s['speed_nonrigid']:.3g} | "
-                     f"{_fmt(s['speed_ratio'], s['speed_ratio_err'], 3)} | {s['rigid_fraction']:.3f} |")
+                     + (f"{s['speed_rigid']:.3g} / {s['speed_nonrigid']:.3g} | "
+                        f"{_fmt(s['speed_ratio'], s['speed_ratio_err'], 3)} | " if s["rigid_fraction"] >= 0.01 else
+                        f"– / {s['speed_nonrigid']:.3g} | – (rigid fraction < 0.01) | ")
+                     + f"{s['rigid_fraction']:.3f} |")
     lines += ["", "| poly vs twin | short range: ⟨z²⟩, frac |z| > 2 | long range: ⟨z²⟩, frac |z| > 2 |", "|---|---|---|"]
     for name, c in summary["poly_vs_twin"].items():
         sh, lo = c["short"], c["long"]
