@@ -1,7 +1,8 @@
 """Issue 28's jamming question: does a run our jam rule stops ever flow again, and how does the rule compare with
 LF-DEM's? A point of a campaign config is run with the rule off (``jam_ratio = 0``) for a CPU budget, far past
 where the rule would have stopped it; the rule is then replayed offline on the records, and what follows the
-would-be jam (strain advanced, time, rate excursions, the apparent viscosity) is measured.
+would-be jam (strain advanced, time, rate excursions, the apparent viscosity) is measured
+(``analysis.jamming``).
 
     python scripts/jam_continuation.py run CONFIG --only MEMBER_SUBSTR [--cpu-minutes 30] [--step-rule lfdem] [--commit]
     python scripts/jam_continuation.py report [results/jamming]
@@ -33,9 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 RUNS = Path(os.path.expanduser("~/jaxsusp-runs/jamming"))
-CHUNK = 50
+CHUNK = 50  # steps between the runner's host checks (the chunks the rule is replayed on: analysis.jamming)
 TARGET = 40.0  # a strain the jammed runs never reach: the budget ends them
-EXCURSION = 1e-2  # a chunk flows again when its mean rate exceeds this fraction of the reference rate
 
 
 def _scene(config: str, only: str, step_rule: str = "bounded"):
@@ -74,66 +74,14 @@ def _child(scene_json: str, h5: str):
         jam_ratio=0.0, progress=False)
 
 
-def replay(rh: dict, sigma: float, ratio: float = 1e-4, window: float = 0.05) -> dict:
-    """The default jam rule (``jaxsusp.runner.JamWatch``, with its floor) fed the recorded chunks in order:
-    where it would have stopped the run, and the reference rate it had then."""
-    from jaxsusp.runner import JAM_FLOOR_ETA_R, JamWatch
-
-    jam = JamWatch(ratio, window, None, floor=sigma / JAM_FLOOR_ETA_R)
-    g, dt, s = rh["shear_rate"], rh["dt"], rh["strain"]
-    for k in range(0, g.size - CHUNK + 1, CHUNK):
-        end = k + CHUNK
-        strain_after = float(s[end - 1] + g[end - 1] * dt[end - 1])
-        if jam.update(g[k:end], dt[k:end], strain_after):
-            return {"jam_step": end, "jam_strain": strain_after, "jam_time": float(np.sum(dt[:end])),
-                    "ref_rate": jam.ref, "reason": jam.reason}
-    return {"jam_step": None, "ref_rate": jam.ref}
-
-
-def chunks(rh: dict, sigma: float) -> dict:
-    g, dt = rh["shear_rate"], rh["dt"]
-    n = g.size // CHUNK
-    sl = slice(0, n * CHUNK)
-    t = dt[sl].reshape(n, CHUNK).sum(1)
-    moved = (g[sl] * dt[sl]).reshape(n, CHUNK).sum(1)
-    rate = moved / t
-    return {"time": np.cumsum(t), "strain": rh["strain"][CHUNK - 1:n * CHUNK:CHUNK] + g[CHUNK - 1:n * CHUNK:CHUNK]
-            * dt[CHUNK - 1:n * CHUNK:CHUNK], "rate": rate, "eta_app": np.where(rate != 0, sigma / rate, np.inf),
-            "n_contacts": rh["n_contacts"][sl].reshape(n, CHUNK).mean(1),
-            "max_overlap": rh["max_overlap"][sl].reshape(n, CHUNK).max(1), "dt": t / CHUNK}
-
-
-def analyse(h5: Path, sc, name: str, cpu_seconds: float) -> dict:
+def analyse(h5: Path, sc, name: str, cpu_seconds: float) -> tuple[dict, dict]:
+    from analysis.jamming import after_jam, chunk_series
     from analysis.trajectory import read_rheology
 
     rh = read_rheology(h5)
-    rp = replay(rh, float(sc.sigma))
-    ch = chunks(rh, float(sc.sigma))
     out = {"member": name, "scene": json.loads(sc.to_json()), "steps": int(rh["strain"].size),
-           "strain_end": float(ch["strain"][-1]) if ch["strain"].size else 0.0,
-           "time_end": float(ch["time"][-1]) if ch["time"].size else 0.0, "cpu_seconds": cpu_seconds,
-           "rule": rp, "excursion_fraction_of_ref": EXCURSION}
-    if rp["jam_step"] is not None:
-        k0 = rp["jam_step"] // CHUNK
-        after = {k: v[k0:] for k, v in ch.items()}
-        ref = rp["ref_rate"]
-        flowing = after["rate"] > EXCURSION * ref
-        starts = int(np.sum(flowing[1:] & ~flowing[:-1]) + (flowing[0] if flowing.size else 0))
-        t_after = float(after["time"][-1] - ch["time"][k0 - 1]) if after["time"].size else 0.0
-        s_after = float(after["strain"][-1] - rp["jam_strain"]) if after["strain"].size else 0.0
-        out["after_jam"] = {
-            "chunks": int(flowing.size), "time": t_after, "strain": s_after,
-            "time_in_ref_units": t_after * ref,  # the strain the reference rate would have given meanwhile
-            "mean_rate_over_ref": (s_after / t_after) / ref if t_after > 0 else float("nan"),
-            "eta_apparent": float(sc.sigma) * t_after / s_after if s_after > 0 else float("inf"),
-            "flowing_chunks": int(flowing.sum()), "flow_restarts": starts,
-            "max_rate_over_ref": float(np.max(after["rate"]) / ref) if flowing.size else float("nan"),
-            "min_rate": float(np.min(after["rate"])) if flowing.size else float("nan"),
-            "max_overlap": float(np.max(after["max_overlap"])) if flowing.size else float("nan"),
-            "mean_contacts": float(np.mean(after["n_contacts"])) if flowing.size else float("nan"),
-            "dt_mean": float(np.mean(after["dt"])) if flowing.size else float("nan"),
-        }
-    return out, ch
+           "cpu_seconds": cpu_seconds, **after_jam(rh, float(sc.sigma), chunk=CHUNK)}
+    return out, chunk_series(rh, float(sc.sigma), CHUNK)
 
 
 def _write(name: str, out: dict, ch: dict, folder: Path):
