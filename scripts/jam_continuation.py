@@ -26,6 +26,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -51,13 +52,9 @@ def _scene(config: str, only: str, step_rule: str = "bounded"):
                          f"(scripts/rigidity_campaign.py list {config})")
     sc = hits[0]
     if sc.engine != "host":  # the fast CPU engine; the trajectory question does not depend on it
-        from dataclasses import replace
-
         sc = replace(sc, engine="host", solver="numba")
     name = driver.member_name(sc)
     if step_rule != "bounded":  # LF-DEM's step rule (Scene.step_rule): another trajectory, another file
-        from dataclasses import replace
-
         sc = replace(sc, step_rule=step_rule)
         name += f"_step{step_rule}"
     return sc, name
@@ -129,10 +126,10 @@ def cmd_run(args):
     folder = ROOT / "results" / "jamming"
     _write(name, out, ch, folder)
     print(json.dumps({k: out[k] for k in ("strain_end", "time_end", "rule", "after_jam") if k in out}, indent=1))
-    if args.commit:
-        subprocess.run(["git", "-C", str(ROOT), "add", "--", "results/jamming"], check=False)
-        subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", f"#28: jam continuation {name}", "--",
-                        "results/jamming"], check=False)
+    if args.commit:  # the campaigns' commit: just this folder, retried while another git command holds the index
+        from analysis.campaign_driver import commit
+
+        commit({"root": ROOT, "results": folder}, f"#28: jam continuation {name}")
 
 
 def cmd_report(args):
