@@ -201,7 +201,9 @@ class WindowDerivatives:
     ``names``; ``strain`` (W,): each window's strain; ``log_growth`` (W, K, n_steps): log of the position
     tangent's norm after each step (its slope in strain is the tangent's growth rate, the Lyapunov exponent
     where the window is long); ``strain_series`` (W, n_steps) the strain travelled after each step;
-    ``compile_s`` / ``run_s``: wall seconds to compile the tangent step and to run the window.
+    ``compile_s`` / ``run_s``: wall seconds to compile the tangent step and to run the window;
+    ``discard``: the fraction of each window left out of ``value`` / ``derivative`` (:meth:`late` gives
+    any other from the kept per-step records).
     """
 
     names: tuple
@@ -215,6 +217,22 @@ class WindowDerivatives:
     n_sliding: np.ndarray
     compile_s: float
     run_s: float
+    discard: float = 0.0
+    records: dict | None = None
+    tangent_records: dict | None = None
+
+    def late(self, discard: float):
+        """``(value, derivative)`` per window (W,), (W, K) of the observable over the last ``1 − discard``
+        of each window's steps, the tangent integrated from the window's start: the linear response to a
+        change of θ made at the start, read after ``discard`` of the window. Its mean converges to the
+        steady derivative as the relaxation decays (exponentially in the window), where the whole-window
+        mean (``discard = 0``) carries a bias falling only as 1 / window."""
+        if self.records is None:
+            raise ValueError("these WindowDerivatives kept no per-step records")
+        first = _first_step(discard, self.n_steps)
+        value, deriv = _observable(self.observable, self.records, self.tangent_records, first)
+        scale = np.array([PARAMETERS[n][1] for n in self.names])
+        return value, deriv * scale[None, :]
 
     def lyapunov(self, skip: float = 0.5):
         """Growth rate per unit strain of the position tangent: the slope of log|T| against strain over the
@@ -232,8 +250,11 @@ class WindowDerivatives:
         return out
 
 
-def _observable(observable, rec, t_rec):
-    """Window observable and its tangent from stacked per-step records (W, S) and tangents (W, S, K)."""
+def _observable(observable, rec, t_rec, first: int = 0):
+    """Window observable and its tangent from stacked per-step records (W, S) and tangents (W, S, K), over
+    the steps ``first:`` (the tangents themselves integrated from the window's start)."""
+    rec = {key: v[:, first:] for key, v in rec.items()}
+    t_rec = {key: v[:, first:] for key, v in t_rec.items()}
     dt, gd = rec["dt"], rec["shear_rate"]
     tdt, tgd = t_rec["dt"], t_rec["shear_rate"]
     if observable in ("eta_r", "eta_contact"):
@@ -250,6 +271,13 @@ def _observable(observable, rec, t_rec):
     value = num / den
     deriv = (tnum - value[:, None] * tden) / den[:, None]
     return value, deriv
+
+
+def _first_step(discard, n_steps: int) -> int:
+    discard = float(discard)
+    if not (0.0 <= discard < 1.0):
+        raise ValueError(f"discard must be a fraction of the window in [0, 1), got {discard}")
+    return min(int(math.floor(discard * n_steps)), n_steps - 1)
 
 
 def _check_errors(errors, overlap_max):
@@ -292,7 +320,8 @@ def default_strategy() -> str:
 
 
 def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: SimState, wrt, n_steps: int, *,
-                       observable: str = "eta_r", chunk: int = 50, strategy: str = "auto") -> WindowDerivatives:
+                       observable: str = "eta_r", chunk: int = 50, strategy: str = "auto",
+                       discard: float = 0.0) -> WindowDerivatives:
     """Derivatives of ``observable`` over ``n_steps``-step windows started from ``states`` (a batch: leading
     axis W) with respect to the parameters ``wrt`` (names of :data:`PARAMETERS`), in the Scene's units.
 
@@ -300,7 +329,8 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
     deterministic window (the rule in the module docstring) — compare it with a central finite difference
     of the same window (tests/test_tangent.py). ``strategy``: ``"vmap"`` (the windows as one batched
     program), ``"sequential"`` (one compiled single-window program, the windows one after the other) or
-    ``"auto"`` (:func:`default_strategy`).
+    ``"auto"`` (:func:`default_strategy`). ``discard``: the fraction of each window's steps left out of the
+    mean (the tangent still integrated from the start; :meth:`WindowDerivatives.late`).
     """
     if model.engine != "jax":
         raise ValueError("derivatives need engine='jax': the host engine (engine='host') is compiled host code "
@@ -322,6 +352,7 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
     n_steps = int(n_steps)
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+    first = _first_step(discard, n_steps)
     w = states.positions.shape[0]
     k = len(names)
     if strategy == "auto":
@@ -349,14 +380,14 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
     strain0 = np.asarray(states.box.strain)
     rec = {key: np.stack([r[key] for r in recs], axis=1) for key in recs[0]}  # (W, S)
     t_rec = {key: np.stack([r[key] for r in t_recs], axis=1) for key in t_recs[0]}  # (W, S, K)
-    value, deriv = _observable(observable, rec, t_rec)
+    value, deriv = _observable(observable, rec, t_rec, first)
     scale = np.array([PARAMETERS[n][1] for n in names])  # d/d(user) = d/d(internal) · d(internal)/d(user)
     strain_series = np.stack(strain, axis=1) - strain0[:, None]
     return WindowDerivatives(
         names=names, observable=observable, value=value, derivative=deriv * scale[None, :],
         strain=strain_series[:, -1], log_growth=np.stack(growth, axis=-1),
         strain_series=strain_series, n_steps=n_steps, n_sliding=np.stack(n_sl, axis=1), compile_s=compile_s,
-        run_s=run_s,
+        run_s=run_s, discard=float(discard), records=rec, tangent_records=t_rec,
     )
 
 
@@ -434,6 +465,16 @@ class Sensitivity(Mapping):
         self.lyapunov = (float(np.mean(lam)), float(np.std(lam, ddof=1) / math.sqrt(lam.size))) if lam.size > 1 \
             else (float("nan"), float("nan"))
         self.wall_s = wall_s
+        self.discard = windows.discard
+
+    def late(self, discard: float) -> dict:
+        """``name → (derivative, standard error)`` from the same windows read over their last
+        ``1 − discard`` (:meth:`WindowDerivatives.late`): compare two discards to see whether the
+        response has settled."""
+        _, d = self.windows.late(discard)
+        w = d.shape[0]
+        return {n: (float(np.mean(d[:, k])), float(np.std(d[:, k], ddof=1) / math.sqrt(w)))
+                for k, n in enumerate(self.windows.names)}
 
     def __getitem__(self, name):
         return self._d[_ALIASES.get(name, name)]
@@ -453,7 +494,7 @@ class Sensitivity(Mapping):
 
 def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str = "eta_r",
                 transient: float | None = None, engine: str = "jax", chunk: int = 50,
-                strategy: str = "auto") -> Sensitivity:
+                strategy: str = "auto", discard: float = 0.0) -> Sensitivity:
     """Derivative of the steady mean of ``observable`` with respect to each parameter in ``wrt``, from the
     steady snapshots of the run in ``run_file`` (ensemble sensitivity).
 
@@ -466,7 +507,16 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
     repulsion amplitude at fixed σ and k_n; alias ``repulsion``). ``engine="host"`` is refused: the host
     engine has no derivatives. Returns a :class:`Sensitivity` (``result["mu"] → (derivative, error)``;
     the error is the standard error over the windows, which are treated as independent).
+
+    ``discard`` (a fraction in [0, 1)): leave the first part of each window out of the mean while the
+    tangent is still integrated from the window's start. The window then measures the linear response
+    to a change of θ made ``discard · window`` earlier, whose ensemble mean approaches the steady
+    derivative as the structure's response relaxes; the whole-window mean (``discard = 0``, the
+    default) averages the early, unrelaxed response in and is biased by ≈ τ / window where the
+    structure responds over a strain τ (k_n and σ: RESULTS.md, "Derivatives of steady rheology").
+    ``result.late(d)`` reads the same windows at any other discard without running them again.
     """
+    _first_step(discard, 2)  # the range check, before any work
     from .run_file import check_run_file, read_state
     from .scene import Scene
 
@@ -512,5 +562,5 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
                      precision="float64")
     model, params = jscene.dynamics(spec)
     wd = window_derivatives(model, params, stack_trees(starts), wrt, n_steps, observable=observable, chunk=chunk,
-                            strategy=strategy)
+                            strategy=strategy, discard=discard)
     return Sensitivity(wd, snap_strain[sel], time.perf_counter() - t_wall)

@@ -12,7 +12,9 @@ propagated; the three points also give the quadratic coefficient, whose term at 
 the slope error (the step rule: Δθ = rel·θ with rel = 0.2 unless that term exceeds the slope's error). A
 ``--seed`` is an independent packing (and size sample), not a restart. At θ the ensemble sensitivity over ``--windows`` windows for each window length in
 ``--lengths`` (strain). Writes ``check_<scene>.json`` and a markdown table (stdout). Run files stay under
-``--runs`` and are reused; the committed JSON is the result. This is issue 30 item 3's first point, not
+``--runs`` and are reused; the committed JSON is the result. Each window length also keeps its late
+readings (the response after 1/4, 1/2, 3/4 of the window: ``Sensitivity.late``); ``--extend`` adds the lengths
+not yet there and re-reads the ones committed without late readings (the same windows: checked). This is issue 30 item 3's first point, not
 its study (several φ, seeds, the bias–variance curve).
 """
 
@@ -55,6 +57,9 @@ ARGS = [
 ]
 
 
+LATE = (0.25, 0.5, 0.75)  # the late readings kept per window length (sensitivity(..., discard=q))
+
+
 def _host() -> dict:
     try:
         from jaxsusp.host_solver import available
@@ -88,7 +93,7 @@ def main(argv=None):
         if not (Path(a.out) / name).exists():
             raise SystemExit(f"--extend: no {Path(a.out) / name} to extend; run the check without --extend first")
         old = json.loads((Path(a.out) / name).read_text())
-        have = {round(r["window"], 9) for r in old["sensitivity"]}
+        have = {round(r["window"], 9) for r in old["sensitivity"] if "late" in r}  # older entries: re-read late
         lengths = [v for v in lengths if round(v, 9) not in have]
         if not lengths:
             print(f"# {name}: every window of --lengths is there already")
@@ -125,11 +130,21 @@ def main(argv=None):
         s = jaxsusp.sensitivity(centre, [a.param], window=length, windows=a.windows, transient=a.transient)
         d, err = s[a.param]
         lam = s.lyapunov
+        late = {f"{q:g}": list(s.late(q)[a.param]) for q in LATE}
+        prev = [r for r in sens if round(r["window"], 9) == round(length, 9)]
+        if prev and abs(prev[0]["derivative"] - d) > 1e-6 * max(abs(d), 1e-12):
+            print(f"# window {length:g}: the rerun gives {d:.8g}, the committed entry {prev[0]['derivative']:.8g} "
+                  f"(kept as 'earlier'): the code's steps changed since (a chaotic window amplifies any change)")
+        sens = [r for r in sens if round(r["window"], 9) != round(length, 9)]
         sens.append(dict(window=length, n_steps=s.n_steps, derivative=d, err=err, value=s.value,
                          value_err=s.value_err, lyapunov=lam[0], lyapunov_err=lam[1],
-                         per_window=s.windows.derivative[:, 0].tolist(), cpu_s=time.process_time() - c0))
-        print(f"# window {length:g} ({s.n_steps} steps): {d:.1f} ± {err:.1f}; eta_r over windows {s.value:.1f}; "
-              f"tangent growth {lam[0]:.3g} ± {lam[1]:.2g} per strain; {sens[-1]['cpu_s']:.0f} CPU s", flush=True)
+                         per_window=s.windows.derivative[:, 0].tolist(), late=late,
+                         per_window_late=s.windows.late(0.5)[1][:, 0].tolist(), cpu_s=time.process_time() - c0))
+        if prev and abs(prev[0]["derivative"] - d) > 1e-6 * max(abs(d), 1e-12):
+            sens[-1]["earlier"] = dict(derivative=prev[0]["derivative"], err=prev[0]["err"])
+        print(f"# window {length:g} ({s.n_steps} steps): {d:.4g} ± {err:.2g} (last half: {late['0.5'][0]:.4g} ± "
+              f"{late['0.5'][1]:.2g}); eta_r over windows {s.value:.1f}; tangent growth {lam[0]:.3g} ± {lam[1]:.2g} "
+              f"per strain; {sens[-1]['cpu_s']:.0f} CPU s", flush=True)
     sens.sort(key=lambda r: r["window"])
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

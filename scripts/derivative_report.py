@@ -4,7 +4,8 @@
 
 Reads every ``check_*.json`` (``scripts/derivative_check.py``: the ensemble sensitivity at several window
 lengths against a finite difference of long steady runs); writes ``table.md`` (one row per check and window:
-the derivative, the finite difference, their difference in combined errors, the tangent's growth rate, the
+the derivative over whole windows and over their last half (the late reading, where the check has it), the
+finite difference, their difference in combined errors, the tangent's growth rate, the
 CPU of the windows against that of the finite difference's runs) and ``bias_variance.png`` (the elasticity
 d ln η_r / d ln θ against the window, the finite difference's as a band; one panel per parameter, one
 line per scene). Without an
@@ -41,21 +42,28 @@ def load(folder: Path) -> list[dict]:
     return sorted(checks, key=lambda d: (d["param"], d["scene"]["sizes"], d["scene"]["phi"], d["scene"]["seed"]))
 
 
+def _z(value, err, fd) -> float:
+    return (value - fd["slope"]) / math.hypot(err, fd["err"])
+
+
 def table(checks) -> str:
-    head = ["scene", "θ", "window (strain)", "steps", "d⟨η_r⟩/dθ (windows)", "finite difference", "z",
-            "tangent growth / strain", "CPU s windows / FD runs"]
+    head = ["scene", "θ", "window (strain)", "steps", "d⟨η_r⟩/dθ (whole windows)", "z",
+            "last half of the windows", "z", "finite difference", "tangent growth / strain",
+            "CPU s windows / FD runs"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for d in checks:
         fd = d["finite_difference"]
         fd_cpu = sum(p.get("cpu_s", float("nan")) for p in fd.get("points", []))
         digits = 1 if abs(fd["slope"]) > 10 else 3
         for w in d["sensitivity"]:
-            z = (w["derivative"] - fd["slope"]) / math.hypot(w["err"], fd["err"])
+            late = w.get("late", {}).get("0.5")
+            late_s = (f"{late[0]:.{digits}f} ± {late[1]:.{digits}f} | {_z(late[0], late[1], fd):+.1f}" if late
+                      else "— | —")
+            cpu = f"{w['cpu_s']:.0f} / {fd_cpu:.0f}" if fd_cpu >= 10 else f"{w['cpu_s']:.0f} / (runs reused)"
             out.append(f"| {_scene(d)} | {LABEL.get(d['param'], d['param'])} | {w['window']:g} | {w['n_steps']} | "
-                       f"{w['derivative']:.{digits}f} ± {w['err']:.{digits}f} | {fd['slope']:.{digits}f} ± "
-                       f"{fd['err']:.{digits}f} | {z:+.1f} | {w['lyapunov']:.3g} ± {w['lyapunov_err']:.2g} | "
-                       f"{w['cpu_s']:.0f} / {fd_cpu:.0f} |" if fd_cpu >= 10 else
-                       f"{w['cpu_s']:.0f} / (runs reused) |")
+                       f"{w['derivative']:.{digits}f} ± {w['err']:.{digits}f} | {_z(w['derivative'], w['err'], fd):+.1f} | "
+                       f"{late_s} | {fd['slope']:.{digits}f} ± {fd['err']:.{digits}f} | "
+                       f"{w['lyapunov']:.3g} ± {w['lyapunov_err']:.2g} | {cpu} |")
     return "\n".join(out) + "\n"
 
 
@@ -81,11 +89,18 @@ def figure(checks, path: Path) -> None:
             ax.errorbar(w, [x["derivative"] * scale for x in d["sensitivity"]],
                         yerr=[x["err"] * scale for x in d["sensitivity"]], marker="o", ms=3, capsize=2,
                         color=f"C{k}", label=_scene(d))
+            late = [(x["window"], x["late"]["0.5"]) for x in d["sensitivity"] if "late" in x]
+            if late:
+                ax.errorbar([v[0] * 1.06 for v in late], [v[1][0] * scale for v in late],
+                            yerr=[v[1][1] * scale for v in late], marker="s", ms=3, mfc="none", ls="--", lw=0.8,
+                            capsize=2, color=f"C{k}")
             ax.axhspan((fd["slope"] - fd["err"]) * scale, (fd["slope"] + fd["err"]) * scale, color=f"C{k}", alpha=0.12)
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_xscale("log")
         ax.set_xlabel("window (strain)")
         ax.set_ylabel(f"d ln⟨η_r⟩ / d ln {LABEL.get(prm, prm)}  (bands: finite difference)")
+        ax.text(0.02, 0.02, "filled: whole windows; open, dashed: their last half", transform=ax.transAxes,
+                fontsize=6)
         ax.set_title(LABEL.get(prm, prm))
         ax.legend(fontsize=6)
     fig.tight_layout()

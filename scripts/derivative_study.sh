@@ -24,11 +24,15 @@ checks=(
   "--phi 0.70 --param mu --sizes normal-0.2 --radius-scale rms $L3"
   "--phi 0.78 --param mu --sizes normal-0.2 --radius-scale rms $L3"
   # longer windows where the short ones are biased (k_n and sigma at 0.76, mu at 0.70): the bias against the
-  # variance beyond 0.16 strain; each adds its windows to the committed check (--extend)
-  "--phi 0.76 --param kn --lengths 0.32,0.64 --extend"
-  "--phi 0.76 --param sigma --lengths 0.32,0.64 --extend"
-  "--phi 0.70 --param mu --lengths 0.32,0.64 --extend"
-  "--phi 0.78 --param kn --lengths 0.32 --extend"
+  # variance beyond 0.16 strain; each adds its windows to the committed check (--extend), and re-reads the
+  # shorter ones for the late readings (the response after part of the window: Sensitivity.late)
+  "--phi 0.76 --param kn --lengths 0.04,0.16,0.32,0.64 --extend"
+  "--phi 0.76 --param sigma --lengths 0.04,0.16,0.32,0.64 --extend"
+  "--phi 0.70 --param mu --lengths 0.16,0.32,0.64 --extend"
+  "--phi 0.70 --param kn --lengths 0.16,0.32 --extend"
+  "--phi 0.78 --param kn --lengths 0.16,0.32 --extend"
+  "--phi 0.78 --param sigma --lengths 0.16,0.32 --extend"
+  "--phi 0.70 --param sigma --lengths 0.16,0.32 --extend"
 )
 for c in "${checks[@]}"; do
   out=$(python scripts/derivative_check.py $c --dry-name)

@@ -27,15 +27,17 @@ WRT = ("mu", "kn", "sigma", "F0", "tau_n")
 WINDOW = 0.014  # ≈ 200 steps
 
 
-def _window_value(model, params, state, n_steps):
-    """eta_r of one window run by the plain (primal) jitted step: the finite-difference oracle."""
+def _window_value(model, params, state, n_steps, first=0):
+    """eta_r of one window (its steps ``first:``) run by the plain (primal) jitted step: the
+    finite-difference oracle."""
     step = jitted_step(model)
     num = den = 0.0
-    for _ in range(n_steps):
+    for i in range(n_steps):
         state, rec = step(state, params)
         assert int(rec.errors) == 0
-        num += float(rec.sigma_xy) * float(rec.dt)
-        den += float(rec.shear_rate) * float(rec.dt)
+        if i >= first:
+            num += float(rec.sigma_xy) * float(rec.dt)
+            den += float(rec.shear_rate) * float(rec.dt)
     return num / (den * float(tangent.ETA0))
 
 
@@ -85,6 +87,23 @@ def test_window_derivatives_are_exact(tmp_path):
         # central-difference error ~ h² f''' + eps f / h: 1e-5 relative is far above both
         assert wd.derivative[0, k] == pytest.approx(fd, rel=1e-5, abs=1e-6 * abs(wd.value[0]) / base[name]), name
 
+    # 2b. the late reading (the response after half the window, the tangent integrated from the start)
+    # equals a central difference of the same steps' eta_r; discard = 0 is the whole window
+    v0, d0 = wd.late(0.0)
+    np.testing.assert_array_equal(d0, wd.derivative)
+    first = wd.n_steps // 2
+    v5, d5 = wd.late(0.5)
+    assert _window_value(model, params, starts[0], wd.n_steps, first) == pytest.approx(v5[0], rel=1e-10)
+    for k, name in ((0, "mu"), (2, "sigma")):
+        h = 1e-6 * base[name]
+        scale = tangent.PARAMETERS[name][1]
+        vals = [_window_value(model, tangent.with_parameters(params, (name,), [(base[name] + s * h) * scale]), starts[0],
+                              wd.n_steps, first) for s in (1, -1)]
+        assert d5[0, k] == pytest.approx((vals[0] - vals[1]) / (2 * h), rel=1e-5), name
+        assert abs(d5[0, k] - d0[0, k]) > 1e-3 * abs(d0[0, k])  # a different quantity, not the whole window
+    late = res.late(0.5)
+    assert late["mu"][0] == pytest.approx(np.mean(d5[:, 0])) and late["mu"][1] > 0
+
     # 3. the scaling identity F0 ∂η/∂F0 + σ ∂η/∂σ + k_n ∂η/∂k_n − τ_n ∂η/∂τ_n = 0 (dt_max does not bind here)
     d = wd.derivative
     terms = np.stack([d[:, 3], SCENE.sigma * d[:, 2], SCENE.kn * d[:, 1], -SCENE.tau_n * d[:, 4]])
@@ -116,6 +135,8 @@ def test_refusals(tmp_path):
         jaxsusp.sensitivity(missing, "mu", window=WINDOW, windows=1)
     with pytest.raises(ValueError, match="window must be a strain > 0"):
         jaxsusp.sensitivity(missing, "mu", window=-1.0, windows=2)
+    with pytest.raises(ValueError, match=r"discard must be a fraction of the window in \[0, 1\)"):
+        jaxsusp.sensitivity(missing, "mu", window=WINDOW, windows=2, discard=1.0)
     spec = jaxsusp.neighbours.NeighbourSpec(n=40, capacity=64, h_cut=0.5, skin=0.3, r_cut_max=3.0)
     model, params = SCENE.dynamics(spec)
     with pytest.raises(ValueError, match="unknown parameter 'nu'"):
