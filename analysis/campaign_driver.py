@@ -6,7 +6,8 @@ in ``scripts/rigidity_campaign.py``'s help, the data layout in docs/conventions.
 (HDF5 with checkpoints) live outside the work tree (``[campaign] runs``); a rerun resumes each point from its
 checkpoint, and where the run files are gone it re-creates only what the committed ``points.csv`` lacks
 (:func:`committed`). Each finished point writes ``<results>/series/<member>.csv``, ``pairs/``, ``clusters/``
-(and, with ``[campaign] velocity = true``, ``velocity/<member>.csv``: :mod:`analysis.velocity`) and its row of
+(and, with ``[campaign] velocity = true``, ``velocity/<member>.csv`` and ``velocity_maps/<member>.csv``:
+:mod:`analysis.velocity`) and its row of
 ``<results>/points.csv``. The method that turns these files into fits and figures is :mod:`analysis.campaign`'s.
 
 ``root`` is the directory the results live under (``<root>/results/<name>``), the repository for the shipped
@@ -33,7 +34,7 @@ from jaxsusp import Scene, run, sizes as jsizes
 
 from .points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_pairs, point_row, point_series,
                      write_clusters_csv, write_pairs_csv)
-from .velocity import VELOCITY_BLOCKS, point_velocity, write_velocity_csv
+from .velocity import VELOCITY_BLOCKS, point_velocity, velocity_map, write_map_csv, write_velocity_csv
 
 __all__ = ["KEY_COLUMNS", "POINT_COLUMNS", "FAST", "rms_scale", "member_name", "expand", "settings", "read_points",
            "write_csv", "committed", "record", "commit", "run_points", "analyse_points", "backfill_points",
@@ -213,6 +214,8 @@ def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
         if st["velocity"] and cols["strain"].shape[0] >= VELOCITY_BLOCKS:
             (res_dir / "velocity").mkdir(parents=True, exist_ok=True)
             write_velocity_csv(res_dir / "velocity" / f"{name}.csv", point_velocity(h5, st["transient"]))
+            (res_dir / "velocity_maps").mkdir(parents=True, exist_ok=True)
+            write_map_csv(res_dir / "velocity_maps" / f"{name}.csv", velocity_map(h5, st["transient"]))
         if ser.columns["strain"].shape[0] >= 2:
             row.update(point_row(ser, h5, st["transient"]))
     else:
@@ -315,8 +318,8 @@ def analyse_points(cfg: dict, root) -> None:
 
 def backfill_points(cfg: dict, root, *, commit_each: bool = False) -> None:
     """For every finished point recorded before they existed: write its rigid-pair histogram
-    (``pairs/<member>.csv``), its cluster sizes (``clusters/<member>.csv``) and add the ``xi2_*`` columns to
-    its series (the other columns and points.csv are left as they are; the report recomputes both
+    (``pairs/<member>.csv``), its cluster sizes (``clusters/<member>.csv``), its velocity map
+    (``velocity_maps/<member>.csv``, velocity campaigns) and add the ``xi2_*`` columns to its series (the other columns and points.csv are left as they are; the report recomputes both
     correlation lengths and the cluster exponents from these files)."""
     st = settings(cfg, root)
     import h5py
@@ -346,6 +349,13 @@ def backfill_points(cfg: dict, root, *, commit_each: bool = False) -> None:
                 print(f"# backfilled cluster sizes of {name}: {strain.size} snapshots", flush=True)
                 if commit_each:
                     commit(st, f"{st['name']}: cluster sizes of {name}")
+        vmap = st["results"] / "velocity_maps" / f"{name}.csv"
+        if st["velocity"] and not vmap.exists() and (st["results"] / "velocity" / f"{name}.csv").exists():
+            vmap.parent.mkdir(parents=True, exist_ok=True)
+            write_map_csv(vmap, velocity_map(h5, st["transient"]))
+            print(f"# backfilled the velocity map of {name}", flush=True)
+            if commit_each:
+                commit(st, f"{st['name']}: velocity map of {name}")
         if out.exists() and not missing_xi2:
             continue
         try:

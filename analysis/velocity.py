@@ -14,7 +14,8 @@ strain_from, strain_to, n_snapshots, quantity, lo, hi, value``; quantities ``c_v
 ``speed_rigid`` and ``speed_nonrigid`` (counts of |v| / γ̇a per log bin) and the scalars ``v2_y``,
 ``n_rigid``, ``n_nonrigid``, ``sum_speed_rigid``, ``sum_speed_nonrigid``). :func:`pool_cvy` pools blocks over
 seeds into C_vy(r) with block errors; :func:`crossing` and :func:`minimum` give the zero crossing and the
-anticorrelation minimum with a block-bootstrap error.
+anticorrelation minimum with a block-bootstrap error. :func:`velocity_map` keeps one snapshot (the last steady
+one) for a Fig. 6-style map: ``<results>/velocity_maps/<member>.csv`` (:func:`write_map_csv`).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from .trajectory import iter_snapshots, read_rheology
 
 __all__ = ["VELOCITY_BLOCKS", "R_MAX", "N_BINS", "SPEED_EDGES", "VelocityBlocks", "point_velocity",
            "write_velocity_csv", "read_velocity_csv", "PooledCvy", "pool_cvy", "crossing", "minimum", "plateau",
-           "speed_summary"]
+           "speed_summary", "SPEED_QUANTILES", "histogram_quantile", "VelocityMap", "velocity_map", "write_map_csv", "read_map_csv"]
 
 VELOCITY_BLOCKS = 10  # blocks of consecutive steady snapshots per point (0.3 strain each at 4 strain, 0.02 apart)
 R_MAX = 30.0  # in units of a: below half the box side (32.6 at N = 1000, φ = 0.74, a = rms radius)
@@ -118,6 +119,64 @@ def point_velocity(path, transient: float, *, n_blocks: int = VELOCITY_BLOCKS, r
 
 
 _SCALARS = ("v2_y", "n_rigid", "n_nonrigid", "sum_speed_rigid", "sum_speed_nonrigid")
+
+
+class VelocityMap(NamedTuple):
+    """One snapshot for a Fig. 6-style map: positions and radii (units of a), non-affine velocities in units
+    of γ̇ a, the rigid mask (boundary rule), the box (lx, ly, strain) and the snapshot's strain and γ̇."""
+
+    strain: float
+    shear_rate: float
+    box: tuple
+    positions: np.ndarray  # (N, 2)
+    radii: np.ndarray  # (N,)
+    velocities: np.ndarray  # (N, 2) / (γ̇ a)
+    rigid: np.ndarray  # (N,) bool
+
+
+_MAP_COLUMNS = ("x", "y", "radius", "vx", "vy", "rigid")
+
+
+def velocity_map(path, transient: float) -> VelocityMap:
+    """The map of the run's **last** steady snapshot (a fixed rule, not a chosen snapshot)."""
+    snap = None
+    for snap in iter_snapshots(path, transient):
+        pass
+    if snap is None:
+        raise ValueError(f"{path}: no snapshot after strain {transient:g}")
+    rate = float(_shear_rates(path, np.array([snap.strain]))[0])
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"{path}: the last snapshot's shear rate is {rate}")
+    rig = analyze_snapshot(snap.positions, snap.radii, snap.box, snap.pairs, snap.states)
+    return VelocityMap(snap.strain, rate, tuple(float(b) for b in snap.box), np.asarray(snap.positions[:, :2]),
+                       np.asarray(snap.radii), np.asarray(snap.velocities[:, :2]) / rate, np.asarray(rig.n_i) > 0)
+
+
+def write_map_csv(path, m: VelocityMap) -> None:
+    """One row per particle; the first line a comment with the strain, shear rate and box."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w", newline="") as f:
+        f.write(f"# strain={m.strain:.10g} shear_rate={m.shear_rate:.10g} lx={m.box[0]:.10g} ly={m.box[1]:.10g} "
+                f"box_strain={m.box[2]:.10g}\n")
+        w = csv.writer(f)
+        w.writerow(_MAP_COLUMNS)
+        for (x, y), r, (vx, vy), q in zip(m.positions, m.radii, m.velocities, m.rigid):
+            w.writerow([f"{x:.8g}", f"{y:.8g}", f"{r:.8g}", f"{vx:.6g}", f"{vy:.6g}", int(q)])
+    os.replace(tmp, path)
+
+
+def read_map_csv(path) -> VelocityMap:
+    with open(path, newline="") as f:
+        head = f.readline()
+        if not head.startswith("# "):
+            raise ValueError(f"{path}: no '# strain=...' header line")
+        meta = dict(kv.split("=") for kv in head[2:].split())
+        rows = list(csv.DictReader(f))
+    col = {c: np.array([float(r[c]) for r in rows]) for c in _MAP_COLUMNS}
+    return VelocityMap(float(meta["strain"]), float(meta["shear_rate"]),
+                       (float(meta["lx"]), float(meta["ly"]), float(meta["box_strain"])),
+                       np.stack([col["x"], col["y"]], axis=1), col["radius"], np.stack([col["vx"], col["vy"]], axis=1),
+                       col["rigid"].astype(bool))
 
 
 def write_velocity_csv(path, vb: VelocityBlocks) -> None:
@@ -275,7 +334,8 @@ def plateau(pooled: PooledCvy, *, r_from: float = 15.0, n_boot: int = 400, seed:
 
 def speed_summary(runs: Sequence[VelocityBlocks]) -> dict:
     """Mean |v| / γ̇a of rigid and of non-rigid particles and their ratio, pooled over the blocks of all
-    ``runs``, with errors from the scatter of the block values; the rigid fraction of particle-snapshots."""
+    ``runs``, with errors from the scatter of the block values; the rigid fraction of particle-snapshots; the
+    10, 50 and 90 % quantiles of |v| of each (``speed_q50_rigid`` ..., block-bootstrap errors)."""
     sr = np.concatenate([v.sum_speed_rigid for v in runs])
     sn = np.concatenate([v.sum_speed_nonrigid for v in runs])
     nr = np.concatenate([v.n_rigid for v in runs])
@@ -299,9 +359,48 @@ def speed_summary(runs: Sequence[VelocityBlocks]) -> dict:
         with np.errstate(invalid="ignore", divide="ignore"):
             boot = (sr[k].sum(1) / nr[k].sum(1)) / (sn[k].sum(1) / nn[k].sum(1))
         ratio_e = float(np.nanstd(boot, ddof=1))
-    return {"speed_rigid": vr, "speed_rigid_err": vr_e, "speed_nonrigid": vn, "speed_nonrigid_err": vn_e,
-            "speed_ratio": ratio, "speed_ratio_err": ratio_e, "rigid_fraction": float(nr.sum() / (nr.sum() + nn.sum())),
-            "n_blocks": int(nb)}
+    out = {"speed_rigid": vr, "speed_rigid_err": vr_e, "speed_nonrigid": vn, "speed_nonrigid_err": vn_e,
+           "speed_ratio": ratio, "speed_ratio_err": ratio_e, "rigid_fraction": float(nr.sum() / (nr.sum() + nn.sum())),
+           "n_blocks": int(nb)}
+    hr = np.concatenate([v.speed_rigid for v in runs])
+    hn = np.concatenate([v.speed_nonrigid for v in runs])
+    edges = runs[0].speed_edges
+    for q in SPEED_QUANTILES:
+        for name, h in (("rigid", hr), ("nonrigid", hn)):
+            m, e = (histogram_quantile(edges, h, q) if h.sum() > 0 else (float("nan"), float("nan")))
+            out[f"speed_q{round(100 * q)}_{name}"], out[f"speed_q{round(100 * q)}_{name}_err"] = m, e
+    return out
+
+
+SPEED_QUANTILES = (0.1, 0.5, 0.9)
+
+
+def _quantile_of_counts(edges: np.ndarray, counts: np.ndarray, q: float) -> float:
+    """The q-quantile of a histogram over log-spaced bins, interpolated in log |v| within its bin."""
+    c = np.cumsum(counts)
+    if c[-1] <= 0:
+        return float("nan")
+    t = q * c[-1]
+    k = int(np.searchsorted(c, t))
+    below = c[k - 1] if k > 0 else 0.0
+    frac = (t - below) / counts[k] if counts[k] > 0 else 0.0
+    lo, hi = math.log(edges[k]), math.log(edges[k + 1])
+    return float(math.exp(lo + frac * (hi - lo)))
+
+
+def histogram_quantile(edges, blocks, q: float, *, n_boot: int = 400, seed: int = 0) -> tuple[float, float]:
+    """The q-quantile of the pooled per-block histograms ``blocks`` (B, S) and its block-bootstrap error
+    (blocks resampled with replacement). Counts outside the bins are not in the histograms: a quantile in
+    the open tail would be biased, so the bins span 1e-3-30 γ̇a, beyond every measured speed."""
+    blocks = np.asarray(blocks, float)
+    edges = np.asarray(edges, float)
+    m = _quantile_of_counts(edges, blocks.sum(0), q)
+    nb = blocks.shape[0]
+    if nb < 2:
+        return m, float("nan")
+    rng = np.random.default_rng(seed)
+    boot = [_quantile_of_counts(edges, blocks[rng.integers(0, nb, nb)].sum(0), q) for _ in range(n_boot)]
+    return m, float(np.nanstd(boot, ddof=1))
 
 
 # --- the report: every velocity file of a campaign's results, pooled by scene, without simulating -------------

@@ -7,7 +7,8 @@ Reads ``points.csv`` and ``velocity/<member>.csv`` (``analysis.velocity``), pool
 writes ``cvy.csv`` (``sizes, phi, sigma, n, r, c_vy, c_vy_err``: seeds pooled, errors from the block scatter),
 ``summary.json`` (per scene: seeds, blocks, the block lag-1 correlation, the first zero crossing, the
 anticorrelation minimum (flagged when it sits at the box edge) and the far-field mean, with block-bootstrap errors, the rigid / non-rigid speeds; per φ: poly against twin,
-short and long range), ``table.md`` and ``cvy.png``. Without an argument it also rewrites RESULTS.md's
+short and long range), ``table.md``, ``cvy.png`` and ``maps.png`` (Fig. 6: the rigid particles of one
+snapshot per scene coloured by speed, ``velocity_maps/<member>.csv``, beside the pooled speed distributions). Without an argument it also rewrites RESULTS.md's
 block ``velocity-table`` (both tables).
 """
 
@@ -16,6 +17,8 @@ from __future__ import annotations
 import csv
 import json
 import sys
+
+import numpy as np
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,6 +30,67 @@ from analysis.campaign import update_results_md  # noqa: E402
 
 def _fmt(x, e, d=3):
     return f"{x:.{d}f} ± {e:.{d}f}"
+
+
+def _maps(folder: Path, groups: dict, plt) -> None:
+    """maps.png: per φ with rigid particles, poly and twin (the lowest seed's map: its last steady snapshot),
+    rigid particles coloured by |v| / γ̇a on one scale, the others grey; and the pooled speed distributions."""
+    from matplotlib.collections import EllipseCollection
+
+    maps = {}
+    for p in sorted((folder / "velocity_maps").glob("*.csv")) if (folder / "velocity_maps").is_dir() else []:
+        maps[p.stem] = vel.read_map_csv(p)
+    phis = sorted({k[1] for k, runs in groups.items() if vel.speed_summary(runs)["rigid_fraction"] >= 0.01})
+    for phi in phis:
+        keys = sorted((k for k in groups if k[1] == phi), key=lambda k: k[0].startswith("bidisperse-"))
+        chosen = []
+        for k in keys:
+            sizes, _, sigma, n = k
+            cand = sorted(m for m in maps if m.startswith(f"{sizes}_sigma{sigma:g}_") and f"_n{n}_phi{phi:.4f}_" in m)
+            if cand:
+                chosen.append((k, cand[0], maps[cand[0]]))
+        if not chosen:
+            continue
+        vmax = float(np.quantile(np.concatenate([np.hypot(*m.velocities[m.rigid].T) for _, _, m in chosen]), 0.99))
+        fig, axes = plt.subplots(1, len(chosen) + 1, figsize=(4.6 * (len(chosen) + 1), 4.4))
+        for ax, (k, member, m) in zip(axes, chosen):
+            speed = np.hypot(m.velocities[:, 0], m.velocities[:, 1])
+            lx, ly = m.box[0], m.box[1]
+            xy = np.column_stack([np.mod(m.positions[:, 0], lx), np.mod(m.positions[:, 1], ly)])
+            d = 2 * m.radii
+            ax.add_collection(EllipseCollection(d[~m.rigid], d[~m.rigid], 0, units="xy", offsets=xy[~m.rigid],
+                                                transOffset=ax.transData, facecolors="0.85", edgecolors="none"))
+            ec = EllipseCollection(d[m.rigid], d[m.rigid], 0, units="xy", offsets=xy[m.rigid],
+                                   transOffset=ax.transData, cmap="viridis", edgecolors="none")
+            ec.set_array(speed[m.rigid])
+            ec.set_clim(0, vmax)
+            ax.add_collection(ec)
+            ax.set(xlim=(0, lx), ylim=(0, ly), aspect="equal", xticks=[], yticks=[])
+            lab = "twin" if k[0].startswith("bidisperse-") else f"poly ({k[0]})"
+            ax.set_title(f"{lab}, φ = {phi:g}: strain {m.strain:.2f}\nrigid {m.rigid.mean():.2f} (colour |v|/γ̇a)",
+                         fontsize=8)
+        fig.colorbar(ec, ax=list(axes[:-1]), shrink=0.7, label="|v| / γ̇a (rigid particles)")
+        ax = axes[-1]
+        for j, (k, _, _) in enumerate(chosen):
+            runs = groups[k]
+            edges = runs[0].speed_edges
+            width = np.diff(np.log(edges))
+            lab = "twin" if k[0].startswith("bidisperse-") else "poly"
+            for q, ls in (("speed_rigid", "-"), ("speed_nonrigid", "--")):
+                h = np.concatenate([getattr(v, q) for v in runs])  # (B, S) counts
+                tot = h.sum(1, keepdims=True)
+                dens = h / np.maximum(tot, 1) / width  # per block: density in ln |v|
+                mean = h.sum(0) / max(h.sum(), 1) / width
+                err = dens.std(0, ddof=1) / np.sqrt(h.shape[0])
+                c = np.sqrt(edges[1:] * edges[:-1])
+                ax.errorbar(c, mean, yerr=err, ls=ls, color=f"C{j}", lw=1, capsize=1,
+                            label=f"{lab}, {'rigid' if q == 'speed_rigid' else 'non-rigid'}")
+        ax.set(xscale="log", xlabel="|v| / γ̇a", ylabel="density in ln |v|", xlim=(0.05, 30),
+               title=f"pooled over seeds and steady snapshots", )
+        ax.legend(fontsize=7)
+        fig.savefig(folder / ("maps.png" if len(phis) == 1 else f"maps_phi{phi:.4f}.png"), dpi=120,
+                    bbox_inches="tight")
+        plt.close(fig)
 
 
 def main(argv=None):
@@ -87,6 +151,13 @@ def main(argv=None):
                      f"(r {sh['r_range'][0]:.2f}-{sh['r_range'][1]:.2f}, {sh['n_bins']} bins) | "
                      f"{lo['mean_z2']:.2f}, {lo['frac_abs_z_gt_2']:.2f} (r {lo['r_range'][0]:.2f}-"
                      f"{lo['r_range'][1]:.2f}, {lo['n_bins']} bins) |")
+    quant = [(name, sc) for name, sc in summary["scenes"].items() if sc["rigid_fraction"] >= 0.01]
+    if quant:
+        lines += ["", "| scene | |v| / γ̇a quantiles 10 / 50 / 90 %: rigid | non-rigid |", "|---|---|---|"]
+        for name, sc in quant:
+            cell = {k: " / ".join(f"{sc[f'speed_q{q}_{k}']:.2f} ± {sc[f'speed_q{q}_{k}_err']:.2f}" for q in (10, 50, 90))
+                    for k in ("rigid", "nonrigid")}
+            lines.append(f"| {name.replace('|', ', ')} | {cell['rigid']} | {cell['nonrigid']} |")
     table = "\n".join(lines) + "\n\n(end of table)\n"
     (folder / "table.md").write_text(table)
 
@@ -110,6 +181,7 @@ def main(argv=None):
             ax.legend(fontsize=8)
         fig.tight_layout()
         fig.savefig(folder / "cvy.png", dpi=120)
+    _maps(folder, groups, plt)
     print(table)
     if args.folder is None:
         names = update_results_md(ROOT / "RESULTS.md", folder / "table.md",

@@ -91,6 +91,8 @@ def test_velocity_csv_round_trip_and_the_campaign_hook(run_file, tmp_path):
     got = vel.read_velocity_csv(st["results"] / "velocity" / f"{name}.csv")
     assert got.c_vy.shape == (vel.VELOCITY_BLOCKS, vel.N_BINS) and got.n_snapshots.sum() == len(
         list(iter_snapshots(run_file, 0.05)))
+    assert vel.read_map_csv(st["results"] / "velocity_maps" / f"{name}.csv").strain == pytest.approx(
+        list(iter_snapshots(run_file, 0.05))[-1].strain, rel=1e-9)
 
 
 def _synthetic_blocks(rng, truth, n_blocks, noise):
@@ -173,6 +175,11 @@ def test_velocity_report_from_committed_style_files(tmp_path):
             vel.write_velocity_csv(tmp_path / "velocity" / f"{member}.csv", _synthetic_blocks(rng, truth, 10, 0.02))
             rows.append(dict(sizes=sizes, sigma=100, kn=2000, n=1000, phi=0.74, seed=seed, radius_scale=0.6608,
                              outcome="done", series=f"series/{member}.csv"))
+    (tmp_path / "velocity_maps").mkdir()
+    pos = rng.uniform(0, 30, (50, 2))
+    vel.write_map_csv(tmp_path / "velocity_maps" / "normal-0.2_sigma100_kn2000_n1000_phi0.7400_seed0_rs0.6608.csv",
+                      vel.VelocityMap(3.9, 0.1, (30.0, 30.0, 3.9), pos, np.full(50, 0.8),
+                                      rng.standard_normal((50, 2)), rng.uniform(size=50) < 0.5))
     with open(tmp_path / "points.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -190,3 +197,39 @@ def test_velocity_report_from_committed_style_files(tmp_path):
     cmp = s["poly_vs_twin"]["normal-0.2|phi=0.7400|sigma=100|n=1000"]
     assert cmp["short"]["mean_z2"] > 10 and cmp["long"]["mean_z2"] < 2.5
     assert (tmp_path / "cvy.png").exists() and "| poly vs twin |" in (tmp_path / "table.md").read_text()
+    assert (tmp_path / "maps.png").exists() and "quantiles 10 / 50 / 90 %" in (tmp_path / "table.md").read_text()
+
+
+def test_histogram_quantiles_and_their_errors_cover_the_truth():
+    """Log-normal speeds (median 2, 90 % quantile 2·e^{1.2816·0.6}) binned per block like the campaign's:
+    the quantiles within a bin's width of the truth, and the bootstrap error covers in ≈ 95 % of trials."""
+    q50, q90 = 2.0, 2.0 * math.exp(1.2815516 * 0.6)
+    hits, n_trials = 0, 60
+    for t in range(n_trials):
+        rng = np.random.default_rng(100 + t)
+        blocks = np.array([np.histogram(np.exp(math.log(2.0) + 0.6 * rng.standard_normal(400)), vel.SPEED_EDGES)[0]
+                           for _ in range(12)])
+        m50, e50 = vel.histogram_quantile(vel.SPEED_EDGES, blocks, 0.5, n_boot=200, seed=t)
+        m90, e90 = vel.histogram_quantile(vel.SPEED_EDGES, blocks, 0.9, n_boot=200, seed=t)
+        assert 0 < e50 < 0.1 and 0 < e90 < 0.4
+        hits += abs(m50 - q50) < 2 * e50
+        assert abs(m90 - q90) < 5 * e90
+    assert hits >= 0.85 * n_trials  # interpolation within a log bin (width 0.23 in ln) biases a little
+
+
+def test_velocity_map_round_trip(run_file, tmp_path):
+    m = vel.velocity_map(run_file, 0.05)
+    last = list(iter_snapshots(run_file, 0.05))[-1]
+    assert m.strain == last.strain and m.positions.shape == (60, 2)
+    rh = read_rheology(run_file)
+    np.testing.assert_allclose(m.velocities, last.velocities[:, :2] / rh["shear_rate"][last.step - 1], rtol=1e-12)
+    rigid = analyze_snapshot(last.positions, last.radii, last.box, last.pairs, last.states).n_i > 0
+    np.testing.assert_array_equal(m.rigid, rigid)
+    vel.write_map_csv(tmp_path / "m.csv", m)
+    back = vel.read_map_csv(tmp_path / "m.csv")
+    assert back.strain == pytest.approx(m.strain, rel=1e-9) and back.box == pytest.approx(m.box, rel=1e-9)
+    np.testing.assert_allclose(back.positions, m.positions, rtol=1e-7)
+    np.testing.assert_allclose(back.velocities, m.velocities, rtol=1e-5, atol=1e-9)
+    np.testing.assert_array_equal(back.rigid, m.rigid)
+    with pytest.raises(ValueError, match="no snapshot after"):
+        vel.velocity_map(run_file, 99.0)
