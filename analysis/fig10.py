@@ -1,0 +1,207 @@
+"""The paper's Fig. 10 (Sec. IV C): φ_c and the shear-jamming fraction φ_J^μ against the polydispersity index
+α, one line per condition (σ, k_n), and the paper's four claims tested in numbers.
+
+Input: a rigidity campaign's ``fits.json`` (:func:`analysis.campaign.fit_curves`: per curve φ_c from the χ
+maximum, the Maron-Pierce fit of η_r) and ``points.csv``. A curve counts when it is a poly curve (not a
+bidisperse twin) at N = 1000 in the campaign's length reading (a = the rms radius; curves at
+``radius_scale`` 1 or another step setting are other scenes). α = s.d. / mean of the preset's Table II row
+(:func:`jaxsusp.sizes.preset_spec`).
+
+The claims (Sec. IV C, quoted in :data:`CLAIMS`): (a) φ_c and φ_J^μ non-monotonic in α with a minimum; (b) at
+k_n = 2000, φ_c(σ = 100) < φ_c(σ = 25) at every α while φ_J^μ is the other way round; (c) at σ = 25, k_n = 500
+both are higher than at σ = 100 (k_n = 2000) at every α except the smallest; (d) φ_J^μ − φ_c varies little
+with α at large stress. Each verdict is ``"supported"`` (at ≥ 3 α), ``"consistent at k α"`` (fewer),
+``"contradicted"`` (one significant counterexample suffices), ``"not resolved"`` (the data exist but the
+differences are within 2 combined errors) or ``"not testable yet"`` (curves missing), with the numbers it
+rests on. The errors of φ_c and φ_J^μ are combined in quadrature (their covariance, through
+shared runs, is neglected: the two come from different observables of the same points).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from jaxsusp.sizes import preset_spec
+
+__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "curve_rows", "completeness", "claims", "load"]
+
+CONDITIONS = ((25.0, 2000.0), (100.0, 2000.0), (25.0, 500.0))  # (σ, k_n) of the paper's Fig. 10
+SIGNIFICANT = 2.0  # a difference counts when it exceeds this many combined standard errors
+MIN_ALPHA = 3  # an "at every α" claim is supported only when tested at this many α (refuted by one)
+
+CLAIMS = {
+    "a": "“for a given value of stress (σ) and spring constant (k_n) the critical packing fraction φ_c varies "
+         "non-monotonically with polydispersity index α and goes through a minima. The same trend is observed for "
+         "the shear jamming fraction φ_J^μ” (Sec. IV C, Fig. 10)",
+    "b": "“while for the same value of k_n (= 2000) φ_c is smaller for the larger stress (σ = 100) at all "
+         "polydispersity indices …, φ_J^μ shows a opposite behavior where it is higher for σ = 100 as compared to "
+         "σ = 25” (Sec. IV C)",
+    "c": "“by proportionally lowering the value of k_n to 500 for σ = 25, both φ_J^μ and φ_c are found to be higher "
+         "for σ = 25 as compared to σ = 100 at all values of α (except for very small α)” (Sec. IV C)",
+    "d": "“the similar variation of φ_J^μ and φ_c with α at large stresses suggests that the critical rigidity "
+         "transition … is simply a pre-cursor to the shear jamming transition” (Sec. IV C)",
+}
+
+
+def _parse_key(key: str) -> dict | None:
+    parts = key.split("|")
+    if len(parts) != 5 or parts[0].startswith("bidisperse-"):
+        return None  # a twin, a step-setting variant, or a check entry
+    try:
+        fields = dict(p.split("=") for p in parts[1:])
+        return dict(sizes=parts[0], sigma=float(fields["sigma"]), kn=float(fields["kn"]), n=int(fields["n"]),
+                    rs=float(fields["rs"]))
+    except (ValueError, KeyError):
+        return None
+
+
+def _rms_scale(sizes: str) -> float:
+    spec = preset_spec(sizes)
+    return 1.0 / math.sqrt(spec.mean**2 + spec.sd**2)  # 1 / sqrt(<a^2>) of the target moments
+
+
+def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
+    """One row per poly curve at ``n`` in the campaign's length reading: α, φ_c (or its status), φ_J^μ, b, and
+    φ_J^μ − φ_c, each with its error (nan where not fitted)."""
+    out = []
+    for key, f in fits.items():
+        k = _parse_key(key)
+        if k is None or k["n"] != n or not math.isclose(k["rs"], _rms_scale(k["sizes"]), rel_tol=0.02):
+            continue
+        pc, mp = f.get("phi_c", {}), f.get("maron_pierce", {})
+        ok_c, ok_j = pc.get("status") == "ok", mp.get("status") == "ok"
+        row = dict(key=key, sizes=k["sizes"], alpha=preset_spec(k["sizes"]).alpha, sigma=k["sigma"], kn=k["kn"],
+                   phi_c=pc["phi_c"] if ok_c else math.nan, phi_c_err=pc["phi_c_err"] if ok_c else math.nan,
+                   phi_c_status=pc.get("status", "not fitted"), phi_c_error_level=pc.get("error_level", ""),
+                   phi_j=mp["phi_J"] if ok_j else math.nan, phi_j_err=mp["phi_J_err"] if ok_j else math.nan,
+                   b=mp["b"] if ok_j else math.nan, b_err=mp["b_err"] if ok_j else math.nan,
+                   mp_chi2_red=mp.get("chi2_red", math.nan), mp_range=mp.get("phi_range"),
+                   edge_phi=pc.get("edge_phi"), jammed_next=pc.get("jammed_next"),
+                   n_seeds=f.get("n_seeds", 0), cpu_hours=f.get("cpu_hours", math.nan))
+        row["gap"] = row["phi_j"] - row["phi_c"]
+        row["gap_err"] = math.hypot(row["phi_j_err"], row["phi_c_err"])
+        out.append(row)
+    return sorted(out, key=lambda r: (r["sigma"], -r["kn"], r["alpha"]))
+
+
+def completeness(points_csv: Path, row: dict) -> dict:
+    """The issue's per-curve requirements: ≥ 5 flowing points within ±0.01 of the χ maximum (φ_c where fitted)
+    and ≥ 2 seeds at the three points nearest it; Maron-Pierce points with φ_J − φ ≥ 0.02."""
+    from .campaign import curve_key
+
+    with open(points_csv, newline="") as f:
+        pts = [r for r in csv.DictReader(f) if curve_key(r) == row["key"]]
+    flowing = [r for r in pts if r.get("outcome", "done") == "done"]
+    if not flowing:
+        return dict(n_points=len(pts), near=0, seeds_near=0, far_points=0, complete=False)
+    centre = row["phi_c"] if math.isfinite(row["phi_c"]) else float(max(flowing, key=lambda r: float(r["chi"]))["phi"])
+    phis = sorted({round(float(r["phi"]), 5) for r in flowing})
+    near = [p for p in phis if abs(p - centre) <= 0.01 + 1e-9]
+    nearest = sorted(phis, key=lambda p: abs(p - centre))[:3]
+    seeds = [len({r["seed"] for r in flowing if round(float(r["phi"]), 5) == p}) for p in nearest]
+    far = sum(1 for p in phis if math.isfinite(row["phi_j"]) and row["phi_j"] - p >= 0.02)
+    return dict(n_points=len(pts), near=len(near), seeds_near=min(seeds) if seeds else 0, far_points=far,
+                complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2)
+
+
+def _by_condition(rows, sigma, kn):
+    return {r["sizes"]: r for r in rows if r["sigma"] == sigma and r["kn"] == kn}
+
+
+def _trend(rows: list[dict], q: str) -> dict:
+    """Non-monotonic with a minimum? The lowest value's α must be interior and lie below the lowest-α and the
+    highest-α values by more than SIGNIFICANT combined errors each."""
+    pts = sorted((r for r in rows if math.isfinite(r[q])), key=lambda r: r["alpha"])
+    if len(pts) < 3:
+        return dict(verdict="not testable yet", n_alpha=len(pts),
+                    why=f"{len(pts)} α with {q} (3 needed for a minimum)")
+    k = int(np.argmin([r[q] for r in pts]))
+    z_lo = (pts[0][q] - pts[k][q]) / math.hypot(pts[0][q + "_err"], pts[k][q + "_err"]) if k > 0 else 0.0
+    z_hi = (pts[-1][q] - pts[k][q]) / math.hypot(pts[-1][q + "_err"], pts[k][q + "_err"]) if k < len(pts) - 1 else 0.0
+    interior = 0 < k < len(pts) - 1
+    if interior and z_lo > SIGNIFICANT and z_hi > SIGNIFICANT:
+        verdict = "supported"
+    elif not interior and max(z_lo, z_hi) > SIGNIFICANT:
+        verdict = "contradicted"  # monotonic within the measured range, the lowest at an end, significantly
+    else:
+        verdict = "not resolved"
+    return dict(verdict=verdict, n_alpha=len(pts), alpha_min=pts[k]["alpha"], value_min=pts[k][q],
+                z_left=z_lo, z_right=z_hi,
+                why=f"lowest {q} at α = {pts[k]['alpha']:.3f} ({'interior' if interior else 'an end'}); "
+                    f"ends above it by {z_lo:.1f} σ (left) and {z_hi:.1f} σ (right)")
+
+
+def _signs(pairs: list[tuple], want: int, skip_smallest: bool = False) -> dict:
+    """Each (α, difference, error): the claim wants sign ``want`` at every α (the smallest excepted if asked)."""
+    pairs = sorted(pairs)
+    if skip_smallest and len(pairs) > 1:
+        pairs = pairs[1:]
+    if not pairs:
+        return dict(verdict="not testable yet", differences=[], why="no α with both conditions")
+    z = [(a, d, e, d / e if e > 0 else math.nan) for a, d, e in pairs]
+    against = [t for t in z if want * t[3] < -SIGNIFICANT]
+    for_ = [t for t in z if want * t[3] > SIGNIFICANT]
+    if against:
+        verdict = "contradicted"  # one counterexample suffices against "at every α"
+    elif len(for_) < len(z):
+        verdict = "not resolved"
+    else:
+        verdict = "supported" if len(z) >= MIN_ALPHA else f"consistent at {len(z)} α ({MIN_ALPHA} needed)"
+    return dict(verdict=verdict, differences=[dict(alpha=a, diff=d, err=e, z=s) for a, d, e, s in z],
+                why="; ".join(f"α = {a:.3f}: {d:+.4f} ± {e:.4f} ({s:+.1f} σ)" for a, d, e, s in z))
+
+
+def _diffs(rows_a: dict, rows_b: dict, q: str) -> list[tuple]:
+    """(α, a − b, error) where both conditions have ``q``."""
+    out = []
+    for sizes in sorted(set(rows_a) & set(rows_b)):
+        a, b = rows_a[sizes], rows_b[sizes]
+        if math.isfinite(a[q]) and math.isfinite(b[q]):
+            out.append((a["alpha"], a[q] - b[q], math.hypot(a[q + "_err"], b[q + "_err"])))
+    return out
+
+
+def claims(rows: list[dict]) -> dict:
+    """The verdicts on the paper's claims (a)-(d), each with the numbers behind it."""
+    c25, c100, c500 = (_by_condition(rows, s, k) for s, k in CONDITIONS)
+    out = {"a": {}}
+    for (s, k), cond in zip(CONDITIONS, (c25, c100, c500)):
+        for q in ("phi_c", "phi_j"):
+            out["a"][f"{q}|sigma={s:g}|kn={k:g}"] = _trend(list(cond.values()), q)
+    out["b"] = {"phi_c": _signs(_diffs(c100, c25, "phi_c"), -1), "phi_j": _signs(_diffs(c100, c25, "phi_j"), +1)}
+    out["c"] = {q: _signs(_diffs(c500, c100, q), +1, skip_smallest=True) for q in ("phi_c", "phi_j")}
+    gaps = sorted((r["alpha"], r["gap"], r["gap_err"]) for r in c100.values() if math.isfinite(r["gap"]))
+    if len(gaps) < 2:
+        out["d"] = dict(verdict="not testable yet", why=f"{len(gaps)} α with both φ_c and φ_J^μ at σ = 100")
+    else:
+        a, g, e = (np.array(v) for v in zip(*gaps))
+        w = 1 / e**2
+        mean = float(np.sum(w * g) / np.sum(w))
+        chi2 = float(np.sum(w * (g - mean) ** 2))
+        p = float(stats.chi2.sf(chi2, len(g) - 1))
+        phic = np.array([r["phi_c"] for r in c100.values() if math.isfinite(r["gap"])])
+        spread_c = float(np.ptp(phic))
+        verdict = "contradicted" if p < 0.05 else ("supported" if len(g) >= MIN_ALPHA else
+                                                    f"consistent at {len(g)} α ({MIN_ALPHA} needed)")
+        out["d"] = dict(verdict=verdict, mean_gap=mean,
+                        mean_gap_err=float(1 / math.sqrt(np.sum(w))), chi2=chi2, dof=len(g) - 1, p_value=p,
+                        gap_range=float(np.ptp(g)), phi_c_range=spread_c,
+                        why=f"φ_J^μ − φ_c = {', '.join(f'{x:.4f} ± {y:.4f} (α {z:.3f})' for z, x, y in gaps)}; "
+                            f"constant: χ² = {chi2:.2f} on {len(g) - 1} dof, p = {p:.2f}"
+                            + ("" if len(g) >= 3 else " (two α: a test of equality, not of a trend)"))
+    return out
+
+
+def load(results: Path) -> tuple[list[dict], dict]:
+    import json
+
+    fits = json.loads((Path(results) / "fits.json").read_text())
+    rows = curve_rows(fits)
+    for r in rows:
+        r.update(completeness(Path(results) / "points.csv", r))
+    return rows, claims(rows)

@@ -1,0 +1,120 @@
+"""The paper's Fig. 10 from the committed rigidity results alone (no simulation): φ_c(α) and φ_J^μ(α) per
+condition, every curve's numbers, and the verdicts on the paper's claims (a)-(d) (:mod:`analysis.fig10`).
+
+    python scripts/fig10_report.py [results/rigidity] [--out results/fig10]
+
+Reads ``fits.json`` and ``points.csv`` (run ``python scripts/rigidity_report.py`` first when points were
+added); writes ``table.md`` (one row per curve: α, φ_c, φ_J^μ, b, φ_J^μ − φ_c, the issue's per-curve
+requirements, CPU-h; then the claims), ``claims.json`` and ``fig10.png`` (two panels, one line per
+condition). Without arguments it also rewrites RESULTS.md's block ``fig10-table``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from analysis import fig10  # noqa: E402
+from analysis.campaign import update_results_md  # noqa: E402
+
+
+def _pm(x, e, d=4):
+    return f"{x:.{d}f} ± {e:.{d}f}" if math.isfinite(x) else "–"
+
+
+def _phi_c_cell(r) -> str:
+    if math.isfinite(r["phi_c"]):
+        low = " (single-seed error: a lower bound)" if "lower bound" in r["phi_c_error_level"] else ""
+        return _pm(r["phi_c"], r["phi_c_err"]) + low
+    if r.get("jammed_next") is not None:
+        return f"not bracketed: χ largest at {r['edge_phi']:.4f}, the last flowing φ ({r['jammed_next']:.4f} jams)"
+    if r.get("edge_phi") is not None:
+        return f"not bracketed: χ largest at {r['edge_phi']:.4f}, an edge of the grid"
+    return r["phi_c_status"]
+
+
+def table(rows, cl) -> str:
+    head = ["curve (N = 1000)", "α", "σ", "k_n", "φ_c", "φ_J^μ (Maron-Pierce)", "b", "φ_J^μ − φ_c",
+            "points (within ±0.01 of the χ max)", "seeds at the 3 nearest", "MP points with φ_J − φ ≥ 0.02",
+            "complete", "CPU h"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        rng = r["mp_range"]
+        phij = _pm(r["phi_j"], r["phi_j_err"]) + (f" (φ {rng[0]:g}-{rng[1]:g}, χ²/dof {r['mp_chi2_red']:.1f})"
+                                                   if rng else "")
+        out.append(f"| {r['sizes']} | {r['alpha']:.3f} | {r['sigma']:g} | {r['kn']:g} | {_phi_c_cell(r)} | {phij} | "
+                   f"{_pm(r['b'], r['b_err'], 2)} | {_pm(r['gap'], r['gap_err'])} | {r['n_points']} ({r['near']}) | "
+                   f"{r['seeds_near']} | {r['far_points']} | {'yes' if r['complete'] else 'no'} | "
+                   f"{r['cpu_hours']:.2f} |")
+    have = {(r["sigma"], r["kn"], r["sizes"]) for r in rows}
+    missing = [f"{s} at σ = {sg:g}, k_n = {k:g}" for sg, k in fig10.CONDITIONS for s in
+               ("normal-0.108", "normal-0.2", "normal-0.28", "normal-0.4", "normal-0.48", "lognormal-0.448")
+               if (sg, k, s) not in have]
+    out += ["", f"Not run yet ({len(missing)} of 18 curves): " + ("; ".join(missing) if missing else "none") + ".",
+            "", "| claim | the paper | verdict | the numbers |", "|---|---|---|---|"]
+    for name, entry in (("a", None), ("b", None), ("c", None), ("d", None)):
+        parts = cl[name] if name != "d" else {"φ_J^μ − φ_c at σ = 100": cl["d"]}
+        for sub, v in parts.items():
+            label = sub.replace("phi_c", "φ_c").replace("phi_j", "φ_J^μ").replace("|", ", ")
+            out.append(f"| ({name}) {label} | {fig10.CLAIMS[name] if sub == next(iter(parts)) else '〃'} | "
+                       f"**{v['verdict']}** | {v['why']} |")
+    return "\n".join(out) + "\n"
+
+
+def figure(rows, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, q, lab in ((axes[0], "phi_c", "φ_c (χ maximum)"), (axes[1], "phi_j", "φ_J^μ (Maron-Pierce)")):
+        for k, (sigma, kn) in enumerate(fig10.CONDITIONS):
+            pts = [r for r in rows if r["sigma"] == sigma and r["kn"] == kn and math.isfinite(r[q])]
+            if pts:
+                ax.errorbar([r["alpha"] for r in pts], [r[q] for r in pts], yerr=[r[q + "_err"] for r in pts],
+                            marker="os^"[k], color=f"C{k}", capsize=3, label=f"σ = {sigma:g}, k_n = {kn:g}")
+            if q == "phi_c":  # not bracketed: the last flowing φ as an open marker (a lower bound on nothing; shown)
+                cut = [r for r in rows if r["sigma"] == sigma and r["kn"] == kn and not math.isfinite(r[q])
+                       and r.get("edge_phi") is not None]
+                for r in cut:
+                    ax.plot(r["alpha"], r["edge_phi"], marker="os^"[k], mfc="none", color=f"C{k}", ls="none",
+                            label=f"σ = {sigma:g}, k_n = {kn:g}: χ max at the last flowing φ (not bracketed)")
+        ax.set(xlabel="polydispersity index α = s.d. / ⟨a⟩", ylabel=lab, xlim=(0.03, 0.42))
+        ax.legend(fontsize=7)
+    fig.suptitle("Fig. 10 (paper Sec. IV C), N = 1000: our measurement", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def main(argv=None):
+    from jaxsusp.config import script_parser
+
+    ap = script_parser(__doc__, [])
+    ap.add_argument("results", nargs="?", default=None, help="rigidity results folder (default results/rigidity)")
+    ap.add_argument("--out", default=None, help="output folder (default results/fig10)")
+    args = ap.parse_args(argv)
+    results = Path(args.results) if args.results else ROOT / "results" / "rigidity"
+    out = Path(args.out) if args.out else ROOT / "results" / "fig10"
+    out.mkdir(parents=True, exist_ok=True)
+    rows, cl = fig10.load(results)
+    text = table(rows, cl)
+    (out / "table.md").write_text(text + "\n(end of table)\n")
+    (out / "claims.json").write_text(json.dumps({"curves": rows, "claims": cl}, indent=1, default=float) + "\n")
+    figure(rows, out / "fig10.png")
+    print(text)
+    if args.results is None and args.out is None:
+        names = update_results_md(ROOT / "RESULTS.md", out / "table.md", {"fig10-table": ("| curve (N = 1000) |",
+                                                                                           "(end of table)")})
+        print(f"RESULTS.md blocks rewritten: {names}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

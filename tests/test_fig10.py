@@ -1,0 +1,112 @@
+"""analysis.fig10: the Fig. 10 verdicts on synthetic fits whose truth is known (a minimum or a monotonic trend,
+differences of a known sign), and the report from committed-style files."""
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from analysis import fig10
+from analysis.fig10 import _rms_scale
+
+ROWS = ("normal-0.108", "normal-0.2", "normal-0.28", "lognormal-0.448")
+
+
+def _fits(values: dict) -> dict:
+    """values: (sizes, σ, k_n) → (φ_c or None, φ_J); errors 0.001 each."""
+    out = {}
+    for (sizes, sigma, kn), (pc, pj) in values.items():
+        key = f"{sizes}|sigma={sigma:g}|kn={kn:g}|n=1000|rs={_rms_scale(sizes):.4f}"
+        out[key] = {
+            "phi_c": ({"status": "ok", "phi_c": pc, "phi_c_err": 0.001, "error_level": "seeds"} if pc is not None
+                      else {"status": "peak not bracketed", "edge_phi": 0.80, "jammed_next": 0.8025}),
+            "maron_pierce": {"status": "ok", "phi_J": pj, "phi_J_err": 0.001, "b": 2.0, "b_err": 0.02,
+                             "chi2_red": 1.0, "phi_range": [0.76, 0.80]},
+            "n_seeds": 2, "cpu_hours": 1.0,
+        }
+    # entries that must not count: a twin, another step setting, another N, the radius_scale-1 reading, a check
+    out["bidisperse-normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"] = out[f"normal-0.2|sigma=100|kn=2000|n=1000|rs={_rms_scale('normal-0.2'):.4f}"]
+    out["normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608|disp=0.001|cg=0.001"] = out["bidisperse-normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"]
+    out["normal-0.2|sigma=100|kn=2000|n=2000|rs=0.6608"] = out["bidisperse-normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"]
+    out["normal-0.2|sigma=100|kn=2000|n=1000|rs=1.0000"] = out["bidisperse-normal-0.2|sigma=100|kn=2000|n=1000|rs=0.6608"]
+    out["replicate_check"] = {"chi": {}}
+    return out
+
+
+def _paper_like():
+    """σ = 100 a minimum at α = 0.133 in both; σ = 25 φ_c higher and φ_J lower; k_n = 500 both higher except
+    at the smallest α; the gap φ_J − φ_c constant at σ = 100."""
+    v = {}
+    for sizes, base in zip(ROWS, (0.806, 0.800, 0.803, 0.810)):
+        v[(sizes, 100.0, 2000.0)] = (base, base + 0.025)
+        v[(sizes, 25.0, 2000.0)] = (base + 0.006, base + 0.015)
+        v[(sizes, 25.0, 500.0)] = ((base + 0.010, base + 0.035) if sizes == "normal-0.108" else
+                                   (base + 0.008, base + 0.033))
+    return v
+
+
+def test_the_paper_like_truth_is_supported_claim_by_claim():
+    rows = fig10.curve_rows(_fits(_paper_like()))
+    assert len(rows) == 12 and {r["sizes"] for r in rows} == set(ROWS)  # nothing but the 12 poly curves
+    assert rows[0]["alpha"] == pytest.approx(0.108 / 1.5)
+    cl = fig10.claims(rows)
+    for k, v in cl["a"].items():
+        assert v["verdict"] == "supported", (k, v)
+        assert v["alpha_min"] == pytest.approx(0.2 / 1.5)
+    assert cl["b"]["phi_c"]["verdict"] == "supported" and cl["b"]["phi_j"]["verdict"] == "supported"
+    assert cl["c"]["phi_c"]["verdict"] == "supported" and cl["c"]["phi_j"]["verdict"] == "supported"
+    assert len(cl["c"]["phi_c"]["differences"]) == 3  # the smallest α left out, as the paper says
+    assert cl["d"]["verdict"] == "supported" and cl["d"]["mean_gap"] == pytest.approx(0.025)
+
+
+def test_a_monotonic_trend_and_one_counterexample_contradict():
+    v = _paper_like()
+    for sizes, base in zip(ROWS, (0.800, 0.802, 0.805, 0.810)):  # σ = 100: φ_c rising with α, no minimum
+        v[(sizes, 100.0, 2000.0)] = (base, base + 0.025 + (0.01 if sizes == "lognormal-0.448" else 0.0))
+    v[("normal-0.28", 25.0, 2000.0)] = (0.795, 0.83)  # one α where σ = 25's φ_c is the lower, by 5 σ
+    cl = fig10.claims(fig10.curve_rows(_fits(v)))
+    assert cl["a"]["phi_c|sigma=100|kn=2000"]["verdict"] == "contradicted"
+    assert cl["b"]["phi_c"]["verdict"] == "contradicted"
+    assert cl["d"]["verdict"] == "contradicted" and cl["d"]["p_value"] < 1e-6
+
+
+def test_small_differences_are_not_resolved_and_missing_curves_not_testable():
+    v = {k: val for k, val in _paper_like().items() if k[1] == 100.0}
+    for sizes, pc in zip(ROWS, (0.806, 0.8055, 0.8058, 0.8065)):  # a minimum by 0.4-0.7 σ only
+        v[(sizes, 100.0, 2000.0)] = (pc, pc + 0.025)
+    v[("lognormal-0.448", 25.0, 2000.0)] = (None, 0.82)  # φ_c not bracketed
+    cl = fig10.claims(fig10.curve_rows(_fits(v)))
+    assert cl["a"]["phi_c|sigma=100|kn=2000"]["verdict"] == "not resolved"
+    assert cl["a"]["phi_c|sigma=25|kn=2000"]["verdict"] == "not testable yet"
+    assert cl["b"]["phi_c"]["verdict"] == "not testable yet"  # the one σ = 25 curve is not bracketed
+    assert cl["b"]["phi_j"]["verdict"] == "consistent at 1 α (3 needed)"
+    assert cl["c"]["phi_j"]["verdict"] == "not testable yet"
+
+
+def test_report_from_committed_style_files(tmp_path):
+    fits = _fits(_paper_like())
+    (tmp_path / "fits.json").write_text(json.dumps(fits))
+    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "disp_max", "cg_rtol"]
+    with open(tmp_path / "points.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for phi in (0.795, 0.80, 0.8025, 0.805, 0.8075, 0.81):
+            for seed in ((0, 1) if abs(phi - 0.8) < 0.004 else (0,)):
+                w.writerow(dict(sizes="normal-0.2", sigma=100, kn=2000, n=1000, phi=phi, seed=seed,
+                                radius_scale=f"{_rms_scale('normal-0.2'):.6f}", outcome="done",
+                                chi=100 - 1e4 * (phi - 0.8) ** 2, disp_max="", cg_rtol=""))
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "fig10_report.py"), str(tmp_path), "--out",
+                          str(tmp_path / "fig10")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    text = (tmp_path / "fig10" / "table.md").read_text()
+    assert "**supported**" in text and "Not run yet (6 of 18 curves)" in text
+    got = json.loads((tmp_path / "fig10" / "claims.json").read_text())
+    row = next(r for r in got["curves"] if r["sizes"] == "normal-0.2" and r["sigma"] == 100)
+    assert row["near"] == 6 and row["seeds_near"] == 1 and row["complete"] is False  # 0.795, among the three nearest, has one seed
+    assert math.isclose(row["gap"], 0.025, abs_tol=1e-9)
+    assert (tmp_path / "fig10" / "fig10.png").exists()
