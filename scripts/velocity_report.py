@@ -86,7 +86,7 @@ def _maps(folder: Path, groups: dict, plt) -> None:
                 ax.errorbar(c, mean, yerr=err, ls=ls, color=f"C{j}", lw=1, capsize=1,
                             label=f"{lab}, {'rigid' if q == 'speed_rigid' else 'non-rigid'}")
         ax.set(xscale="log", xlabel="|v| / γ̇a", ylabel="density in ln |v|", xlim=(0.05, 30),
-               title=f"pooled over seeds and steady snapshots", )
+               title="pooled over seeds and steady snapshots")
         ax.legend(fontsize=7)
         fig.savefig(folder / ("maps.png" if len(phis) == 1 else f"maps_phi{phi:.4f}.png"), dpi=120,
                     bbox_inches="tight")
