@@ -67,6 +67,41 @@ def table(checks) -> str:
     return "\n".join(out) + "\n"
 
 
+def _estimates(d):
+    """(window, label, derivative, error, CPU s of the windows) of every estimate of a check: whole windows and,
+    where kept, their last half."""
+    for w in d["sensitivity"]:
+        yield w["window"], "whole", w["derivative"], w["err"], w["cpu_s"]
+        if "late" in w:
+            yield w["window"], "last half", w["late"]["0.5"][0], w["late"]["0.5"][1], w["cpu_s"]
+
+
+def best_table(checks) -> str:
+    """Per check: the estimate of least estimated total error against the finite difference (our rule:
+    rmse = √(err² + max(0, (d − FD)² − err_FD²)), the bias taken as the excess of the difference over the FD's
+    error), the tangent's growth rate at the longest window (the nearest we have to the Lyapunov exponent),
+    and the cost of the FD at that estimate's total error over the estimate's cost: CPU_FD · (err_FD / rmse)² /
+    CPU_windows (the FD's runs on the host engine, the windows on the JAX engine: each on its fast path)."""
+    head = ["scene", "θ", "finite difference", "least-error estimate (window, reading)", "z", "est. rmse",
+            "growth / strain at the longest window", "FD cost / derivative cost at equal (total) error"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for d in checks:
+        fd = d["finite_difference"]
+        fd_cpu = sum(p.get("cpu_s", float("nan")) for p in fd.get("points", []))
+        digits = 1 if abs(fd["slope"]) > 10 else 3
+        best = min(_estimates(d), key=lambda t: math.hypot(t[3], math.sqrt(max(0.0, (t[2] - fd["slope"]) ** 2
+                                                                                      - fd["err"] ** 2))))
+        w, lab, v, e, cpu = best
+        rmse = math.hypot(e, math.sqrt(max(0.0, (v - fd["slope"]) ** 2 - fd["err"] ** 2)))
+        longest = max(d["sensitivity"], key=lambda x: x["window"])
+        ratio = fd_cpu * (fd["err"] / rmse) ** 2 / cpu if fd_cpu >= 10 and rmse > 0 else float("nan")
+        out.append(f"| {_scene(d)} | {LABEL.get(d['param'], d['param'])} | {fd['slope']:.{digits}f} ± "
+                   f"{fd['err']:.{digits}f} | {v:.{digits}f} ± {e:.{digits}f} ({w:g}, {lab}) | "
+                   f"{_z(v, e, fd):+.1f} | {rmse:.{digits}f} | {longest['lyapunov']:.3g} ± {longest['lyapunov_err']:.2g} "
+                   f"({longest['window']:g}) | " + (f"{ratio:.2g}" if math.isfinite(ratio) else "(runs reused)") + " |")
+    return "\n".join(out) + "\n"
+
+
 def _centre_eta(d) -> float:
     pts = d["finite_difference"].get("points", [])
     centre = [p["eta_r"] for p in pts if math.isclose(p["theta"], d["theta"], rel_tol=1e-9)]
@@ -119,7 +154,7 @@ def main(argv=None):
                                                        "also updates RESULTS.md's marked block)"})]).parse_args(argv)
     folder = Path(args.folder) if args.folder else ROOT / "results" / "derivatives"
     checks = load(folder)
-    text = table(checks)
+    text = table(checks) + "\n" + best_table(checks)
     (folder / "table.md").write_text(text + "\n(end of table)\n")
     figure(checks, folder / "bias_variance.png")
     print(text)
