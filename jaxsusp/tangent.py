@@ -218,6 +218,7 @@ class WindowDerivatives:
     compile_s: float
     run_s: float
     discard: float = 0.0
+    max_overlap: np.ndarray | None = None  # (W,) the largest overlap / smaller radius in each window
     records: dict | None = None
     tangent_records: dict | None = None
 
@@ -280,19 +281,30 @@ def _first_step(discard, n_steps: int) -> int:
     return min(int(math.floor(discard * n_steps)), n_steps - 1)
 
 
-def _check_errors(errors, overlap_max):
-    bad = int(np.bitwise_or.reduce(np.asarray(errors).ravel()))
-    if bad:
-        err = ErrorCode(bad)
-        raise RuntimeError(f"a derivative window failed: {err!r} (CG not converged, non-finite state, pair-list "
-                           f"overflow or an overlap above overlap_max = {overlap_max:g}); the derivative of a failed "
-                           f"window is not returned")
+OVERLAP_ABORT = 0.5  # the runner's default overlap_abort: overlap / smaller radius at which a step fails
 
 
-def _run_windows(step, states, k, params, theta0, n_steps, chunk):
+def _check_errors(errors, max_overlaps, overlap_abort):
+    """A window fails as a run's chunk does (:func:`jaxsusp.runner.run`): CG non-convergence, a non-finite
+    state, a pair-list overflow, or an overlap above ``overlap_abort`` of the smaller radius. The step's own
+    OVERLAP_TOO_LARGE flag (set at the DynamicsParams' overlap_max, the runner's *warning* level 0.1) is not
+    a failure, as in the runner."""
+    bad = int(np.bitwise_or.reduce(np.asarray(errors).ravel())) & ~int(ErrorCode.OVERLAP_TOO_LARGE)
+    ov = np.asarray(max_overlaps, float)
+    peak = float(np.nanmax(ov)) if ov.size and np.any(np.isfinite(ov)) else float("nan")
+    if bad or peak > overlap_abort:
+        what = [repr(ErrorCode(bad))] if bad else []
+        if peak > overlap_abort:
+            what.append(f"an overlap of {peak:.3g} of the smaller radius > overlap_abort {overlap_abort:g}")
+        raise RuntimeError(f"a derivative window failed: {', '.join(what)} (CG not converged, non-finite state, "
+                           f"pair-list overflow or an overlap blow-up); the derivative of a failed window is not "
+                           f"returned")
+
+
+def _run_windows(step, states, k, params, theta0, n_steps, chunk, overlap_abort=OVERLAP_ABORT):
     """Drive the compiled tangent step over ``n_steps`` for one batch of windows; per-step host records."""
     t = jax.tree.map(lambda v: jnp.zeros(v.shape + (k,), v.dtype), _diff(states))
-    recs, t_recs, growth, strain, n_sl = [], [], [], [], []
+    recs, t_recs, growth, strain, n_sl, ovl = [], [], [], [], [], []
     done = 0
     while done < n_steps:
         m = min(chunk, n_steps - done)
@@ -300,17 +312,19 @@ def _run_windows(step, states, k, params, theta0, n_steps, chunk):
         for _ in range(m):
             states, t, rec, t_rec = step(states, t, params, theta0)
             norm = jnp.sqrt(jnp.sum(t["positions"] ** 2, axis=(1, 2)))  # (W, K)
-            chunk_recs.append((_record(rec), t_rec, jnp.log(norm), states.box.strain, rec.n_sliding, rec.errors))
+            chunk_recs.append((_record(rec), t_rec, jnp.log(norm), states.box.strain, rec.n_sliding, rec.errors,
+                               rec.max_overlap))
         host = jax.device_get(chunk_recs)
-        _check_errors([c[5] for c in host], float(params.overlap_max))
-        for r, tr, g, s, ns, _ in host:
+        _check_errors([c[5] for c in host], [c[6] for c in host], overlap_abort)
+        for r, tr, g, s, ns, _, ov in host:
             recs.append(r)
             t_recs.append(tr)
             growth.append(g)
             strain.append(s)
             n_sl.append(ns)
+            ovl.append(ov)
         done += m
-    return recs, t_recs, growth, strain, n_sl
+    return recs, t_recs, growth, strain, n_sl, ovl
 
 
 def default_strategy() -> str:
@@ -321,7 +335,7 @@ def default_strategy() -> str:
 
 def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: SimState, wrt, n_steps: int, *,
                        observable: str = "eta_r", chunk: int = 50, strategy: str = "auto",
-                       discard: float = 0.0) -> WindowDerivatives:
+                       discard: float = 0.0, overlap_abort: float = OVERLAP_ABORT) -> WindowDerivatives:
     """Derivatives of ``observable`` over ``n_steps``-step windows started from ``states`` (a batch: leading
     axis W) with respect to the parameters ``wrt`` (names of :data:`PARAMETERS`), in the Scene's units.
 
@@ -330,7 +344,9 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
     of the same window (tests/test_tangent.py). ``strategy``: ``"vmap"`` (the windows as one batched
     program), ``"sequential"`` (one compiled single-window program, the windows one after the other) or
     ``"auto"`` (:func:`default_strategy`). ``discard``: the fraction of each window's steps left out of the
-    mean (the tangent still integrated from the start; :meth:`WindowDerivatives.late`).
+    mean (the tangent still integrated from the start; :meth:`WindowDerivatives.late`). ``overlap_abort``:
+    the overlap / smaller radius at which a window fails, as a run's chunk does (default the runner's 0.5);
+    ``max_overlap`` of the result says how close each window came.
     """
     if model.engine != "jax":
         raise ValueError("derivatives need engine='jax': the host engine (engine='host') is compiled host code "
@@ -367,7 +383,7 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
     step = _compiled(model, names, batches[0], t, params, theta0)
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    parts = [_run_windows(step, b, k, params, theta0, n_steps, chunk) for b in batches]
+    parts = [_run_windows(step, b, k, params, theta0, n_steps, chunk, float(overlap_abort)) for b in batches]
     run_s = time.perf_counter() - t0
     # per batch: lists over steps; concatenate the batches along the window axis
     recs = [{key: np.concatenate([p[0][i][key] for p in parts], axis=0) for key in parts[0][0][i]}
@@ -377,6 +393,7 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
     growth = [np.concatenate([p[2][i] for p in parts], axis=0) for i in range(n_steps)]
     strain = [np.concatenate([p[3][i] for p in parts], axis=0) for i in range(n_steps)]
     n_sl = [np.concatenate([p[4][i] for p in parts], axis=0) for i in range(n_steps)]
+    ovl = [np.concatenate([np.atleast_1d(p[5][i]) for p in parts], axis=0) for i in range(n_steps)]
     strain0 = np.asarray(states.box.strain)
     rec = {key: np.stack([r[key] for r in recs], axis=1) for key in recs[0]}  # (W, S)
     t_rec = {key: np.stack([r[key] for r in t_recs], axis=1) for key in t_recs[0]}  # (W, S, K)
@@ -388,6 +405,7 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
         strain=strain_series[:, -1], log_growth=np.stack(growth, axis=-1),
         strain_series=strain_series, n_steps=n_steps, n_sliding=np.stack(n_sl, axis=1), compile_s=compile_s,
         run_s=run_s, discard=float(discard), records=rec, tangent_records=t_rec,
+        max_overlap=np.max(np.stack(ovl, axis=1), axis=1),
     )
 
 
@@ -494,7 +512,7 @@ class Sensitivity(Mapping):
 
 def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str = "eta_r",
                 transient: float | None = None, engine: str = "jax", chunk: int = 50,
-                strategy: str = "auto", discard: float = 0.0) -> Sensitivity:
+                strategy: str = "auto", discard: float = 0.0, overlap_abort: float = OVERLAP_ABORT) -> Sensitivity:
     """Derivative of the steady mean of ``observable`` with respect to each parameter in ``wrt``, from the
     steady snapshots of the run in ``run_file`` (ensemble sensitivity).
 
@@ -515,6 +533,7 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
     default) averages the early, unrelaxed response in and is biased by ≈ τ / window where the
     structure responds over a strain τ (k_n and σ: RESULTS.md, "Derivatives of steady rheology").
     ``result.late(d)`` reads the same windows at any other discard without running them again.
+    ``overlap_abort``: as :func:`window_derivatives` (a window fails where a run's chunk would).
     """
     _first_step(discard, 2)  # the range check, before any work
     from .run_file import check_run_file, read_state
@@ -562,5 +581,5 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
                      precision="float64")
     model, params = jscene.dynamics(spec)
     wd = window_derivatives(model, params, stack_trees(starts), wrt, n_steps, observable=observable, chunk=chunk,
-                            strategy=strategy, discard=discard)
+                            strategy=strategy, discard=discard, overlap_abort=overlap_abort)
     return Sensitivity(wd, snap_strain[sel], time.perf_counter() - t_wall)

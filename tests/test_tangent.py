@@ -118,6 +118,11 @@ def test_window_derivatives_are_exact(tmp_path):
     assert np.all(np.isfinite(wd.log_growth)) and np.isfinite(res.lyapunov[0])
     assert "windows of strain" in repr(res)
 
+    # 4b. a window fails where a run's chunk would: not at the warning level (overlap_max 0.1), at overlap_abort
+    assert wd.max_overlap.shape == (2,) and np.all((wd.max_overlap > 0) & (wd.max_overlap < 0.5))
+    with pytest.raises(RuntimeError, match="overlap_abort 1e-06"):
+        jaxsusp.sensitivity(path, "mu", window=0.002, windows=2, transient=0.1, overlap_abort=1e-6)
+
     # 5. refusals that need the file: too few steady snapshots, a rate-control parameter under stress control
     with pytest.raises(ValueError, match="steady snapshots"):
         jaxsusp.sensitivity(path, "mu", window=0.05, windows=5, transient=0.1)
