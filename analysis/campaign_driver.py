@@ -119,6 +119,9 @@ def settings(cfg: dict, root) -> dict:
         "checkpoint_interval": float(c.get("checkpoint_interval", 120.0)),
         "chunk": int(c.get("chunk", 100)),
         "velocity": bool(c.get("velocity", False)),
+        # overlap / smaller radius at which a step fails (jaxsusp.run's overlap_abort; None: its default 0.5);
+        # the widest Table II rows set 1.0 (docs/conventions.md, "Overlaps at wide size ratios")
+        "overlap_abort": None if c.get("overlap_abort") is None else float(c["overlap_abort"]),
     }
 
 
@@ -284,9 +287,10 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
         while True:
             target = min(target + 0.5, strain)
             c0 = time.process_time()
+            extra = {} if st["overlap_abort"] is None else {"overlap_abort": st["overlap_abort"]}
             res = simulate(sc, target, h5, snapshot_interval=st["snapshot_interval"],
                       checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"], transient=st["transient"],
-                      progress=False)
+                      progress=False, **extra)
             cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
             _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
             if res.outcome != "done" or target >= strain:

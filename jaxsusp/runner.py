@@ -393,10 +393,21 @@ def _advance(model, spec, start, params, chunk, overlap_abort):
             m = replace(m, cg_maxiter=m.cg_maxiter * 2)
 
 
+WIDE_SIZE_RATIO = 3.0  # above this largest / smallest radius an overlap failure is read as compression (issue 28)
+
+
 def _blame(scene: Scene, e: _StepFailure) -> str:
     """The parameter to change, when the failure says which."""
     msg = str(e)
     if "overlap blow-up" in msg and scene.sigma is not None:
+        r = np.asarray(scene.particle_radii(), float)
+        ratio = float(r.max() / r.min())
+        if ratio > WIDE_SIZE_RATIO:
+            return (f"(size ratio {ratio:.3g}: the springs compress by about force / k_n whatever the size "
+                    f"(kn / sigma = {scene.kn / scene.sigma:.3g}), so the smallest particles (radius {r.min():.3g}) "
+                    f"reach half their radius by compression, not by a step-size error: halving the step cannot "
+                    f"help. Raise overlap_abort (up to 2, the run's argument) or kn; docs/conventions.md, "
+                    f"'Overlaps at wide size ratios')")
         return (f"(kn / sigma = {scene.kn / scene.sigma:.3g}: the contact springs are too soft for this stress; "
                 f"raise kn, see docs/stability.md)")
     if "CG did not converge" in msg:

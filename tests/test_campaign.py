@@ -152,6 +152,18 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path):
     with pytest.raises(RuntimeError):
         rc.run_points(cfg, tmp_path, simulate=fake_run)
     assert ran == [0.80]
+    # [campaign] overlap_abort reaches the run (the widest Table II rows); absent, the run's default applies
+    kws = []
+
+    def fake_kw(sc, target, h5, **kw):
+        kws.append(kw)
+        raise RuntimeError("stop")
+
+    with pytest.raises(RuntimeError):
+        rc.run_points(cfg, tmp_path, simulate=fake_kw)
+    with pytest.raises(RuntimeError):
+        rc.run_points({**cfg, "campaign": {**cfg["campaign"], "overlap_abort": 1.0}}, tmp_path, simulate=fake_kw)
+    assert "overlap_abort" not in kws[0] and kws[1]["overlap_abort"] == 1.0
 
 
 def test_report_from_committed_style_files(tmp_path):

@@ -82,3 +82,17 @@ def test_failure_reason_reads_overlap_blow_up(tmp_path):
     assert rn._failure_reason(ErrorCode.NONE, Rec, 0.8) == ""
     with pytest.raises(ValueError, match="overlap_abort"):
         run(SC, 0.01, tmp_path / "unused.h5", overlap_abort=0.05)
+
+
+def test_an_overlap_failure_names_compression_at_a_wide_size_ratio():
+    """The message's advice follows the scene: soft springs for a narrow distribution, compression of the
+    smallest particles (raise overlap_abort) at a size ratio of 10 (issue 28)."""
+    e = rn._StepFailure("step 9 (strain 1.84): overlap blow-up (0.51 of the smaller radius > overlap_abort 0.5) "
+                        "after 4 retries", [])
+    narrow = rn._blame(SC, e)
+    assert "raise kn" in narrow and "size ratio" not in narrow
+    wide = Scene(n=500, phi=0.78, sizes="normal-0.48", sigma=100, kn=2000, seed=3, radius_scale=0.635)
+    r = wide.particle_radii()
+    msg = rn._blame(wide, e)
+    assert f"size ratio {r.max() / r.min():.3g}" in msg and "overlap_abort" in msg and "cannot help" in msg
+    assert r.max() / r.min() > rn.WIDE_SIZE_RATIO > 1.4  # the bidisperse scenes stay "narrow"
