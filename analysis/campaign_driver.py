@@ -31,6 +31,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from jaxsusp import Scene, run, sizes as jsizes
+from jaxsusp.runner import SimulationError
 
 from .points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_pairs, point_row, point_series,
                      write_clusters_csv, write_pairs_csv)
@@ -181,7 +182,7 @@ def committed(st, sc: Scene, strain: float) -> dict | None:
     for r in read_points(st["results"] / "points.csv"):
         if _key(r) != key:
             continue
-        if r.get("outcome") == "jammed":
+        if r.get("outcome") in ("jammed", "failed"):  # a failed point is retried only once its row is removed
             return r
         try:
             if float(r.get("strain_to") or "nan") >= strain - 0.01:
@@ -201,9 +202,9 @@ def record(st, sc: Scene, h5: Path, outcome: str, jammed_strain: float) -> dict:
            "cpu_seconds": _cpu_seconds(st, name), "disp_max": sc.disp_max, "cg_rtol": sc.cg_rtol, "mu": sc.mu,
            "series": f"series/{name}.csv"}
     try:
-        ser = point_series(h5, st["transient"])
+        ser = point_series(h5, st["transient"]) if h5.exists() else None
     except ValueError:
-        ser = None  # jammed before the transient ended: no steady snapshots
+        ser = None  # jammed (or failed) before the transient ended: no steady snapshots
     if ser is not None:
         cols = ser.columns
         write_csv(res_dir / "series" / f"{name}.csv", SERIES_COLUMNS,
@@ -259,8 +260,10 @@ def commit(st, message: str):
 def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), commit_each: bool = False,
                max_hours: float = 0.0, simulate: Callable = run) -> None:
     """Run the config's points in order (``only``: members whose name contains it; ``skip``: not those), each
-    from its checkpoint in legs of 0.5 strain, record it when it ends (done or jammed) and, with
-    ``commit_each``, commit its files; points that points.csv already holds are skipped. ``max_hours`` stops
+    from its checkpoint in legs of 0.5 strain, record it when it ends (done, jammed, or failed: a
+    :class:`jaxsusp.runner.SimulationError` is recorded and the campaign goes on) and, with ``commit_each``,
+    commit its files; points that points.csv already holds are skipped (a failed one too: remove its row
+    to retry it with other settings). ``max_hours`` stops
     before a new point once that much wall time has passed."""
     st = settings(cfg, root)
     st["runs"].mkdir(parents=True, exist_ok=True)
@@ -288,13 +291,23 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
             target = min(target + 0.5, strain)
             c0 = time.process_time()
             extra = {} if st["overlap_abort"] is None else {"overlap_abort": st["overlap_abort"]}
-            res = simulate(sc, target, h5, snapshot_interval=st["snapshot_interval"],
-                      checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"], transient=st["transient"],
-                      progress=False, **extra)
+            failure = ""
+            try:
+                res = simulate(sc, target, h5, snapshot_interval=st["snapshot_interval"],
+                               checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"],
+                               transient=st["transient"], progress=False, **extra)
+            except SimulationError as e:  # recorded as failed (its reason in the log and the run file), not lost
+                failure = str(e).splitlines()[0]
             cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
             _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
-            if res.outcome != "done" or target >= strain:
+            if failure or res.outcome != "done" or target >= strain:
                 break
+        if failure:
+            print(f"#   failed: {failure}", flush=True)
+            row = record(st, sc, h5, "failed", float("nan"))
+            if commit_each:
+                commit(st, f"{st['name']}: {name} (failed)")
+            continue
         row = record(st, sc, h5, res.outcome, res.jammed_strain)
         print(f"#   {res.outcome}: strain {res.strain:.3f}, eta_r {row.get('eta_r', float('nan')):.1f}, "
               f"f_rig {row.get('f_rig', float('nan')):.4f}, chi {row.get('chi', float('nan')):.3f} "

@@ -164,6 +164,23 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path):
     with pytest.raises(RuntimeError):
         rc.run_points({**cfg, "campaign": {**cfg["campaign"], "overlap_abort": 1.0}}, tmp_path, simulate=fake_kw)
     assert "overlap_abort" not in kws[0] and kws[1]["overlap_abort"] == 1.0
+    # a point that fails is recorded as failed and the campaign goes on; a rerun skips it
+    from jaxsusp.runner import SimulationError
+
+    tried = []
+
+    def fail_then_stop(sc, target, h5, **kw):
+        tried.append(sc.phi)
+        if len(tried) == 1:
+            raise SimulationError("step 9 (strain 0.1): overlap blow-up after 4 retries")
+        raise RuntimeError("stop")
+
+    with pytest.raises(RuntimeError):
+        rc.run_points(cfg, tmp_path, simulate=fail_then_stop)
+    assert tried == [0.80, 0.82]  # 0.80 failed and was recorded; 0.82 ran next
+    failed = [r for r in rc.read_points(st["results"] / "points.csv") if r["outcome"] == "failed"]
+    assert len(failed) == 1 and float(failed[0]["phi"]) == pytest.approx(0.80)
+    assert rc.committed(st, scenes[1], 4.0) is not None
 
 
 def test_report_from_committed_style_files(tmp_path):
