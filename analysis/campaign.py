@@ -417,7 +417,7 @@ def fit_curves(results: Path) -> tuple[dict, dict, dict]:
         z, jammed = {}, {}
         for phi in sorted(set(a) & set(b)):
             ra, rb = a[phi], b[phi]
-            which = [n for n, r in (("poly", ra), ("twin", rb)) if r.get("outcome") == "jammed"]
+            which = [n for n, r in (("poly", ra), ("twin", rb)) if r.get("outcome", "done") != "done"]  # jammed, failed
             if which:  # no steady window to compare: say which jammed instead of a z of nan
                 jammed[f"{phi:.4f}"] = which
                 continue

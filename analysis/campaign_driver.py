@@ -176,7 +176,7 @@ def _scene_key(sc: Scene) -> tuple:
 
 
 def committed(st, sc: Scene, strain: float) -> dict | None:
-    """The committed points.csv row that already covers this point to ``strain`` (or recorded it jammed),
+    """The committed points.csv row that already covers this point to ``strain`` (or recorded it jammed or failed),
     else None: a campaign whose run files are gone re-creates only what the committed results lack."""
     key = _scene_key(sc)
     for r in read_points(st["results"] / "points.csv"):

@@ -14,7 +14,9 @@ with α at large stress. Each verdict is ``"supported"`` (at ≥ 3 α), ``"consi
 ``"contradicted"`` (one significant counterexample suffices), ``"not resolved"`` (the data exist but the
 differences are within 2 combined errors) or ``"not testable yet"`` (curves missing), with the numbers it
 rests on. The errors of φ_c and φ_J^μ are combined in quadrature (their covariance, through
-shared runs, is neglected: the two come from different observables of the same points).
+shared runs, is neglected: the two come from different observables of the same points); φ_J^μ's fit error is
+scaled by √(χ²/dof) where the Maron-Pierce fit's χ²/dof exceeds 1 (the single-run η_r errors understate the
+scatter; ``phi_j_err_fit`` keeps the unscaled one).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from scipy import stats
 
 from jaxsusp.sizes import preset_spec
 
-__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "curve_rows", "completeness", "claims", "load"]
+__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "SMALL_ALPHA", "curve_rows", "completeness", "claims", "load"]
 
 CONDITIONS = ((25.0, 2000.0), (100.0, 2000.0), (25.0, 500.0))  # (σ, k_n) of the paper's Fig. 10
 SIGNIFICANT = 2.0  # a difference counts when it exceeds this many combined standard errors
@@ -78,7 +80,9 @@ def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
         row = dict(key=key, sizes=k["sizes"], alpha=preset_spec(k["sizes"]).alpha, sigma=k["sigma"], kn=k["kn"],
                    phi_c=pc["phi_c"] if ok_c else math.nan, phi_c_err=pc["phi_c_err"] if ok_c else math.nan,
                    phi_c_status=pc.get("status", "not fitted"), phi_c_error_level=pc.get("error_level", ""),
-                   phi_j=mp["phi_J"] if ok_j else math.nan, phi_j_err=mp["phi_J_err"] if ok_j else math.nan,
+                   phi_j=mp["phi_J"] if ok_j else math.nan,
+                   phi_j_err=mp["phi_J_err"] * math.sqrt(max(1.0, mp.get("chi2_red", 1.0))) if ok_j else math.nan,
+                   phi_j_err_fit=mp["phi_J_err"] if ok_j else math.nan,
                    b=mp["b"] if ok_j else math.nan, b_err=mp["b_err"] if ok_j else math.nan,
                    mp_chi2_red=mp.get("chi2_red", math.nan), mp_range=mp.get("phi_range"),
                    edge_phi=pc.get("edge_phi"), jammed_next=pc.get("jammed_next"),
@@ -136,11 +140,13 @@ def _trend(rows: list[dict], q: str) -> dict:
                     f"ends above it by {z_lo:.1f} σ (left) and {z_hi:.1f} σ (right)")
 
 
-def _signs(pairs: list[tuple], want: int, skip_smallest: bool = False) -> dict:
-    """Each (α, difference, error): the claim wants sign ``want`` at every α (the smallest excepted if asked)."""
-    pairs = sorted(pairs)
-    if skip_smallest and len(pairs) > 1:
-        pairs = pairs[1:]
+SMALL_ALPHA = 0.1  # claim (c)'s "except for very small α": the normal-0.108 row (α = 0.072) alone
+
+
+def _signs(pairs: list[tuple], want: int, skip_small: bool = False) -> dict:
+    """Each (α, difference, error): the claim wants sign ``want`` at every α (those below SMALL_ALPHA excepted
+    if asked: a fixed set, not whichever α happens to be the smallest measured)."""
+    pairs = sorted(p for p in pairs if not (skip_small and p[0] < SMALL_ALPHA))
     if not pairs:
         return dict(verdict="not testable yet", differences=[], why="no α with both conditions")
     z = [(a, d, e, d / e if e > 0 else math.nan) for a, d, e in pairs]
@@ -174,7 +180,7 @@ def claims(rows: list[dict]) -> dict:
         for q in ("phi_c", "phi_j"):
             out["a"][f"{q}|sigma={s:g}|kn={k:g}"] = _trend(list(cond.values()), q)
     out["b"] = {"phi_c": _signs(_diffs(c100, c25, "phi_c"), -1), "phi_j": _signs(_diffs(c100, c25, "phi_j"), +1)}
-    out["c"] = {q: _signs(_diffs(c500, c100, q), +1, skip_smallest=True) for q in ("phi_c", "phi_j")}
+    out["c"] = {q: _signs(_diffs(c500, c100, q), +1, skip_small=True) for q in ("phi_c", "phi_j")}
     gaps = sorted((r["alpha"], r["gap"], r["gap_err"]) for r in c100.values() if math.isfinite(r["gap"]))
     if len(gaps) < 2:
         out["d"] = dict(verdict="not testable yet", why=f"{len(gaps)} α with both φ_c and φ_J^μ at σ = 100")

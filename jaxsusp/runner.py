@@ -403,7 +403,7 @@ def _blame(scene: Scene, e: _StepFailure) -> str:
         r = np.asarray(scene.particle_radii(), float)
         ratio = float(r.max() / r.min())
         if ratio > WIDE_SIZE_RATIO:
-            return (f"(size ratio {ratio:.3g}: the springs compress by about force / k_n whatever the size "
+            return (f"(size ratio {ratio:.3g}: the springs compress by about force / (k_n ā) whatever the size "
                     f"(kn / sigma = {scene.kn / scene.sigma:.3g}), so the smallest particles (radius {r.min():.3g}) "
                     f"reach half their radius by compression, not by a step-size error: halving the step cannot "
                     f"help. Raise overlap_abort (up to 2, the run's argument) or kn; docs/conventions.md, "

@@ -285,8 +285,9 @@ OVERLAP_ABORT = 0.5  # the runner's default overlap_abort: overlap / smaller rad
 
 
 def _check_errors(errors, max_overlaps, overlap_abort):
-    """A window fails as a run's chunk does (:func:`jaxsusp.runner.run`): CG non-convergence, a non-finite
-    state, a pair-list overflow, or an overlap above ``overlap_abort`` of the smaller radius. The step's own
+    """A window fails on CG non-convergence, a non-finite state or an overlap above ``overlap_abort`` of the
+    smaller radius (where a run's chunk would be retried and, persisting, fail: :func:`jaxsusp.runner.run`),
+    and on a pair-list overflow (which a run grows and repeats; a window's list is fixed). The step's own
     OVERLAP_TOO_LARGE flag (set at the DynamicsParams' overlap_max, the runner's *warning* level 0.1) is not
     a failure, as in the runner."""
     bad = int(np.bitwise_or.reduce(np.asarray(errors).ravel())) & ~int(ErrorCode.OVERLAP_TOO_LARGE)

@@ -82,7 +82,8 @@ def best_table(checks) -> str:
     error), the tangent's growth rate at the longest window (the nearest we have to the Lyapunov exponent),
     and the cost of the FD at that estimate's total error over the estimate's cost: CPU_FD · (err_FD / rmse)² /
     CPU_windows (the FD's runs on the host engine, the windows on the JAX engine: each on its fast path)."""
-    head = ["scene", "θ", "finite difference", "least-error estimate (window, reading)", "z", "est. rmse",
+    head = ["scene", "θ", "finite difference", "least-error estimate (window, reading), chosen against the FD after "
+            "the fact: what the best window achieves, not a rule a user can apply", "z", "est. rmse",
             "growth / strain at the longest window", "FD cost / derivative cost at equal (total) error"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for d in checks:

@@ -133,7 +133,7 @@ def main(argv=None):
     (folder / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
 
     lines = ["| scene | seeds × blocks | block lag-1 ρ | first zero of C_vy (a) | minimum: r (a) | minimum: C_vy "
-             "((γ̇a)²/a) | far field ⟨C_vy⟩, r ≥ 15 a (or half the range) | ⟨|v|⟩ rigid / non-rigid (γ̇a) | ratio | rigid fraction |",
+             "((γ̇a)²/a) | far field ⟨C_vy⟩, r ≥ 15 a (or half the range) | ⟨\\|v\\|⟩ rigid / non-rigid (γ̇a) | ratio | rigid fraction |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, s in summary["scenes"].items():
         lines.append(f"| {name.replace('|', ', ')} | {s['n_seeds']} × {s['n_blocks'] // max(s['n_seeds'], 1)} | "
@@ -144,7 +144,7 @@ def main(argv=None):
                         f"{_fmt(s['speed_ratio'], s['speed_ratio_err'], 3)} | " if s["rigid_fraction"] >= 0.01 else
                         f"– / {s['speed_nonrigid']:.3g} | – (rigid fraction < 0.01) | ")
                      + f"{s['rigid_fraction']:.3f} |")
-    lines += ["", "| poly vs twin | short range: ⟨z²⟩, frac |z| > 2 | long range: ⟨z²⟩, frac |z| > 2 |", "|---|---|---|"]
+    lines += ["", "| poly vs twin | short range: ⟨z²⟩, frac \\|z\\| > 2 | long range: ⟨z²⟩, frac \\|z\\| > 2 |", "|---|---|---|"]
     for name, c in summary["poly_vs_twin"].items():
         sh, lo = c["short"], c["long"]
         lines.append(f"| {name.replace('|', ', ')} | {sh['mean_z2']:.2f}, {sh['frac_abs_z_gt_2']:.2f} "
@@ -153,7 +153,7 @@ def main(argv=None):
                      f"{lo['r_range'][1]:.2f}, {lo['n_bins']} bins) |")
     quant = [(name, sc) for name, sc in summary["scenes"].items() if sc["rigid_fraction"] >= 0.01]
     if quant:
-        lines += ["", "| scene | |v| / γ̇a quantiles 10 / 50 / 90 %: rigid | non-rigid |", "|---|---|---|"]
+        lines += ["", "| scene | \\|v\\| / γ̇a quantiles 10 / 50 / 90 %: rigid | non-rigid |", "|---|---|---|"]
         for name, sc in quant:
             cell = {k: " / ".join(f"{sc[f'speed_q{q}_{k}']:.2f} ± {sc[f'speed_q{q}_{k}_err']:.2f}" for q in (10, 50, 90))
                     for k in ("rigid", "nonrigid")}

@@ -3,6 +3,7 @@ ratio of 10 (normal-0.48, α = 0.32: radii 0.17-1.74 in a = rms radius), with ev
 
     python scripts/wide_overlap.py run [--seeds 1,2,3] [--settings fast,fine] [--abort 2.0] [--commit]
     python scripts/wide_overlap.py report          # results/wide_overlap/table.md from the committed files
+    python scripts/wide_overlap.py backfill        # the per-step peaks of runs recorded before them
 
 The scene: N = 500, φ = 0.78, σ = 100, k_n = 2000, μ = 0.5, k_t = 0.9 k_n, the campaign's reading
 (a = rms radius, host engine). ``fast`` is the campaign's step setting (disp_max 2e-3, cg_rtol 1e-4),
@@ -12,7 +13,8 @@ value 0.5): 2.0 lets a smoothly creeping overlap run on, so that the runs show w
 finished run is recorded like a campaign point (``results/wide_overlap/points.csv``, ``series/``: f_rig, Z,
 η_r with their errors, :func:`analysis.campaign_driver.record`) and its overlap profile
 (``overlaps/<member>.csv``, :func:`analysis.overlaps.overlap_profile`: the largest overlap per snapshot
-over the smaller radius, over the reduced radius and absolute). A run that fails is recorded as failed
+over the smaller radius, over the reduced radius and absolute; and ``overlaps/<member>_steps.csv``, the largest
+per-step overlap / smaller radius per 0.02 strain, which is what the abort reads). A run that fails is recorded as failed
 with its reason. Run files in ``~/jaxsusp-runs/wide_overlap`` (resumable).
 """
 
@@ -52,6 +54,41 @@ def scene(seed: int, setting: str) -> Scene:
                  solver="numba", preconditioner="clusters")
 
 
+def step_peaks(h5, width: float = 0.02) -> list[dict]:
+    """The largest per-step overlap / smaller radius (the quantity the abort reads, every step) in strain
+    bins of ``width``: the snapshots alone miss the peaks between them."""
+    import h5py
+
+    with h5py.File(h5, "r") as f:
+        s, ov = f["rheology/strain"][()], f["rheology/max_overlap"][()]
+    k = np.floor(s / width).astype(int)
+    return [dict(strain_from=float(b * width), n_steps=int(np.sum(k == b)), max_step_overlap=float(np.max(ov[k == b])))
+            for b in np.unique(k)]
+
+
+def write_profiles(st, name: str, h5) -> list[dict]:
+    """``overlaps/<member>.csv`` (per snapshot, three normalisations) and ``overlaps/<member>_steps.csv``
+    (per 0.02 strain, the largest per-step overlap / smaller radius)."""
+    folder = st["results"] / "overlaps"
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = overlap_profile(h5, 0.0)
+    cd.write_csv(folder / f"{name}.csv", PROFILE_COLUMNS, rows)
+    cd.write_csv(folder / f"{name}_steps.csv", ["strain_from", "n_steps", "max_step_overlap"], step_peaks(h5))
+    return rows
+
+
+def backfill() -> None:
+    """The step peaks of runs recorded before they existed (from their run files, where kept)."""
+    st = cd.settings(CFG, ROOT)
+    for p in sorted((st["results"] / "overlaps").glob("*.csv")):
+        if p.stem.endswith("_steps") or (p.parent / f"{p.stem}_steps.csv").exists():
+            continue
+        h5 = st["runs"] / f"{p.stem}.h5"
+        if h5.exists():
+            cd.write_csv(p.parent / f"{p.stem}_steps.csv", ["strain_from", "n_steps", "max_step_overlap"], step_peaks(h5))
+            print(f"# step peaks of {p.stem}")
+
+
 def run(seeds, settings, abort: float, commit: bool) -> None:
     st = cd.settings(CFG, ROOT)
     st["runs"].mkdir(parents=True, exist_ok=True)
@@ -70,17 +107,15 @@ def run(seeds, settings, abort: float, commit: bool) -> None:
                 res = jaxsusp.run(sc, st["strain"], h5, snapshot_interval=st["snapshot_interval"],
                                   checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"],
                                   transient=st["transient"], progress=False, overlap_abort=abort)
-                outcome, why = res.outcome, ""
+                outcome, why, jammed = res.outcome, "", res.jammed_strain
             except SimulationError as e:
-                outcome, why = "failed", str(e).splitlines()[0]
+                outcome, why, jammed = "failed", str(e).splitlines()[0], float("nan")
             cpu = time.process_time() - c0
             cpu_file = st["runs"] / f"{name}.cpu.json"  # the campaign's CPU book (record reads it)
             before = json.loads(cpu_file.read_text())["cpu_seconds"] if cpu_file.exists() else 0.0
             cpu_file.write_text(json.dumps({"cpu_seconds": before + cpu}))
-            row = cd.record(st, sc, h5, outcome, float("nan"))
-            prof.parent.mkdir(parents=True, exist_ok=True)
-            rows = overlap_profile(h5, 0.0)
-            cd.write_csv(prof, PROFILE_COLUMNS, rows)
+            row = cd.record(st, sc, h5, outcome, jammed)
+            rows = write_profiles(st, name, h5)
             peak = max((r["max_rel_min"] for r in rows if math.isfinite(r["max_rel_min"])), default=float("nan"))
             print(f"#   {outcome}{': ' + why if why else ''}; eta_r {row.get('eta_r', float('nan')):.1f}, "
                   f"f_rig {row.get('f_rig', float('nan')):.3f}, Z {row.get('z', float('nan')):.3f}; largest overlap "
@@ -93,15 +128,20 @@ def report() -> str:
     st = cd.settings(CFG, ROOT)
     pts = cd.read_points(st["results"] / "points.csv")
     head = ["seed", "setting (disp_max)", "outcome", "strain reached", "η_r", "Z", "f_rig",
-            "largest h / a_min (steady)", "h / a_red", "h (a)", "p99 h / a_min", "worst pair radii", "CPU s"]
+            "largest h / a_min, every step (steady)", "largest h / a_min, snapshots", "h / a_red", "h (a)", "p99 h / a_min", "worst pair radii", "CPU s"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in sorted(pts, key=lambda r: (float(r["disp_max"]), int(r["seed"]))):
         member = Path(r["series"]).stem if r.get("series") else ""
-        profs = sorted((st["results"] / "overlaps").glob(f"{member}*.csv")) if member else []
-        prof = []
-        if profs:
-            with open(profs[0], newline="") as f:
+        path = st["results"] / "overlaps" / f"{member}.csv"
+        prof, peaks = [], []
+        if member and path.exists():
+            with open(path, newline="") as f:
                 prof = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        if member and path.with_name(f"{member}_steps.csv").exists():
+            with open(path.with_name(f"{member}_steps.csv"), newline="") as f:
+                peaks = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        step_peak = max((p["max_step_overlap"] for p in peaks if p["strain_from"] >= st["transient"] - 1e-9),
+                        default=float("nan"))
         steady = [p for p in prof if p["strain"] >= st["transient"] and math.isfinite(p["max_rel_min"])]
         strain = max((p["strain"] for p in prof), default=float("nan"))
         w = max(steady, key=lambda p: p["max_rel_min"]) if steady else None
@@ -112,6 +152,7 @@ def report() -> str:
 
         out.append(f"| {r['seed']} | {float(r['disp_max']):g} | {r['outcome']} | {strain:.2f} | {pm('eta_r', 1)} | "
                    f"{pm('z')} | {pm('f_rig')} | "
+                   + f"{step_peak:.3f} | "
                    + (f"{w['max_rel_min']:.3f} | {max(p['max_rel_red'] for p in steady):.3f} | "
                       f"{max(p['max_abs'] for p in steady):.3f} | {max(p['p99_rel_min'] for p in steady):.3f} | "
                       f"{w['worst_a_min']:.2f} / {w['worst_a_max']:.2f} | " if w else "– | – | – | – | – | ")
@@ -130,9 +171,12 @@ def main(argv=None):
     p.add_argument("--abort", type=float, default=2.0)
     p.add_argument("--commit", action="store_true")
     sub.add_parser("report")
+    sub.add_parser("backfill")
     a = ap.parse_args(argv)
     if a.command == "run":
         run([int(s) for s in a.seeds.split(",")], a.settings.split(","), a.abort, a.commit)
+    elif a.command == "backfill":
+        backfill()
     else:
         print(report())
 

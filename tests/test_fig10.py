@@ -59,7 +59,10 @@ def test_the_paper_like_truth_is_supported_claim_by_claim():
         assert v["alpha_min"] == pytest.approx(0.2 / 1.5)
     assert cl["b"]["phi_c"]["verdict"] == "supported" and cl["b"]["phi_j"]["verdict"] == "supported"
     assert cl["c"]["phi_c"]["verdict"] == "supported" and cl["c"]["phi_j"]["verdict"] == "supported"
-    assert len(cl["c"]["phi_c"]["differences"]) == 3  # the smallest α left out, as the paper says
+    assert len(cl["c"]["phi_c"]["differences"]) == 3  # α < 0.1 (normal-0.108) left out, as the paper says
+    # with normal-0.108 absent, no other α is dropped in its place
+    rows2 = [r for r in rows if r["sizes"] != "normal-0.108"]
+    assert len(fig10.claims(rows2)["c"]["phi_c"]["differences"]) == 3
     assert cl["d"]["verdict"] == "supported" and cl["d"]["mean_gap"] == pytest.approx(0.025)
 
 
@@ -72,6 +75,14 @@ def test_a_monotonic_trend_and_one_counterexample_contradict():
     assert cl["a"]["phi_c|sigma=100|kn=2000"]["verdict"] == "contradicted"
     assert cl["b"]["phi_c"]["verdict"] == "contradicted"
     assert cl["d"]["verdict"] == "contradicted" and cl["d"]["p_value"] < 1e-6
+
+
+def test_phi_j_errors_are_scaled_by_the_fit_quality():
+    fits = _fits(_paper_like())
+    key = next(k for k in fits if k.startswith("normal-0.2|sigma=100"))
+    fits[key] = dict(fits[key], maron_pierce=dict(fits[key]["maron_pierce"], chi2_red=4.0))
+    row = next(r for r in fig10.curve_rows(fits) if r["key"] == key)
+    assert row["phi_j_err"] == pytest.approx(0.002) and row["phi_j_err_fit"] == pytest.approx(0.001)
 
 
 def test_small_differences_are_not_resolved_and_missing_curves_not_testable():

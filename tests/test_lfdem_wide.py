@@ -24,9 +24,24 @@ def test_init_writes_the_jaxsusp_packing(tmp_path):
     rows = np.loadtxt(out, comments="#")
     assert n == 500 and rows.shape == (500, 4) and np.all(rows[:, 1] == 0)  # LF-DEM's x-z plane
     assert np.pi * np.sum(rows[:, 3] ** 2) / (lx * lz) == pytest.approx(0.78, abs=1e-9) and phi == pytest.approx(0.78)
-    radii = np.sort(rows[:, 3])
-    assert radii[-1] / radii[0] > 9  # the widest row
     assert np.all((rows[:, 0] >= 0) & (rows[:, 0] < lx) & (rows[:, 2] >= 0) & (rows[:, 2] < lz))
+    # the jaxsusp packing itself: the same radii in the same order, the same positions (wrapped), no overlap
+    from jaxsusp.runner import initial_state
+    from jaxsusp.sizes import preset
+    from jaxsusp import Scene
+    from analysis.structure import min_image_np
+
+    r = np.asarray(preset("normal-0.48", 500, seed=3), float)
+    sc = Scene(n=500, phi=0.78, sigma=100, kn=2000, mu=0.5, kt_ratio=0.9, sizes="normal-0.48",
+               radius_scale=float(1 / np.sqrt(np.mean(r**2))), seed=3, disp_max=2e-3, cg_rtol=1e-4)
+    state = initial_state(sc)[0]
+    np.testing.assert_allclose(rows[:, 3], np.asarray(state.radii), rtol=1e-14)
+    pos = np.asarray(state.positions, float)
+    np.testing.assert_allclose(rows[:, [0, 2]], np.mod(pos, [lx, lz]), rtol=0, atol=1e-12)
+    assert rows[:, 3].max() / rows[:, 3].min() > 9  # the widest row
+    d = min_image_np(state.box, pos[None, :, :] - pos[:, None, :])
+    gap = np.hypot(d[..., 0], d[..., 1]) - (rows[:, 3][:, None] + rows[:, 3][None, :])
+    assert np.min(gap[np.triu_indices(500, 1)]) > -1e-9
 
 
 @pytest.mark.skipif(not REF.exists(), reason="needs ../shared/reference/lfdem_n500")

@@ -36,7 +36,10 @@ def test_overlaps_across_the_sheared_boundary_equal_a_brute_force_loop():
             assert ov.h[k] == pytest.approx(rad[i] + rad[j] - r, abs=1e-12)
             near += 1
     assert near > 40
-    assert np.any(ov.h > 0)  # some pairs overlap, across the boundary too
+    assert np.any(ov.h > 0)  # some pairs overlap
+    raw = np.hypot(*(pos[pairs[:, 1]] - pos[pairs[:, 0]]).T)
+    crossing = (ov.h > 0) & (rad[pairs[:, 0]] + rad[pairs[:, 1]] - raw < 0)  # overlapping only through an image
+    assert np.any(crossing)
     assert np.allclose(ov.a_red, rad[pairs[:, 0]] * rad[pairs[:, 1]] / (rad[pairs[:, 0]] + rad[pairs[:, 1]]))
     assert np.all(ov.a_min <= ov.a_max) and np.all(ov.a_red <= 0.5 * ov.a_max + 1e-15)
 

@@ -21,6 +21,7 @@ from jaxsusp.dynamics import jitted_step
 from jaxsusp.geometry import pair_geometry
 from jaxsusp.run_file import read_state
 from jaxsusp.runner import snapshot_record
+from jaxsusp.state import stack_trees
 
 SCENE = Scene(n=40, phi=0.78, sigma=100.0)
 WRT = ("mu", "kn", "sigma", "F0", "tau_n")
@@ -120,6 +121,10 @@ def test_window_derivatives_are_exact(tmp_path):
 
     # 4b. a window fails where a run's chunk would: not at the warning level (overlap_max 0.1), at overlap_abort
     assert wd.max_overlap.shape == (2,) and np.all((wd.max_overlap > 0) & (wd.max_overlap < 0.5))
+    # the step's OVERLAP_TOO_LARGE flag (raised here at every step by a tiny overlap_max) is not a failure
+    flagged = tangent.window_derivatives(model, params._replace(overlap_max=1e-6), stack_trees(starts[:1]),
+                                         "mu", 20)
+    assert flagged.derivative.shape == (1, 1) and np.all(flagged.max_overlap > 1e-6)
     with pytest.raises(RuntimeError, match="overlap_abort 1e-06"):
         jaxsusp.sensitivity(path, "mu", window=0.002, windows=2, transient=0.1, overlap_abort=1e-6)
 
