@@ -36,6 +36,10 @@ checks=(
   # the polydisperse preset for k_n and sigma too (0.76), with the windows the bidisperse ones needed
   "--phi 0.76 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
   "--phi 0.76 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.70 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.70 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.78 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.78 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
 )
 for c in "${checks[@]}"; do
   out=$(python scripts/derivative_check.py $c --dry-name)
