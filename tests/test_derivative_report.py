@@ -15,6 +15,7 @@ def test_the_report_tabulates_every_window_against_its_finite_difference(tmp_pat
                                                    {"theta": 0.6, "eta_r": 280.0, "cpu_s": 100.0}]}
     sens = [{"window": w, "n_steps": int(w * 1e4), "derivative": d, "err": 50.0, "value": 240.0, "value_err": 10.0,
              "lyapunov": 10.0, "lyapunov_err": 1.0, "cpu_s": 20.0} for w, d in ((0.01, 600.0), (0.1, 400.0))]
+    sens[1]["late"] = {"0.25": [410.0, 60.0], "0.5": [420.0, 80.0], "0.75": [450.0, 120.0]}
     (tmp_path / "check_a.json").write_text(json.dumps({"scene": scene, "param": "mu", "theta": 0.5,
                                                         "finite_difference": fd, "sensitivity": sens}))
     (tmp_path / "calibration_x.json").write_text("{}")  # not a check: ignored
@@ -22,7 +23,12 @@ def test_the_report_tabulates_every_window_against_its_finite_difference(tmp_pat
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     rows = [ln for ln in (tmp_path / "table.md").read_text().splitlines() if ln.startswith("| bidisperse")]
-    assert len(rows) == 2
-    assert "| 600.0 ± 50.0 | 400.0 ± 100.0 | +1.8 |" in rows[0] and "| +0.0 |" in rows[1]
+    assert len(rows) == 3  # two windows, then the check's row of the least-error table
+    # whole windows, z, the last half (where kept), z, the finite difference
+    assert "| 600.0 ± 50.0 | +1.8 | — | — | 400.0 ± 100.0 |" in rows[0]
+    assert "| 400.0 ± 50.0 | +0.0 | 420.0 ± 80.0 | +0.2 | 400.0 ± 100.0 |" in rows[1]
     assert "| 20 / 300 |" in rows[0]
+    # least error: the 0.1 window read whole (rmse 50 against 80 late, 182 at 0.01); the FD's cost at that
+    # error over the windows': 300 · (100 / 50)² / 20 = 60
+    assert "| 400.0 ± 50.0 (0.1, whole) | +0.0 | 50.0 |" in rows[2] and rows[2].endswith("| 60 |")
     assert (tmp_path / "bias_variance.png").stat().st_size > 1000
