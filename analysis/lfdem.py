@@ -54,6 +54,7 @@ __all__ = [
     "IntSnapshot",
     "read_par",
     "read_int",
+    "eight_block_mean",
     "read_data",
     "dashpot_tangential_force",
     "classify_contacts",
@@ -525,6 +526,15 @@ def rigidity_series(run: dict, transient: float = 0.0, *, states: str = "forces"
     return np.asarray(strains), out, info
 
 
+def eight_block_mean(x) -> tuple[float, float]:
+    """Mean of ``x`` and its standard error from 8 consecutive blocks (``(mean, nan)`` under 8 values)."""
+    x = np.asarray(x, float)
+    if x.size < 8:
+        return (float(np.mean(x)) if x.size else float("nan")), float("nan")
+    blocks = np.array([b.mean() for b in np.array_split(x, 8)])
+    return float(x.mean()), float(blocks.std(ddof=1) / np.sqrt(8))
+
+
 def steady_viscosity(data_path, transient: float = 0.0) -> tuple[float, float]:
     """Mean of LF-DEM's ``viscosity`` column over strain ≥ transient, with an 8-block error."""
     d = read_data(data_path)
@@ -533,5 +543,4 @@ def steady_viscosity(data_path, transient: float = 0.0) -> tuple[float, float]:
     v = d["viscosity"][d["strain"] >= transient]
     if v.size < 8:
         return float("nan"), float("nan")
-    blocks = np.array([b.mean() for b in np.array_split(v, 8)])
-    return float(v.mean()), float(blocks.std(ddof=1) / np.sqrt(8))
+    return eight_block_mean(v)

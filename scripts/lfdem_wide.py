@@ -29,8 +29,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from analysis import lfdem  # noqa: E402
+from analysis.lfdem import eight_block_mean  # noqa: E402
+from analysis.overlaps import snapshot_overlaps  # noqa: E402
 from analysis.snapshots import analyze_contacts, contacts_from_states  # noqa: E402
-from jaxsusp import Scene  # noqa: E402
+from jaxsusp import Box, Scene  # noqa: E402
 from jaxsusp.config import script_parser  # noqa: E402
 from jaxsusp.runner import initial_state  # noqa: E402
 from jaxsusp.sizes import preset  # noqa: E402
@@ -60,29 +62,15 @@ def write_init(path, pos, rad, lx, lz) -> float:
 KN, MU, DELTA = 2000.0, 0.5, 1e-3
 
 
-def block_err(x, nb=8):
-    x = np.asarray(x, float)
-    if x.size < nb:
-        return float(np.mean(x)) if x.size else float("nan"), float("nan")
-    b = np.array([c.mean() for c in np.array_split(x, nb)])
-    return float(x.mean()), float(b.std(ddof=1) / np.sqrt(nb))
-
-
 def exact_radii(rundir):
     f = sorted(glob.glob(os.path.join(rundir, "D2N*.dat")))[0]
     return np.loadtxt(f, comments="#")[:, 3]
 
 
 def h_from_positions(par, pairs, radii):
-    """Overlap a_i + a_j - r from the par_ positions (jaxsusp frame), Lees-Edwards nearest image."""
-    x = par.positions
-    d = x[pairs[:, 1]] - x[pairs[:, 0]]
-    k = np.round(d[:, 1] / par.ly)
-    d[:, 0] -= k * par.shear_disp
-    d[:, 1] -= k * par.ly
-    d[:, 0] -= par.lx * np.round(d[:, 0] / par.lx)
-    r = np.sqrt((d ** 2).sum(1))
-    return radii[pairs[:, 0]] + radii[pairs[:, 1]] - r
+    """Overlap a_i + a_j − r from the par_ positions (jaxsusp frame, Lees-Edwards nearest image)."""
+    box = Box(par.lx, par.ly, par.shear_disp / par.ly)
+    return snapshot_overlaps(par.positions, radii, box, pairs).h
 
 
 def overlap_metrics(h, ai, aj):
@@ -108,9 +96,9 @@ def analyse(rundir, transient: float = 1.0) -> dict:
     tr = transient if s_max >= 2 * transient else s_max / 2  # else: second half of what was reached
     m = strain >= tr - 1e-9
     res = dict(strain_reached=s_max, steady_window=[float(tr), s_max], n_data_outputs=int(m.sum()))
-    res["eta_r"] = block_err(d["viscosity"][m])
-    res["Z"] = block_err(col("contact number")[m])
-    res["Z_frictional"] = block_err(col("frictional contact number")[m])
+    res["eta_r"] = eight_block_mean(d["viscosity"][m])
+    res["Z"] = eight_block_mean(col("contact number")[m])
+    res["Z_frictional"] = eight_block_mean(col("frictional contact number")[m])
     mg = col("min gap")
     res["min_gap_data"] = dict(min_steady=float(mg[m].min()), strain_at_min=float(strain[m][np.argmin(mg[m])]),
                                mean_steady=float(mg[m].mean()), min_all=float(mg.min()),
@@ -185,7 +173,7 @@ def analyse(rundir, transient: float = 1.0) -> dict:
     res["max_abs_h_gap_minus_pos"] = float(max(s["max_abs_h_gap_minus_pos"] for s in steady))
     res["mean_h_over_amin_steady"] = float(np.mean([s["mean_h_over_amin"] for s in steady]))
     for lab in ("forces", "raw"):
-        res[f"rigidity_{lab}"] = {k: block_err([s[lab][k] for s in steady])
+        res[f"rigidity_{lab}"] = {k: eight_block_mean([s[lab][k] for s in steady])
                                   for k in ("f_rig", "f_rig_all", "z_frictional", "sliding_fraction")}
     if all_ratio_state3:
         r3 = np.concatenate(all_ratio_state3)
