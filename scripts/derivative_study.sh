@@ -23,6 +23,14 @@ checks=(
   "--phi 0.76 --param mu --seed 2 $L3"
   "--phi 0.70 --param mu --sizes normal-0.2 --radius-scale rms $L3"
   "--phi 0.78 --param mu --sizes normal-0.2 --radius-scale rms $L3"
+  # the polydisperse preset for k_n and sigma too, with the windows the bidisperse ones needed (before the
+  # re-readings below: the polydisperse grid is what item 3 still lacks)
+  "--phi 0.76 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.76 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.70 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.70 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.78 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  "--phi 0.78 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
   # longer windows where the short ones are biased (k_n and sigma at 0.76, mu at 0.70): the bias against the
   # variance beyond 0.16 strain; each adds its windows to the committed check (--extend), and re-reads the
   # shorter ones for the late readings (the response after part of the window: Sensitivity.late)
@@ -33,13 +41,6 @@ checks=(
   "--phi 0.78 --param kn --lengths 0.16,0.32 --extend"
   "--phi 0.78 --param sigma --lengths 0.16,0.32 --extend"
   "--phi 0.70 --param sigma --lengths 0.16,0.32 --extend"
-  # the polydisperse preset for k_n and sigma too (0.76), with the windows the bidisperse ones needed
-  "--phi 0.76 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
-  "--phi 0.76 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
-  "--phi 0.70 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
-  "--phi 0.70 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
-  "--phi 0.78 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
-  "--phi 0.78 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
 )
 for c in "${checks[@]}"; do
   out=$(python scripts/derivative_check.py $c --dry-name)
