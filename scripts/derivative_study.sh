@@ -31,6 +31,11 @@ checks=(
   "--phi 0.70 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
   "--phi 0.78 --param kn --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
   "--phi 0.78 --param sigma --sizes normal-0.2 --radius-scale rms --lengths 0.04,0.16,0.32"
+  # the polydisperse mu checks are biased low at <= 0.16 strain like the bidisperse at 0.70 (0.78: 301, 378, 437
+  # against 634 +- 131, the last half of 0.16 at 579): their 0.32 windows
+  "--phi 0.78 --param mu --sizes normal-0.2 --radius-scale rms --lengths 0.16,0.32 --extend"
+  "--phi 0.70 --param mu --sizes normal-0.2 --radius-scale rms --lengths 0.16,0.32 --extend"
+  "--phi 0.76 --param mu --sizes normal-0.2 --radius-scale rms --lengths 0.16,0.32 --extend"
   # longer windows where the short ones are biased (k_n and sigma at 0.76, mu at 0.70): the bias against the
   # variance beyond 0.16 strain; each adds its windows to the committed check (--extend), and re-reads the
   # shorter ones for the late readings (the response after part of the window: Sensitivity.late)
