@@ -110,36 +110,50 @@ def _centre_eta(d) -> float:
 
 
 def figure(checks, path: Path) -> None:
+    """Elasticities d ln η_r / d ln θ against the window: one column per parameter, one row per size preset
+    (the bidisperse twin, the polydisperse), one colour per φ (the same in every panel), seeds by marker; the
+    finite difference of each check as a band of its colour."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     params = sorted({d["param"] for d in checks})
-    fig, axes = plt.subplots(1, len(params), figsize=(4.2 * len(params), 3.6), squeeze=False)
-    for ax, prm in zip(axes[0], params):
-        for k, d in enumerate(c for c in checks if c["param"] == prm):
-            fd = d["finite_difference"]
-            scale = d["theta"] / _centre_eta(d)  # d ln η_r / d ln θ: comparable across φ and parameters
-            w = [x["window"] for x in d["sensitivity"]]
-            ax.errorbar(w, [x["derivative"] * scale for x in d["sensitivity"]],
-                        yerr=[x["err"] * scale for x in d["sensitivity"]], marker="o", ms=3, capsize=2,
-                        color=f"C{k}", label=_scene(d))
-            late = [(x["window"], x["late"]["0.5"]) for x in d["sensitivity"] if "late" in x]
-            if late:
-                ax.errorbar([v[0] * 1.06 for v in late], [v[1][0] * scale for v in late],
-                            yerr=[v[1][1] * scale for v in late], marker="s", ms=3, mfc="none", ls="--", lw=0.8,
-                            capsize=2, color=f"C{k}")
-            ax.axhspan((fd["slope"] - fd["err"]) * scale, (fd["slope"] + fd["err"]) * scale, color=f"C{k}", alpha=0.12)
-        ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_xscale("log")
-        ax.set_xlabel("window (strain)")
-        ax.set_ylabel(f"d ln⟨η_r⟩ / d ln {LABEL.get(prm, prm)}  (bands: finite difference)")
-        ax.text(0.02, 0.02, "filled: whole windows; open, dashed: their last half", transform=ax.transAxes,
-                fontsize=6)
-        ax.set_title(LABEL.get(prm, prm))
-        ax.legend(fontsize=6)
-    fig.tight_layout()
+    presets = sorted({d["scene"]["sizes"] for d in checks})
+    phis = sorted({d["scene"]["phi"] for d in checks})
+    markers = "osD^v"
+    fig, axes = plt.subplots(len(presets), len(params), figsize=(4.2 * len(params), 3.2 * len(presets)),
+                             squeeze=False)
+    for row, preset in zip(axes, presets):
+        for ax, prm in zip(row, params):
+            mine = [c for c in checks if c["param"] == prm and c["scene"]["sizes"] == preset]
+            for d in mine:
+                fd = d["finite_difference"]
+                col = f"C{phis.index(d['scene']['phi'])}"
+                mk = markers[d["scene"]["seed"] % len(markers)]
+                scale = d["theta"] / _centre_eta(d)  # d ln η_r / d ln θ: comparable across φ and parameters
+                w = [x["window"] for x in d["sensitivity"]]
+                ax.errorbar(w, [x["derivative"] * scale for x in d["sensitivity"]],
+                            yerr=[x["err"] * scale for x in d["sensitivity"]], marker=mk, ms=3, capsize=2,
+                            color=col, label=f"φ = {d['scene']['phi']:g}, seed {d['scene']['seed']}")
+                late = [(x["window"], x["late"]["0.5"]) for x in d["sensitivity"] if "late" in x]
+                if late:
+                    ax.errorbar([v[0] * 1.06 for v in late], [v[1][0] * scale for v in late],
+                                yerr=[v[1][1] * scale for v in late], marker=mk, ms=3, mfc="none", ls="--",
+                                lw=0.8, capsize=2, color=col)
+                ax.axhspan((fd["slope"] - fd["err"]) * scale, (fd["slope"] + fd["err"]) * scale, color=col,
+                           alpha=0.12)
+            ax.axhline(0.0, color="k", lw=0.6)
+            ax.set_xscale("log")
+            ax.set_xlabel("window (strain)")
+            ax.set_ylabel(f"d ln⟨η_r⟩ / d ln {LABEL.get(prm, prm)}")
+            ax.set_title(f"{LABEL.get(prm, prm)}, {preset} (N = {mine[0]['scene']['n']})" if mine
+                         else f"{LABEL.get(prm, prm)}, {preset}: no check", fontsize=9)
+            if mine:
+                ax.legend(fontsize=6, loc="best")
+    fig.text(0.5, 0.005, "filled: whole windows; open, dashed: their last half; bands: the finite differences",
+             ha="center", fontsize=7)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
