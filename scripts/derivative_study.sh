@@ -46,6 +46,12 @@ checks=(
   "--phi 0.78 --param kn --lengths 0.16,0.32 --extend"
   "--phi 0.78 --param sigma --lengths 0.16,0.32 --extend"
   "--phi 0.70 --param sigma --lengths 0.16,0.32 --extend"
+  # packings 1-2 for k_n and sigma at 0.76 (mu has them): the "several seeds" for every parameter, and
+  # whether the converged windows (0.32, last half) agree from packing to packing
+  "--phi 0.76 --param kn --seed 1 --lengths 0.16,0.32"
+  "--phi 0.76 --param sigma --seed 1 --lengths 0.16,0.32"
+  "--phi 0.76 --param kn --seed 2 --lengths 0.16,0.32"
+  "--phi 0.76 --param sigma --seed 2 --lengths 0.16,0.32"
 )
 for c in "${checks[@]}"; do
   out=$(python scripts/derivative_check.py $c --dry-name)
