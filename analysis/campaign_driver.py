@@ -395,17 +395,65 @@ def backfill_points(cfg: dict, root, *, commit_each: bool = False) -> None:
             commit(st, f"{st['name']}: rigid-pair histogram and xi2 sums of {name}")
 
 
+#: the cost model's growth with N where no committed point has the same N (host engine, BENCHMARKS.md "Cost
+#: versus N": ms / step ∝ N^1.11 at a fixed number of steps per strain)
+COST_N_EXPONENT = 1.1
+
+
+def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: int = 3) -> tuple[float, str]:
+    """CPU-hours a point will cost, from the measured cost of committed points (our rule): the median CPU
+    seconds per unit strain of the ``nearest`` rows closest in φ that ran to the end with the same N, σ, k_n
+    and step setting — the same size preset where there are any —, times ``strain``; with no row of that N, the
+    nearest N's, scaled by (N / N')^COST_N_EXPONENT. A point that will jam costs less: this is its cost if it
+    flows. Returns (hours, the basis in words); (nan, "no measured point") when nothing matches σ, k_n."""
+
+    def f(r, k):
+        try:
+            return float(r.get(k) or "nan")
+        except ValueError:
+            return float("nan")
+
+    ran = [r for r in rows if (r.get("outcome") or "done") == "done" and f(r, "cpu_seconds") > 0
+           and f(r, "strain_to") > 0 and math.isclose(f(r, "sigma"), sc.sigma) and math.isclose(f(r, "kn"), sc.kn)
+           and math.isclose(f(r, "disp_max"), sc.disp_max) and math.isclose(f(r, "cg_rtol"), sc.cg_rtol)]
+    if not ran:
+        return float("nan"), "no measured point"
+    ns = sorted({int(f(r, "n")) for r in ran}, key=lambda m: (abs(math.log(m / sc.n)), m))
+    n_ref = ns[0]
+    pool = [r for r in ran if int(f(r, "n")) == n_ref]
+    same = [r for r in pool if r.get("sizes") == sc.sizes]
+    pool = same or pool
+    pool = sorted(pool, key=lambda r: abs(f(r, "phi") - sc.phi))[:nearest]
+    per_strain = float(np.median([f(r, "cpu_seconds") / f(r, "strain_to") for r in pool]))
+    scale = (sc.n / n_ref) ** COST_N_EXPONENT
+    phis = ", ".join(f"{f(r, 'phi'):g}" for r in pool)
+    basis = (f"{len(pool)} point{'s' if len(pool) > 1 else ''} at N = {n_ref}"
+             f"{'' if same else ' (other size presets)'}, φ {phis}" + (f", × (N/{n_ref})^{COST_N_EXPONENT:g}"
+                                                                     if n_ref != sc.n else ""))
+    return per_strain * strain * scale / 3600.0, basis
+
+
 def list_points(cfg: dict, root) -> list[str]:
-    """One line per point: its member name, whether its run file exists here, and its committed status."""
+    """One line per point: its member name, whether its run file exists here, its committed status, and for a
+    point still to run its estimated cost (:func:`estimate_cpu_hours`); a last line totals what remains."""
     st = settings(cfg, root)
-    lines = []
+    rows = read_points(st["results"] / "points.csv")
+    lines, todo, hours = [], 0, 0.0
     for sc, strain in expand(cfg, with_strain=True):
         h5 = st["runs"] / f"{member_name(sc)}.h5"
         done = committed(st, sc, strain)
         status = "exists" if h5.exists() else "-"
         if done is not None:
             status += f" (committed: {done.get('outcome') or 'done'}, strain {done.get('strain_to') or '-'})"
+        else:
+            est, basis = estimate_cpu_hours(rows, sc, strain)
+            todo += 1
+            hours += est
+            status += f"  ≈ {est:.2f} CPU-h ({basis})"
         lines.append(f"{member_name(sc)}  {status}")
+    lines.append(f"# to run: {todo} point{'s' if todo != 1 else ''}, ≈ {hours:.1f} CPU-h if every one flows to its "
+                 "strain (estimated from the measured costs in points.csv; a run file that exists resumes, "
+                 "costing less)")
     return lines
 
 

@@ -2,7 +2,7 @@
 
     python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--skip SUBSTR ...] [--commit] [--max-hours H]
     python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
-    python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files and committed status
+    python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files, committed status, and the estimated CPU-h of what remains
     python scripts/rigidity_campaign.py backfill CAMPAIGN.toml [--commit]  # pairs/ and xi2 sums of older points
 
 Run files (HDF5 with checkpoints) live outside the work tree, in ``[campaign] runs`` (default

@@ -426,3 +426,32 @@ def test_results_md_blocks_are_replaced_from_table_md(tmp_path):
     again = md.read_text()
     rigidity_report.update_results_md(md, table)
     assert md.read_text() == again  # idempotent
+
+
+def test_the_cost_estimate_takes_the_nearest_measured_points_and_scales_with_n():
+    from analysis.campaign_driver import COST_N_EXPONENT, estimate_cpu_hours
+
+    def row(n, phi, cpu, sizes="normal-0.2", outcome="done", strain=4.0, sigma=100):
+        return {"sizes": sizes, "sigma": str(sigma), "kn": "2000", "n": str(n), "phi": str(phi), "outcome": outcome,
+                "cpu_seconds": str(cpu), "strain_to": str(strain), "disp_max": "0.002", "cg_rtol": "0.0001"}
+
+    rows = [row(1000, 0.80, 400), row(1000, 0.805, 800), row(1000, 0.81, 1200), row(1000, 0.74, 40),
+            row(1000, 0.806, 99999, outcome="jammed", strain=0.5),  # a partial run: not a cost
+            row(1000, 0.805, 99999, sigma=25),  # another condition
+            row(4000, 0.805, 3600, sizes="bidisperse-normal-0.2")]
+    sc = Scene(n=1000, phi=0.806, sizes="normal-0.2", sigma=100, kn=2000, disp_max=2e-3, cg_rtol=1e-4)
+    h, basis = estimate_cpu_hours(rows, sc, 4.0)
+    assert h == pytest.approx(800 / 3600) and "3 points at N = 1000" in basis  # median of 0.805, 0.81, 0.80
+    h2, _ = estimate_cpu_hours(rows, sc, 8.0)
+    assert h2 == pytest.approx(2 * h)  # per unit strain
+    # N = 2000: nearer (in log N) to 1000 and 4000 alike; the smaller is taken and scaled
+    h3, basis3 = estimate_cpu_hours(rows, Scene(n=2000, phi=0.805, sizes="normal-0.2", sigma=100, kn=2000,
+                                                disp_max=2e-3, cg_rtol=1e-4), 4.0)
+    assert h3 == pytest.approx(800 / 3600 * 2 ** COST_N_EXPONENT) and "N = 1000" in basis3
+    # another size preset only where the same one has none at that N
+    h4, basis4 = estimate_cpu_hours(rows, Scene(n=4000, phi=0.805, sizes="normal-0.2", sigma=100, kn=2000,
+                                                disp_max=2e-3, cg_rtol=1e-4), 4.0)
+    assert h4 == pytest.approx(1.0) and "other size presets" in basis4
+    h5, basis5 = estimate_cpu_hours(rows, Scene(n=1000, phi=0.8, sizes="normal-0.2", sigma=50, kn=2000,
+                                                disp_max=2e-3, cg_rtol=1e-4), 4.0)
+    assert np.isnan(h5) and basis5 == "no measured point"
