@@ -438,7 +438,7 @@ def list_points(cfg: dict, root) -> list[str]:
     point still to run its estimated cost (:func:`estimate_cpu_hours`); a last line totals what remains."""
     st = settings(cfg, root)
     rows = read_points(st["results"] / "points.csv")
-    lines, todo, hours = [], 0, 0.0
+    lines, todo, hours, unknown = [], 0, 0.0, 0
     for sc, strain in expand(cfg, with_strain=True):
         h5 = st["runs"] / f"{member_name(sc)}.h5"
         done = committed(st, sc, strain)
@@ -448,12 +448,16 @@ def list_points(cfg: dict, root) -> list[str]:
         else:
             est, basis = estimate_cpu_hours(rows, sc, strain)
             todo += 1
-            hours += est
+            if math.isfinite(est):
+                hours += est
+            else:
+                unknown += 1
             status += f"  ≈ {est:.2f} CPU-h ({basis})"
         lines.append(f"{member_name(sc)}  {status}")
     lines.append(f"# to run: {todo} point{'s' if todo != 1 else ''}, ≈ {hours:.1f} CPU-h if every one flows to its "
                  "strain (estimated from the measured costs in points.csv; a run file that exists resumes, "
-                 "costing less)")
+                 "costing less)" + (f"; {unknown} without a measured point of their σ, k_n and setting: not "
+                                   "estimated" if unknown else ""))
     return lines
 
 
