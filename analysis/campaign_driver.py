@@ -31,6 +31,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from jaxsusp import Scene, run, sizes as jsizes
+from jaxsusp.lock import OutputLockedError, output_lock
 from jaxsusp.runner import SimulationError
 
 from .points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_pairs, point_row, point_series,
@@ -264,7 +265,9 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
     :class:`jaxsusp.runner.SimulationError` is recorded and the campaign goes on) and, with ``commit_each``,
     commit its files; points that points.csv already holds are skipped (a failed one too: remove its row
     to retry it with other settings). ``max_hours`` stops
-    before a new point once that much wall time has passed."""
+    before a new point once that much wall time has passed. Each point is claimed for its whole run
+    (``<runs>/<member>.point.lock``; a claim left by a dead process is taken over), so several processes
+    started on one config (one per core) share its queue: a point another live process holds is skipped."""
     st = settings(cfg, root)
     st["runs"].mkdir(parents=True, exist_ok=True)
     t_end = time.time() + 3600.0 * max_hours if max_hours else None
@@ -282,39 +285,55 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
             where = "" if h5.exists() else ", no run file here"
             print(f"# {name}: committed to strain {strain:g}{where}: skipped", flush=True)
             continue
-        print(f"# {name}: to strain {strain:g}", flush=True)
-        w0 = time.perf_counter()
-        # legs of 0.5 strain: the CPU seconds are booked after each leg, so a killed campaign loses at
-        # most one leg of accounting (and one checkpoint interval of simulation)
-        target = 0.0
-        while True:
-            target = min(target + 0.5, strain)
-            c0 = time.process_time()
-            extra = {} if st["overlap_abort"] is None else {"overlap_abort": st["overlap_abort"]}
-            failure = ""
+        with contextlib.ExitStack() as claim:
+            # the point is claimed for all its legs (the run file's own lock is released between them), so that
+            # several processes on one config share its queue: each takes the next point nobody holds
             try:
-                res = simulate(sc, target, h5, snapshot_interval=st["snapshot_interval"],
-                               checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"],
-                               transient=st["transient"], progress=False, **extra)
-            except SimulationError as e:  # recorded as failed (its reason in the log and the run file), not lost
-                failure = str(e).splitlines()[0]
-            cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
-            _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
-            if failure or res.outcome != "done" or target >= strain:
-                break
-        if failure:
-            print(f"#   failed: {failure}", flush=True)
-            row = record(st, sc, h5, "failed", float("nan"))
-            if commit_each:
-                commit(st, f"{st['name']}: {name} (failed)")
-            continue
-        row = record(st, sc, h5, res.outcome, res.jammed_strain)
-        print(f"#   {res.outcome}: strain {res.strain:.3f}, eta_r {row.get('eta_r', float('nan')):.1f}, "
-              f"f_rig {row.get('f_rig', float('nan')):.4f}, chi {row.get('chi', float('nan')):.3f} "
-              f"± {row.get('chi_err', float('nan')):.3f}, wall {time.perf_counter() - w0:.0f} s, "
-              f"cpu total {cpu:.0f} s", flush=True)
+                claim.enter_context(output_lock(st["runs"] / f"{name}.point"))
+            except OutputLockedError:
+                print(f"# {name}: in progress in another campaign process: skipped", flush=True)
+                continue
+            if committed(st, sc, strain) is not None:  # finished by another process since the check above
+                print(f"# {name}: committed by another process: skipped", flush=True)
+                continue
+            _run_point(st, sc, strain, name, h5, simulate, commit_each)
+
+
+def _run_point(st, sc: Scene, strain: float, name: str, h5: Path, simulate, commit_each: bool) -> None:
+    """One point of :func:`run_points`, claimed: its legs, then its record and commit."""
+    print(f"# {name}: to strain {strain:g}", flush=True)
+    w0 = time.perf_counter()
+    # legs of 0.5 strain: the CPU seconds are booked after each leg, so a killed campaign loses at
+    # most one leg of accounting (and one checkpoint interval of simulation)
+    target = 0.0
+    while True:
+        target = min(target + 0.5, strain)
+        c0 = time.process_time()
+        extra = {} if st["overlap_abort"] is None else {"overlap_abort": st["overlap_abort"]}
+        failure = ""
+        try:
+            res = simulate(sc, target, h5, snapshot_interval=st["snapshot_interval"],
+                           checkpoint_interval=st["checkpoint_interval"], chunk=st["chunk"],
+                           transient=st["transient"], progress=False, **extra)
+        except SimulationError as e:  # recorded as failed (its reason in the log and the run file), not lost
+            failure = str(e).splitlines()[0]
+        cpu = _cpu_seconds(st, name) + (time.process_time() - c0)
+        _cpu_file(st, name).write_text(json.dumps({"cpu_seconds": cpu}))
+        if failure or res.outcome != "done" or target >= strain:
+            break
+    if failure:
+        print(f"#   failed: {failure}", flush=True)
+        row = record(st, sc, h5, "failed", float("nan"))
         if commit_each:
-            commit(st, f"{st['name']}: {name} ({res.outcome}, strain {res.strain:.2f})")
+            commit(st, f"{st['name']}: {name} (failed)")
+        return
+    row = record(st, sc, h5, res.outcome, res.jammed_strain)
+    print(f"#   {res.outcome}: strain {res.strain:.3f}, eta_r {row.get('eta_r', float('nan')):.1f}, "
+          f"f_rig {row.get('f_rig', float('nan')):.4f}, chi {row.get('chi', float('nan')):.3f} "
+          f"± {row.get('chi_err', float('nan')):.3f}, wall {time.perf_counter() - w0:.0f} s, "
+          f"cpu total {cpu:.0f} s", flush=True)
+    if commit_each:
+        commit(st, f"{st['name']}: {name} ({res.outcome}, strain {res.strain:.2f})")
 
 
 def analyse_points(cfg: dict, root) -> None:

@@ -183,6 +183,48 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path):
     assert rc.committed(st, scenes[1], 4.0) is not None
 
 
+def test_processes_on_one_config_share_its_queue(tmp_path):
+    """A point claimed by another live process is skipped (two processes, one per core, on one config); a claim
+    left by a dead process is taken over; the claim holds for all the point's legs and is released after."""
+    import json
+    import os
+    import subprocess
+
+    from analysis import campaign_driver as rc
+
+    cfg = {"campaign": {"name": "c", "runs": str(tmp_path / "runs"), "strain": 1.0},
+           "scene": {"n": 100, "sigma": 100, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4},
+           "points": [{"sizes": ["normal-0.2"], "phi": [0.79, 0.80, 0.81]}]}
+    st = rc.settings(cfg, tmp_path)
+    st["runs"].mkdir(parents=True)
+    scenes = [s for s, _ in rc.expand(cfg, with_strain=True)]
+    claim = [st["runs"] / f"{rc.member_name(s)}.point.lock" for s in scenes]
+    other = subprocess.Popen(["sleep", "60"])  # a live process holding 0.79
+    try:
+        import socket
+
+        claim[0].write_text(json.dumps({"host": socket.gethostname(), "pid": other.pid}))
+        dead = subprocess.Popen(["true"])
+        dead.wait()
+        claim[1].write_text(json.dumps({"host": socket.gethostname(), "pid": dead.pid}))  # a dead one's: taken over
+        legs = []
+
+        def fake_run(sc, target, h5, **kw):
+            legs.append((sc.phi, target, claim[scenes.index(sc)].exists()))
+            if sc.phi > 0.805:
+                raise RuntimeError("stop")
+            return type("R", (), {"outcome": "jammed", "strain": 0.3, "jammed_strain": 0.3})()
+
+        with pytest.warns(RuntimeWarning, match="taking over the lock"), pytest.raises(RuntimeError):
+            rc.run_points(cfg, tmp_path, simulate=fake_run)
+        assert [(p, held) for p, _, held in legs] == [(0.80, True), (0.81, True)]  # 0.79 skipped: held elsewhere
+        assert claim[0].exists() and not claim[1].exists() and not claim[2].exists()  # ours released, also on error
+        assert json.loads(claim[0].read_text())["pid"] == other.pid != os.getpid()
+    finally:
+        other.kill()
+        other.wait()
+
+
 def test_report_from_committed_style_files(tmp_path):
     """Synthetic curve with a known χ maximum at φ = 0.80: the report finds it inside its window."""
 
