@@ -13,7 +13,9 @@ both are higher than at σ = 100 (k_n = 2000) at every α except the smallest; (
 with α at large stress. Each verdict is ``"supported"`` (at ≥ 3 α), ``"consistent at k α"`` (fewer),
 ``"contradicted"`` (one significant counterexample suffices), ``"not resolved"`` (the data exist but the
 differences are within 2 combined errors) or ``"not testable yet"`` (curves missing), with the numbers it
-rests on. The errors of φ_c and φ_J^μ are combined in quadrature (their covariance, through
+rests on and ``incomplete``: the curves behind it that do not yet meet the issue's requirements
+(:func:`completeness`: ≥ 5 points near the maximum, ≥ 2 seeds at the three nearest) — a verdict resting on
+any is provisional (a coarse grid can lock φ_c, a single seed understates its error). The errors of φ_c and φ_J^μ are combined in quadrature (their covariance, through
 shared runs, is neglected: the two come from different observables of the same points); φ_J^μ's fit error is
 scaled by √(χ²/dof) where the Maron-Pierce fit's χ²/dof exceeds 1 (the single-run η_r errors understate the
 scatter; ``phi_j_err_fit`` keeps the unscaled one).
@@ -113,6 +115,12 @@ def completeness(points_csv: Path, row: dict) -> dict:
                 complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2)
 
 
+def _incomplete(rows) -> list[str]:
+    """The curves among ``rows`` that do not meet the issue's per-curve requirements yet (:func:`completeness`;
+    a row without the flag counts as complete): a verdict resting on them is provisional."""
+    return sorted({f"{r['sizes']} σ = {r['sigma']:g} k_n = {r['kn']:g}" for r in rows if not r.get("complete", True)})
+
+
 def _by_condition(rows, sigma, kn):
     return {r["sizes"]: r for r in rows if r["sigma"] == sigma and r["kn"] == kn}
 
@@ -135,7 +143,7 @@ def _trend(rows: list[dict], q: str) -> dict:
     else:
         verdict = "not resolved"
     return dict(verdict=verdict, n_alpha=len(pts), alpha_min=pts[k]["alpha"], value_min=pts[k][q],
-                z_left=z_lo, z_right=z_hi,
+                z_left=z_lo, z_right=z_hi, incomplete=_incomplete(pts),
                 why=f"lowest {q} at α = {pts[k]['alpha']:.3f} ({'interior' if interior else 'an end'}); "
                     f"ends above it by {z_lo:.1f} σ (left) and {z_hi:.1f} σ (right)")
 
@@ -162,14 +170,15 @@ def _signs(pairs: list[tuple], want: int, skip_small: bool = False) -> dict:
                 why="; ".join(f"α = {a:.3f}: {d:+.4f} ± {e:.4f} ({s:+.1f} σ)" for a, d, e, s in z))
 
 
-def _diffs(rows_a: dict, rows_b: dict, q: str) -> list[tuple]:
-    """(α, a − b, error) where both conditions have ``q``."""
-    out = []
+def _diffs(rows_a: dict, rows_b: dict, q: str) -> tuple[list[tuple], list[dict]]:
+    """(α, a − b, error) where both conditions have ``q``, and the curves they come from."""
+    out, used = [], []
     for sizes in sorted(set(rows_a) & set(rows_b)):
         a, b = rows_a[sizes], rows_b[sizes]
         if math.isfinite(a[q]) and math.isfinite(b[q]):
             out.append((a["alpha"], a[q] - b[q], math.hypot(a[q + "_err"], b[q + "_err"])))
-    return out
+            used += [a, b]
+    return out, used
 
 
 def claims(rows: list[dict]) -> dict:
@@ -179,8 +188,14 @@ def claims(rows: list[dict]) -> dict:
     for (s, k), cond in zip(CONDITIONS, (c25, c100, c500)):
         for q in ("phi_c", "phi_j"):
             out["a"][f"{q}|sigma={s:g}|kn={k:g}"] = _trend(list(cond.values()), q)
-    out["b"] = {"phi_c": _signs(_diffs(c100, c25, "phi_c"), -1), "phi_j": _signs(_diffs(c100, c25, "phi_j"), +1)}
-    out["c"] = {q: _signs(_diffs(c500, c100, q), +1, skip_small=True) for q in ("phi_c", "phi_j")}
+    def signs(a, b, q, want, skip_small=False):
+        pairs, used = _diffs(a, b, q)
+        if skip_small:
+            used = [r for r in used if r["alpha"] >= SMALL_ALPHA]
+        return {**_signs(pairs, want, skip_small), "incomplete": _incomplete(used)}
+
+    out["b"] = {"phi_c": signs(c100, c25, "phi_c", -1), "phi_j": signs(c100, c25, "phi_j", +1)}
+    out["c"] = {q: signs(c500, c100, q, +1, skip_small=True) for q in ("phi_c", "phi_j")}
     gaps = sorted((r["alpha"], r["gap"], r["gap_err"]) for r in c100.values() if math.isfinite(r["gap"]))
     if len(gaps) < 2:
         out["d"] = dict(verdict="not testable yet", why=f"{len(gaps)} α with both φ_c and φ_J^μ at σ = 100")
@@ -195,6 +210,7 @@ def claims(rows: list[dict]) -> dict:
         verdict = "contradicted" if p < 0.05 else ("supported" if len(g) >= MIN_ALPHA else
                                                     f"consistent at {len(g)} α ({MIN_ALPHA} needed)")
         out["d"] = dict(verdict=verdict, mean_gap=mean,
+                        incomplete=_incomplete([r for r in c100.values() if math.isfinite(r["gap"])]),
                         mean_gap_err=float(1 / math.sqrt(np.sum(w))), chi2=chi2, dof=len(g) - 1, p_value=p,
                         gap_range=float(np.ptp(g)), phi_c_range=spread_c,
                         why=f"φ_J^μ − φ_c = {', '.join(f'{x:.4f} ± {y:.4f} (α {z:.3f})' for z, x, y in gaps)}; "

@@ -62,8 +62,16 @@ def table(rows, cl) -> str:
         for sub, v in parts.items():
             label = sub.replace("phi_c", "φ_c").replace("phi_j", "φ_J^μ").replace("|", ", ")
             out.append(f"| ({name}) {label} | {fig10.CLAIMS[name] if sub == next(iter(parts)) else '〃'} | "
-                       f"**{v['verdict']}** | {v['why']} |")
+                       f"**{v['verdict']}**{_provisional(v)} | {v['why']} |")
     return "\n".join(out) + "\n"
+
+
+def _provisional(v: dict) -> str:
+    """The mark of a verdict resting on curves not yet complete (their names, so a reader sees which)."""
+    inc = v.get("incomplete") or []
+    if not inc or v["verdict"].startswith("not testable"):
+        return ""
+    return f" (provisional: {len(inc)} incomplete curve{'s' if len(inc) > 1 else ''}: {', '.join(inc)})"
 
 
 def figure(rows, path: Path) -> None:

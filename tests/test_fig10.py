@@ -66,6 +66,22 @@ def test_the_paper_like_truth_is_supported_claim_by_claim():
     assert cl["d"]["verdict"] == "supported" and cl["d"]["mean_gap"] == pytest.approx(0.025)
 
 
+def test_a_verdict_resting_on_an_incomplete_curve_names_it():
+    rows = fig10.curve_rows(_fits(_paper_like()))
+    assert all(not v["incomplete"] for v in fig10.claims(rows)["a"].values())  # no flag: complete
+    for r in rows:
+        r["complete"] = not (r["sizes"] == "normal-0.28" and r["sigma"] == 100.0)
+    cl = fig10.claims(rows)
+    assert cl["d"]["verdict"] == "supported" and cl["d"]["incomplete"] == ["normal-0.28 σ = 100 k_n = 2000"]
+    assert cl["a"]["phi_c|sigma=100|kn=2000"]["incomplete"] == ["normal-0.28 σ = 100 k_n = 2000"]
+    assert cl["a"]["phi_c|sigma=25|kn=2000"]["incomplete"] == []
+    assert cl["b"]["phi_c"]["incomplete"] == ["normal-0.28 σ = 100 k_n = 2000"]  # a difference uses both curves
+    # claim (c) leaves out the smallest α, and so its curve's completeness
+    for r in rows:
+        r["complete"] = not (r["sizes"] == "normal-0.108")
+    assert fig10.claims(rows)["c"]["phi_c"]["incomplete"] == []
+
+
 def test_a_monotonic_trend_and_one_counterexample_contradict():
     v = _paper_like()
     for sizes, base in zip(ROWS, (0.800, 0.802, 0.805, 0.810)):  # σ = 100: φ_c rising with α, no minimum
