@@ -80,8 +80,8 @@ def figure(rows, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, q, lab in ((axes[0], "phi_c", "φ_c (χ maximum)"), (axes[1], "phi_j", "φ_J^μ (Maron-Pierce)")):
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
+    for ax, q, lab in ((axes[0], "phi_c", r"$\phi_c$ (χ maximum)"), (axes[1], "phi_j", r"$\phi_J^\mu$ (Maron-Pierce)")):
         for k, (sigma, kn) in enumerate(fig10.CONDITIONS):
             pts = [r for r in rows if r["sigma"] == sigma and r["kn"] == kn and math.isfinite(r[q])]
             if pts:
@@ -94,7 +94,9 @@ def figure(rows, path: Path) -> None:
                     ax.plot(r["alpha"], r["edge_phi"], marker="os^"[k], mfc="none", color=f"C{k}", ls="none",
                             label=f"σ = {sigma:g}, k_n = {kn:g}: χ max at the last flowing φ (not bracketed)")
         ax.set(xlabel="polydispersity index α = s.d. / ⟨a⟩", ylabel=lab, xlim=(0.03, 0.42))
-        ax.legend(fontsize=7)
+        ax.margins(y=0.12)
+        # below the axes, not over the points (an unbracketed marker sits at the top edge)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1, frameon=False)
     fig.suptitle("Fig. 10 (paper Sec. IV C), N = 1000: our measurement", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
