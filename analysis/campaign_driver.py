@@ -31,7 +31,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from jaxsusp import Scene, run, sizes as jsizes
-from jaxsusp.lock import OutputLockedError, output_lock
+from jaxsusp.lock import OutputLockedError
 from jaxsusp.runner import SimulationError
 
 from .points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_pairs, point_row, point_series,
@@ -244,6 +244,26 @@ def _locked(path: Path):
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+class PointClaimed(Exception):
+    """Another process holds this point's claim."""
+
+
+@contextlib.contextmanager
+def _claim(path: Path):
+    """An exclusive, non-blocking ``flock`` on ``path`` for the block; :class:`PointClaimed` if another process
+    holds it. The kernel releases the lock when its holder exits, killed or not: no stale claims, no process
+    ids to check (the file itself stays, empty)."""
+    with open(path, "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise PointClaimed(str(path)) from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def commit(st, message: str):
     """``git commit`` just the campaign's results directory (retried while another git command holds the index)."""
     root = st["root"]
@@ -265,9 +285,10 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
     :class:`jaxsusp.runner.SimulationError` is recorded and the campaign goes on) and, with ``commit_each``,
     commit its files; points that points.csv already holds are skipped (a failed one too: remove its row
     to retry it with other settings). ``max_hours`` stops
-    before a new point once that much wall time has passed. Each point is claimed for its whole run
-    (``<runs>/<member>.point.lock``; a claim left by a dead process is taken over), so several processes
-    started on one config (one per core) share its queue: a point another live process holds is skipped."""
+    before a new point once that much wall time has passed. Each point is claimed for its whole run (an
+    ``flock`` on ``<runs>/<member>.point``, released by the kernel when its holder exits), so several processes
+    started on one config (one per core) share its queue: a point another process holds is skipped, and so is
+    one whose run file another writer holds (a process that takes no claims)."""
     st = settings(cfg, root)
     st["runs"].mkdir(parents=True, exist_ok=True)
     t_end = time.time() + 3600.0 * max_hours if max_hours else None
@@ -289,14 +310,17 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
             # the point is claimed for all its legs (the run file's own lock is released between them), so that
             # several processes on one config share its queue: each takes the next point nobody holds
             try:
-                claim.enter_context(output_lock(st["runs"] / f"{name}.point"))
-            except OutputLockedError:
+                claim.enter_context(_claim(st["runs"] / f"{name}.point"))
+            except PointClaimed:
                 print(f"# {name}: in progress in another campaign process: skipped", flush=True)
                 continue
             if committed(st, sc, strain) is not None:  # finished by another process since the check above
                 print(f"# {name}: committed by another process: skipped", flush=True)
                 continue
-            _run_point(st, sc, strain, name, h5, simulate, commit_each)
+            try:
+                _run_point(st, sc, strain, name, h5, simulate, commit_each)
+            except OutputLockedError as e:  # its run file written by a process that takes no claims
+                print(f"# {name}: skipped: {e}", flush=True)
 
 
 def _run_point(st, sc: Scene, strain: float, name: str, h5: Path, simulate, commit_each: bool) -> None:
@@ -422,7 +446,7 @@ COST_N_EXPONENT = 1.1
 def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: int = 3) -> tuple[float, str]:
     """CPU-hours a point will cost, from the measured cost of committed points (our rule): the median CPU
     seconds per unit strain of the ``nearest`` rows closest in φ that ran to the end with the same N, σ, k_n
-    and step setting — the same size preset where there are any —, times ``strain``; with no row of that N, the
+    and step setting — the same size preset and radius_scale where there are any —, times ``strain``; with no row of that N, the
     nearest N's, scaled by (N / N')^COST_N_EXPONENT. A point that will jam costs less: this is its cost if it
     flows. Returns (hours, the basis in words); (nan, "no measured point") when nothing matches σ, k_n."""
 
@@ -432,9 +456,12 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
         except ValueError:
             return float("nan")
 
+    def near(a, b):
+        return math.isclose(a, b, rel_tol=1e-6)  # points.csv keeps 8 digits
+
     ran = [r for r in rows if (r.get("outcome") or "done") == "done" and f(r, "cpu_seconds") > 0
-           and f(r, "strain_to") > 0 and math.isclose(f(r, "sigma"), sc.sigma) and math.isclose(f(r, "kn"), sc.kn)
-           and math.isclose(f(r, "disp_max"), sc.disp_max) and math.isclose(f(r, "cg_rtol"), sc.cg_rtol)]
+           and f(r, "strain_to") > 0 and f(r, "n") > 0 and near(f(r, "sigma"), sc.sigma) and near(f(r, "kn"), sc.kn)
+           and near(f(r, "disp_max"), sc.disp_max) and near(f(r, "cg_rtol"), sc.cg_rtol)]
     if not ran:
         return float("nan"), "no measured point"
     ns = sorted({int(f(r, "n")) for r in ran}, key=lambda m: (abs(math.log(m / sc.n)), m))
@@ -442,6 +469,7 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
     pool = [r for r in ran if int(f(r, "n")) == n_ref]
     same = [r for r in pool if r.get("sizes") == sc.sizes]
     pool = same or pool
+    pool = [r for r in pool if near(f(r, "radius_scale"), sc.radius_scale)] or pool  # the same length reading
     pool = sorted(pool, key=lambda r: abs(f(r, "phi") - sc.phi))[:nearest]
     per_strain = float(np.median([f(r, "cpu_seconds") / f(r, "strain_to") for r in pool]))
     scale = (sc.n / n_ref) ** COST_N_EXPONENT

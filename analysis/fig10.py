@@ -14,8 +14,8 @@ with α at large stress. Each verdict is ``"supported"`` (at ≥ 3 α), ``"consi
 ``"contradicted"`` (one significant counterexample suffices), ``"not resolved"`` (the data exist but the
 differences are within 2 combined errors) or ``"not testable yet"`` (curves missing), with the numbers it
 rests on and ``incomplete``: the curves behind it that do not yet meet the issue's requirements
-(:func:`completeness`: ≥ 5 points near the maximum, ≥ 2 seeds at the three nearest) — a verdict resting on
-any is provisional (a coarse grid can lock φ_c, a single seed understates its error). The errors of φ_c and φ_J^μ are combined in quadrature (their covariance, through
+(:func:`completeness`: for φ_c ≥ 5 points near the maximum and ≥ 2 seeds at the three nearest, for φ_J^μ
+≥ MIN_FAR points with φ_J − φ ≥ 0.02) — a verdict resting on any is provisional (a coarse grid can lock φ_c, a single seed understates its error). The errors of φ_c and φ_J^μ are combined in quadrature (their covariance, through
 shared runs, is neglected: the two come from different observables of the same points); φ_J^μ's fit error is
 scaled by √(χ²/dof) where the Maron-Pierce fit's χ²/dof exceeds 1 (the single-run η_r errors understate the
 scatter; ``phi_j_err_fit`` keeps the unscaled one).
@@ -32,11 +32,12 @@ from scipy import stats
 
 from jaxsusp.sizes import preset_spec
 
-__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "SMALL_ALPHA", "curve_rows", "completeness", "claims", "load"]
+__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "MIN_FAR", "SMALL_ALPHA", "curve_rows", "completeness", "claims", "load"]
 
 CONDITIONS = ((25.0, 2000.0), (100.0, 2000.0), (25.0, 500.0))  # (σ, k_n) of the paper's Fig. 10
 SIGNIFICANT = 2.0  # a difference counts when it exceeds this many combined standard errors
 MIN_ALPHA = 3  # an "at every α" claim is supported only when tested at this many α (refuted by one)
+MIN_FAR = 3  # Maron-Pierce points with φ_J − φ ≥ 0.02 a curve's φ_J^μ needs (our rule: the fit has three parameters)
 
 CLAIMS = {
     "a": "“for a given value of stress (σ) and spring constant (k_n) the critical packing fraction φ_c varies "
@@ -104,7 +105,7 @@ def completeness(points_csv: Path, row: dict) -> dict:
         pts = [r for r in csv.DictReader(f) if curve_key(r) == row["key"]]
     flowing = [r for r in pts if r.get("outcome", "done") == "done"]
     if not flowing:
-        return dict(n_points=len(pts), near=0, seeds_near=0, far_points=0, complete=False)
+        return dict(n_points=len(pts), near=0, seeds_near=0, far_points=0, complete=False, complete_phi_j=False)
     centre = row["phi_c"] if math.isfinite(row["phi_c"]) else float(max(flowing, key=lambda r: float(r["chi"]))["phi"])
     phis = sorted({round(float(r["phi"]), 5) for r in flowing})
     near = [p for p in phis if abs(p - centre) <= 0.01 + 1e-9]
@@ -112,13 +113,17 @@ def completeness(points_csv: Path, row: dict) -> dict:
     seeds = [len({r["seed"] for r in flowing if round(float(r["phi"]), 5) == p}) for p in nearest]
     far = sum(1 for p in phis if math.isfinite(row["phi_j"]) and row["phi_j"] - p >= 0.02)
     return dict(n_points=len(pts), near=len(near), seeds_near=min(seeds) if seeds else 0, far_points=far,
-                complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2)
+                complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2, complete_phi_j=far >= MIN_FAR)
 
 
-def _incomplete(rows) -> list[str]:
-    """The curves among ``rows`` that do not meet the issue's per-curve requirements yet (:func:`completeness`;
-    a row without the flag counts as complete): a verdict resting on them is provisional."""
-    return sorted({f"{r['sizes']} σ = {r['sigma']:g} k_n = {r['kn']:g}" for r in rows if not r.get("complete", True)})
+def _incomplete(rows, q: str = "phi_c") -> list[str]:
+    """The curves among ``rows`` whose ``q`` does not meet the issue's per-curve requirements yet
+    (:func:`completeness`: φ_c ≥ 5 points near the maximum and ≥ 2 seeds at the three nearest; φ_J^μ ≥ MIN_FAR
+    Maron-Pierce points with φ_J − φ ≥ 0.02; the gap both; a row without the flags counts as complete): a verdict
+    resting on them is provisional."""
+    flags = {"phi_c": ("complete",), "phi_j": ("complete_phi_j",), "gap": ("complete", "complete_phi_j")}[q]
+    return sorted({f"{r['sizes']} σ = {r['sigma']:g} k_n = {r['kn']:g}" for r in rows
+                   if not all(r.get(k, True) for k in flags)})
 
 
 def _by_condition(rows, sigma, kn):
@@ -143,7 +148,7 @@ def _trend(rows: list[dict], q: str) -> dict:
     else:
         verdict = "not resolved"
     return dict(verdict=verdict, n_alpha=len(pts), alpha_min=pts[k]["alpha"], value_min=pts[k][q],
-                z_left=z_lo, z_right=z_hi, incomplete=_incomplete(pts),
+                z_left=z_lo, z_right=z_hi, incomplete=_incomplete(pts, q),
                 why=f"lowest {q} at α = {pts[k]['alpha']:.3f} ({'interior' if interior else 'an end'}); "
                     f"ends above it by {z_lo:.1f} σ (left) and {z_hi:.1f} σ (right)")
 
@@ -192,7 +197,7 @@ def claims(rows: list[dict]) -> dict:
         pairs, used = _diffs(a, b, q)
         if skip_small:
             used = [r for r in used if r["alpha"] >= SMALL_ALPHA]
-        return {**_signs(pairs, want, skip_small), "incomplete": _incomplete(used)}
+        return {**_signs(pairs, want, skip_small), "incomplete": _incomplete(used, q)}
 
     out["b"] = {"phi_c": signs(c100, c25, "phi_c", -1), "phi_j": signs(c100, c25, "phi_j", +1)}
     out["c"] = {q: signs(c500, c100, q, +1, skip_small=True) for q in ("phi_c", "phi_j")}
@@ -210,7 +215,7 @@ def claims(rows: list[dict]) -> dict:
         verdict = "contradicted" if p < 0.05 else ("supported" if len(g) >= MIN_ALPHA else
                                                     f"consistent at {len(g)} α ({MIN_ALPHA} needed)")
         out["d"] = dict(verdict=verdict, mean_gap=mean,
-                        incomplete=_incomplete([r for r in c100.values() if math.isfinite(r["gap"])]),
+                        incomplete=_incomplete([r for r in c100.values() if math.isfinite(r["gap"])], "gap"),
                         mean_gap_err=float(1 / math.sqrt(np.sum(w))), chi2=chi2, dof=len(g) - 1, p_value=p,
                         gap_range=float(np.ptp(g)), phi_c_range=spread_c,
                         why=f"φ_J^μ − φ_c = {', '.join(f'{x:.4f} ± {y:.4f} (α {z:.3f})' for z, x, y in gaps)}; "

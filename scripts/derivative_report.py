@@ -7,9 +7,10 @@ lengths against a finite difference of long steady runs); writes ``table.md`` (o
 the derivative over whole windows and over their last half (the late reading, where the check has it), the
 finite difference, their difference in combined errors, the tangent's growth rate, the
 CPU of the windows against that of the finite difference's runs) and ``bias_variance.png`` (the elasticity
-d ln η_r / d ln θ against the window, the finite difference's as a band; one panel per parameter, one
-line per scene). Without an
-argument it also rewrites RESULTS.md's block ``derivatives-table``.
+d ln η_r / d ln θ against the window, the finite difference's as a band; a column per parameter, a row per
+size preset, a colour per φ, seeds by marker) and the second table (the least-error estimate per check,
+chosen after the fact, and the finite difference's cost at equal error). Without an argument it also
+rewrites RESULTS.md's block ``derivatives-table``.
 """
 
 from __future__ import annotations
@@ -119,14 +120,14 @@ def figure(checks, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     params = sorted({d["param"] for d in checks})
-    presets = sorted({d["scene"]["sizes"] for d in checks})
+    presets = sorted({str(d["scene"]["sizes"]) for d in checks})
     phis = sorted({d["scene"]["phi"] for d in checks})
     markers = "osD^v"
     fig, axes = plt.subplots(len(presets), len(params), figsize=(4.2 * len(params), 3.2 * len(presets)),
                              squeeze=False)
     for row, preset in zip(axes, presets):
         for ax, prm in zip(row, params):
-            mine = [c for c in checks if c["param"] == prm and c["scene"]["sizes"] == preset]
+            mine = [c for c in checks if c["param"] == prm and str(c["scene"]["sizes"]) == preset]
             for d in mine:
                 fd = d["finite_difference"]
                 col = f"C{phis.index(d['scene']['phi'])}"

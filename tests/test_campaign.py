@@ -183,46 +183,68 @@ def test_a_campaign_without_its_run_files_skips_what_points_csv_holds(tmp_path):
     assert rc.committed(st, scenes[1], 4.0) is not None
 
 
-def test_processes_on_one_config_share_its_queue(tmp_path):
-    """A point claimed by another live process is skipped (two processes, one per core, on one config); a claim
-    left by a dead process is taken over; the claim holds for all the point's legs and is released after."""
-    import json
-    import os
+def test_processes_on_one_config_share_its_queue(tmp_path, monkeypatch):
+    """A point claimed by another process is skipped (two processes, one per core, on one config); the claim holds
+    for all the point's legs and is released after, also on an error; a point committed by another process
+    while we waited for the claim is not rerun; a run file another writer holds is skipped, not fatal."""
     import subprocess
+    import sys as _sys
 
     from analysis import campaign_driver as rc
+    from jaxsusp.lock import OutputLockedError
 
     cfg = {"campaign": {"name": "c", "runs": str(tmp_path / "runs"), "strain": 1.0},
            "scene": {"n": 100, "sigma": 100, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4},
-           "points": [{"sizes": ["normal-0.2"], "phi": [0.79, 0.80, 0.81]}]}
+           "points": [{"sizes": ["normal-0.2"], "phi": [0.78, 0.79, 0.80, 0.81, 0.82]}]}
     st = rc.settings(cfg, tmp_path)
     st["runs"].mkdir(parents=True)
+    st["results"].mkdir(parents=True)
     scenes = [s for s, _ in rc.expand(cfg, with_strain=True)]
-    claim = [st["runs"] / f"{rc.member_name(s)}.point.lock" for s in scenes]
-    other = subprocess.Popen(["sleep", "60"])  # a live process holding 0.79
+    claim = [st["runs"] / f"{rc.member_name(s)}.point" for s in scenes]
+    holder = subprocess.Popen([_sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'a'); "
+                               "fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True); time.sleep(60)",
+                               str(claim[0])], stdout=subprocess.PIPE, text=True)
     try:
-        import socket
+        assert holder.stdout.readline().strip() == "held"  # 0.78: another live process holds it
+        real_committed, asked = rc.committed, []
 
-        claim[0].write_text(json.dumps({"host": socket.gethostname(), "pid": other.pid}))
-        dead = subprocess.Popen(["true"])
-        dead.wait()
-        claim[1].write_text(json.dumps({"host": socket.gethostname(), "pid": dead.pid}))  # a dead one's: taken over
+        def committed(st_, sc, strain):  # 0.79 is committed by another process while we take its claim
+            asked.append(sc.phi)
+            if sc.phi == 0.79 and asked.count(0.79) == 2:
+                return {"outcome": "done"}
+            return real_committed(st_, sc, strain)
+
+        monkeypatch.setattr(rc, "committed", committed)
         legs = []
 
         def fake_run(sc, target, h5, **kw):
-            legs.append((sc.phi, target, claim[scenes.index(sc)].exists()))
-            if sc.phi > 0.805:
+            k = scenes.index(sc)
+            with pytest.raises(rc.PointClaimed):  # ours for the whole point: nobody else can take it
+                with rc._claim(claim[k]):
+                    pass
+            legs.append((sc.phi, target))
+            if sc.phi == 0.81:
+                raise OutputLockedError(f"{h5} is being written by process 1")
+            if sc.phi == 0.82:
                 raise RuntimeError("stop")
-            return type("R", (), {"outcome": "jammed", "strain": 0.3, "jammed_strain": 0.3})()
+            return type("R", (), {"outcome": "done", "strain": target, "jammed_strain": float("nan")})()
 
-        with pytest.warns(RuntimeWarning, match="taking over the lock"), pytest.raises(RuntimeError):
+        with pytest.raises(RuntimeError, match="stop"):
             rc.run_points(cfg, tmp_path, simulate=fake_run)
-        assert [(p, held) for p, _, held in legs] == [(0.80, True), (0.81, True)]  # 0.79 skipped: held elsewhere
-        assert claim[0].exists() and not claim[1].exists() and not claim[2].exists()  # ours released, also on error
-        assert json.loads(claim[0].read_text())["pid"] == other.pid != os.getpid()
+        # 0.78 skipped (held), 0.79 skipped (committed meanwhile), 0.80 in two legs, 0.81 skipped (its run file
+        # held by a writer without claims), 0.82 stopped the campaign
+        assert legs == [(0.80, 0.5), (0.80, 1.0), (0.81, 0.5), (0.82, 0.5)]
+        for k in (1, 2, 3, 4):  # released, also after the error
+            with rc._claim(claim[k]):
+                pass
+        with pytest.raises(rc.PointClaimed):
+            with rc._claim(claim[0]):
+                pass
     finally:
-        other.kill()
-        other.wait()
+        holder.kill()
+        holder.wait()
+    with rc._claim(claim[0]):  # the kernel released the dead holder's claim: nothing stale
+        pass
 
 
 def test_report_from_committed_style_files(tmp_path):
@@ -480,7 +502,9 @@ def test_the_cost_estimate_takes_the_nearest_measured_points_and_scales_with_n()
     rows = [row(1000, 0.80, 400), row(1000, 0.805, 800), row(1000, 0.81, 1200), row(1000, 0.74, 40),
             row(1000, 0.806, 99999, outcome="jammed", strain=0.5),  # a partial run: not a cost
             row(1000, 0.805, 99999, sigma=25),  # another condition
-            row(4000, 0.805, 3600, sizes="bidisperse-normal-0.2")]
+            row(4000, 0.805, 3600, sizes="bidisperse-normal-0.2"),
+            dict(row(1000, 0.805, 99999), n=""),  # a row without N: ignored, not a crash
+            dict(row(1000, 0.805, 99999), cg_rtol="1e-08")]  # another step setting
     sc = Scene(n=1000, phi=0.806, sizes="normal-0.2", sigma=100, kn=2000, disp_max=2e-3, cg_rtol=1e-4)
     h, basis = estimate_cpu_hours(rows, sc, 4.0)
     assert h == pytest.approx(800 / 3600) and "3 points at N = 1000" in basis  # median of 0.805, 0.81, 0.80

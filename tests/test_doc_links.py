@@ -3,6 +3,7 @@ target as GitHub slugs it (lower case, punctuation but `-` and `_` dropped, spac
 RESULTS.md's summary links into its sections; a renamed heading must not leave a dead link behind."""
 
 import re
+import unicodedata
 from functools import lru_cache
 from pathlib import Path
 
@@ -17,7 +18,7 @@ DOCS = sorted(
 def github_slugs(text: str) -> set[str]:
     out, seen, fence = set(), {}, False
     for line in text.splitlines():
-        if line.startswith("```"):
+        if line.lstrip().startswith(("```", "~~~")):
             fence = not fence
         if fence:
             continue
@@ -26,7 +27,8 @@ def github_slugs(text: str) -> set[str]:
             continue
         h = re.sub(r"<[^>]+>", "", m.group(1))
         h = re.sub(r"\[([^\]]*)\]\([^)]*\)", r"\1", h).replace("`", "").replace("*", "")
-        s = re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-")
+        s = "".join(ch for ch in h.strip().lower() if ch in " -" or unicodedata.category(ch)[0] in "LNM"
+                    or unicodedata.category(ch) == "Pc").replace(" ", "-")
         n = seen.get(s, 0)
         seen[s] = n + 1
         out.add(s if n == 0 else f"{s}-{n}")
@@ -45,7 +47,8 @@ def _slugs_of(path: Path) -> frozenset[str]:
 
 def _links(md: Path):
     text = md.read_text()
-    for m in re.finditer(r"\]\(([^)\s]+)\)|src=\"([^\"]+)\"", text):
+    text = re.sub(r"^(```|~~~).*?^(```|~~~)", "", text, flags=re.S | re.M)  # no links inside code blocks
+    for m in re.finditer(r"\]\(<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\)|(?:src|href)=\"([^\"]+)\"", text):
         target = m.group(1) or m.group(2)
         if not target.startswith(("http://", "https://", "mailto:")):
             yield target

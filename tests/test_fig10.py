@@ -76,6 +76,16 @@ def test_a_verdict_resting_on_an_incomplete_curve_names_it():
     assert cl["a"]["phi_c|sigma=100|kn=2000"]["incomplete"] == ["normal-0.28 σ = 100 k_n = 2000"]
     assert cl["a"]["phi_c|sigma=25|kn=2000"]["incomplete"] == []
     assert cl["b"]["phi_c"]["incomplete"] == ["normal-0.28 σ = 100 k_n = 2000"]  # a difference uses both curves
+    # φ_J^μ's completeness is its own (Maron-Pierce points far from jamming), the gap needs both
+    for r in rows:
+        r["complete"] = True
+        r["complete_phi_j"] = not (r["sizes"] == "lognormal-0.448" and r["sigma"] == 100.0)
+    cl = fig10.claims(rows)
+    assert cl["a"]["phi_c|sigma=100|kn=2000"]["incomplete"] == []
+    assert cl["a"]["phi_j|sigma=100|kn=2000"]["incomplete"] == ["lognormal-0.448 σ = 100 k_n = 2000"]
+    assert cl["d"]["incomplete"] == ["lognormal-0.448 σ = 100 k_n = 2000"]
+    for r in rows:
+        r["complete_phi_j"] = True
     # claim (c) leaves out the smallest α, and so its curve's completeness
     for r in rows:
         r["complete"] = not (r["sizes"] == "normal-0.108")
@@ -136,4 +146,8 @@ def test_report_from_committed_style_files(tmp_path):
     row = next(r for r in got["curves"] if r["sizes"] == "normal-0.2" and r["sigma"] == 100)
     assert row["near"] == 6 and row["seeds_near"] == 1 and row["complete"] is False  # 0.795, among the three nearest, has one seed
     assert math.isclose(row["gap"], 0.025, abs_tol=1e-9)
+    # every curve here lacks its points.csv rows but normal-0.2 at σ = 100, which lacks a second seed: each
+    # verdict that rests on curves says so, by name
+    assert "**supported** (provisional:" in text and "normal-0.2 σ = 100 k_n = 2000" in text
+    assert "**not testable yet** (provisional" not in text
     assert (tmp_path / "fig10" / "fig10.png").exists()
