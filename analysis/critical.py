@@ -37,12 +37,12 @@ from .exponents import PowerLawFit, fit_beta, fit_gamma
 from .order import (OrderParameter, OrderParameterScan, binomial_susceptibility, order_parameter, order_parameter_scan,
                     susceptibility, susceptibility_eq13)
 from .phi_c import (CriticalPoint, Crossing, Estimate, binder_cumulant, crossing_points, fit_phi_c, log_chi_parabola,
-                    phi_at_level, phi_c_inflection, phi_c_window_scan)
+                    phi_at_level, phi_c_inflection, phi_c_window_scan, transition_width)
 
 __all__ = [
     "AutocorrelationTime", "BlockingResult", "BootstrapResult", "CriticalPoint", "Crossing", "Estimate",
     "OrderParameter", "OrderParameterScan", "PowerLawFit", "autocorrelation_time", "binder_cumulant",
     "binomial_susceptibility", "block_average", "bootstrap", "crossing_points", "fit_beta", "fit_gamma",
     "fit_phi_c", "log_chi_parabola", "order_parameter", "order_parameter_scan", "phi_at_level",
-    "phi_c_inflection", "phi_c_window_scan", "susceptibility", "susceptibility_eq13",
+    "phi_c_inflection", "phi_c_window_scan", "susceptibility", "susceptibility_eq13", "transition_width",
 ]

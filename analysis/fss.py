@@ -153,6 +153,7 @@ def extrapolations(sizes: dict) -> dict:
 
 
 PHI_AT_PEAK = 0.805  # the grid point nearest every size's φ_c(N) (0.8041-0.8047): D is also read off here
+WIDTH_LEVELS = (0.25, 0.75)  # f_rig levels whose φ distance is the width of the rise
 
 
 def _pooled_at(pts, phi):
@@ -183,12 +184,15 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
     """Exponents that do not go through χ's fit: D from the largest rigid cluster at φ = PHI_AT_PEAK and at
     φ_c(N); τ of n_s ∝ s^(−τ) from the committed cluster sizes (clusters/<member>.csv, block jackknife) at
     PHI_AT_PEAK, for s_min = 10, 20, 50 up to N/10; χ at its grid maximum against L (γ/ν's effective value
-    between neighbouring sizes)."""
+    between neighbouring sizes); the width of f_rig's rise (φ between f_rig = WIDTH_LEVELS, seeds pooled,
+    :func:`analysis.phi_c.transition_width`) against L, whose slope is −1/ν (``nu_width``) — an estimate of ν
+    that goes through neither χ nor a collapse."""
     from .cluster_exponents import D_PERCOLATION, TAU_PERCOLATION, fit_power_law, fit_tau
+    from .phi_c import transition_width
     from .points import read_clusters_csv
 
     out = {"phi": PHI_AT_PEAK, "percolation": {"D": D_PERCOLATION, "tau": TAU_PERCOLATION}, "per_size": {}}
-    L, M, E, Lc, Mc, Ec, Lx, X, XE = ([] for _ in range(9))
+    L, M, E, Lc, Mc, Ec, Lx, X, XE, Lw, W, WE = ([] for _ in range(12))
     for n, (pts, fit, _) in sizes.items():
         entry = {}
         r, ser = _pooled_at(pts, PHI_AT_PEAK)
@@ -213,18 +217,31 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
             if math.isfinite(m):
                 entry.update(largest_at_phi_c=m, largest_at_phi_c_err=e)
                 Lc.append(math.sqrt(n)), Mc.append(m), Ec.append(e)
+        rise = sorted((rr.to_float(r["phi"]), rr.to_float(r.get("f_rig")), rr.to_float(r.get("f_rig_err")))
+                      for r, s in pts if s is not None)
+        rise = [t for t in rise if all(math.isfinite(v) for v in t)]
+        if len(rise) >= 3:
+            w = transition_width([t[0] for t in rise], [t[1] for t in rise], [t[2] for t in rise],
+                                 lo=WIDTH_LEVELS[0], hi=WIDTH_LEVELS[1], n_boot=400)
+            if math.isfinite(w.value) and w.err > 0:
+                entry.update(width=w.value, width_err=w.err)
+                Lw.append(math.sqrt(n)), W.append(w.value), WE.append(w.err)
         done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
         if done:
             r = max(done, key=lambda t: rr.to_float(t[0]["chi"]))[0]
             entry.update(chi_max=rr.to_float(r["chi"]), chi_max_err=rr.to_float(r["chi_err"]), chi_max_phi=rr.to_float(r["phi"]))
             Lx.append(math.sqrt(n)), X.append(rr.to_float(r["chi"])), XE.append(rr.to_float(r["chi_err"]))
         out["per_size"][str(n)] = entry
-    for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE)}.items():
+    for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE),
+                            "minus_inv_nu_width": (Lw, W, WE)}.items():
         ok = [i for i in range(len(a)) if b[i] > 0 and c[i] > 0 and math.isfinite(c[i])]
         if len(ok) >= 2:
             out[name] = fit_power_law([a[i] for i in ok], [b[i] for i in ok], [c[i] for i in ok])._asdict()
         else:
             out[name] = {"status": f"{len(ok)} sizes: too few"}
+    fw = out["minus_inv_nu_width"]
+    if "D" in fw and fw["D"] < 0:  # width ∝ L^(−1/ν): ν = −1/slope, its error propagated
+        out["nu_width"] = {"nu": -1.0 / fw["D"], "err": fw["err"] / fw["D"] ** 2}
     return out
 
 

@@ -19,7 +19,7 @@ from .correlated import block_length_arg, resample_indices
 from .order import susceptibility
 
 __all__ = ["CriticalPoint", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
-           "log_chi_parabola", "phi_at_level", "phi_c_inflection", "phi_c_window_scan"]
+           "log_chi_parabola", "phi_at_level", "phi_c_inflection", "phi_c_window_scan", "transition_width"]
 
 
 # --------------------------------------------------------------------------------------
@@ -406,6 +406,41 @@ def phi_at_level(
             (_check_int("n_boot", n_boot, 2), f.size)
         )
         reps = np.array([_first_crossing(phi, row, level) for row in fb])
+        reps = reps[np.isfinite(reps)]
+        err = float(reps.std(ddof=1)) if reps.size > 1 else float("nan")
+    return Estimate(value, err)
+
+
+def transition_width(
+    phi, f, f_err=None, *, lo: float = 0.25, hi: float = 0.75, n_boot: int = DEFAULT_N_BOOT, seed=DEFAULT_SEED
+) -> Estimate:
+    """The width of a rise: Δφ between f's first upward crossings of ``lo`` and ``hi`` (linear interpolation
+    between grid points, as :func:`phi_at_level`). At a critical point the rounding of the transition shrinks
+    as L^(−1/ν), so the width against L gives ν without χ's fit; with f = f_rig the absolute levels mix in
+    the order parameter's own amplitude L^(−β/ν) (a small effect where β/ν ≈ 0.1: our reading).
+
+    Error from a parametric bootstrap f* ~ N(f, f_err) when ``f_err`` is given (replicates where a level is
+    not crossed are left out). NaN where f does not reach both levels."""
+    phi = _as_1d("phi", phi, min_len=2)
+    f = _as_1d("f", f)
+    _check_same_length(phi=phi, f=f)
+    if not lo < hi:
+        raise ValueError(f"lo must be below hi, got lo={lo}, hi={hi}")
+    order = np.argsort(phi)
+    phi, f = phi[order], f[order]
+
+    def width(row):
+        if not (row.min() <= lo and row.max() >= hi):
+            return float("nan")
+        return _first_crossing(phi, row, hi) - _first_crossing(phi, row, lo)
+
+    value = width(f)
+    err = float("nan")
+    if f_err is not None and math.isfinite(value):
+        e = _check_errors("f_err", f_err, phi.shape[0])[order]
+        rng = _rng(seed)
+        fb = f[None, :] + e[None, :] * rng.standard_normal((_check_int("n_boot", n_boot, 2), f.size))
+        reps = np.array([width(row) for row in fb])
         reps = reps[np.isfinite(reps)]
         err = float(reps.std(ddof=1)) if reps.size > 1 else float("nan")
     return Estimate(value, err)

@@ -408,3 +408,31 @@ def test_seed_bootstrap_input_checks():
         fit_phi_c(phi, m_samples=m, n_particles=100, n_points=3, resample="seeds")
     with pytest.raises(ValueError, match="one list of runs per phi"):
         fit_phi_c(phi, seed_samples=[[m[0]]], n_particles=100, n_points=3, resample="seeds")
+
+
+def test_transition_width_is_the_distance_between_two_levels_and_recovers_nu_from_its_scaling():
+    from analysis.cluster_exponents import fit_power_law
+
+    # an exact logistic on a fine grid: φ(0.75) − φ(0.25) = 2 s ln 3
+    phi = np.linspace(0.78, 0.83, 401)
+    s = 0.002
+    f = 1 / (1 + np.exp(-(phi - 0.805) / s))
+    w = cr.transition_width(phi, f)
+    assert w.value == pytest.approx(2 * s * np.log(3), rel=1e-3) and np.isnan(w.err)
+    # levels not reached: NaN, not a number from the edge; bad levels refused
+    assert np.isnan(cr.transition_width(phi, 0.5 * f).value)
+    with pytest.raises(ValueError, match="lo must be below hi"):
+        cr.transition_width(phi, f, lo=0.75, hi=0.25)
+    # widths ∝ L^(−1/ν) (ν = 4/3) on a campaign-like grid (Δφ = 0.001) with noisy f: the fitted slope is −1/ν
+    rng = np.random.default_rng(5)
+    grid = np.arange(0.78, 0.83, 0.001)
+    L, W, E = [], [], []
+    for n in (500, 1000, 2000, 4000, 8000):
+        sl = 0.03 * np.sqrt(n) ** (-0.75)
+        e = np.full(grid.size, 0.01)
+        fn = 1 / (1 + np.exp(-(grid - 0.805) / sl)) + e * rng.standard_normal(grid.size)
+        est = cr.transition_width(grid, fn, e, n_boot=300, seed=1)
+        L.append(np.sqrt(n)), W.append(est.value), E.append(est.err)
+    fit = fit_power_law(L, W, E)
+    assert abs(fit.D + 0.75) < 3 * fit.err + 0.03, fit  # the grid's interpolation bias is ≤ a few %
+    assert 0 < fit.err < 0.2
