@@ -124,7 +124,7 @@ def figure(checks, path: Path) -> None:
     phis = sorted({d["scene"]["phi"] for d in checks})
     markers = "osD^v"
     fig, axes = plt.subplots(len(presets), len(params), figsize=(4.2 * len(params), 3.2 * len(presets)),
-                             squeeze=False)
+                             squeeze=False, sharex="col")
     for row, preset in zip(axes, presets):
         for ax, prm in zip(row, params):
             mine = [c for c in checks if c["param"] == prm and str(c["scene"]["sizes"]) == preset]
