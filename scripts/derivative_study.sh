@@ -36,6 +36,12 @@ checks=(
   "--phi 0.78 --param mu --sizes normal-0.2 --radius-scale rms --lengths 0.16,0.32 --extend"
   "--phi 0.70 --param mu --sizes normal-0.2 --radius-scale rms --lengths 0.16,0.32 --extend"
   "--phi 0.76 --param mu --sizes normal-0.2 --radius-scale rms --lengths 0.16,0.32 --extend"
+  # packings 1-2 for k_n and sigma at 0.76 (mu has them): the "several seeds" for every parameter, and
+  # whether the converged windows (0.32, last half) agree from packing to packing
+  "--phi 0.76 --param kn --seed 1 --lengths 0.16,0.32"
+  "--phi 0.76 --param sigma --seed 1 --lengths 0.16,0.32"
+  "--phi 0.76 --param kn --seed 2 --lengths 0.16,0.32"
+  "--phi 0.76 --param sigma --seed 2 --lengths 0.16,0.32"
   # longer windows where the short ones are biased (k_n and sigma at 0.76, mu at 0.70): the bias against the
   # variance beyond 0.16 strain; each adds its windows to the committed check (--extend), and re-reads the
   # shorter ones for the late readings (the response after part of the window: Sensitivity.late)
@@ -46,12 +52,6 @@ checks=(
   "--phi 0.78 --param kn --lengths 0.16,0.32 --extend"
   "--phi 0.78 --param sigma --lengths 0.16,0.32 --extend"
   "--phi 0.70 --param sigma --lengths 0.16,0.32 --extend"
-  # packings 1-2 for k_n and sigma at 0.76 (mu has them): the "several seeds" for every parameter, and
-  # whether the converged windows (0.32, last half) agree from packing to packing
-  "--phi 0.76 --param kn --seed 1 --lengths 0.16,0.32"
-  "--phi 0.76 --param sigma --seed 1 --lengths 0.16,0.32"
-  "--phi 0.76 --param kn --seed 2 --lengths 0.16,0.32"
-  "--phi 0.76 --param sigma --seed 2 --lengths 0.16,0.32"
 )
 for c in "${checks[@]}"; do
   out=$(python scripts/derivative_check.py $c --dry-name)
