@@ -34,6 +34,7 @@ from jaxsusp import Scene, run, sizes as jsizes
 from jaxsusp.lock import OutputLockedError
 from jaxsusp.runner import SimulationError
 
+from .campaign import to_float
 from .points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_pairs, point_row, point_series,
                      write_clusters_csv, write_pairs_csv)
 from .velocity import VELOCITY_BLOCKS, point_velocity, velocity_map, write_map_csv, write_velocity_csv
@@ -451,10 +452,7 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
     flows. Returns (hours, the basis in words); (nan, "no measured point") when nothing matches σ, k_n."""
 
     def f(r, k):
-        try:
-            return float(r.get(k) or "nan")
-        except ValueError:
-            return float("nan")
+        return to_float(r.get(k))
 
     def near(a, b):
         return math.isclose(a, b, rel_tol=1e-6)  # points.csv keeps 8 digits

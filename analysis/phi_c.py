@@ -400,15 +400,18 @@ def phi_at_level(
     value = _first_crossing(phi, f, level)
     err = float("nan")
     if f_err is not None:
-        e = _check_errors("f_err", f_err, phi.shape[0])[order]
-        rng = _rng(seed)
-        fb = f[None, :] + e[None, :] * rng.standard_normal(
-            (_check_int("n_boot", n_boot, 2), f.size)
-        )
-        reps = np.array([_first_crossing(phi, row, level) for row in fb])
-        reps = reps[np.isfinite(reps)]
-        err = float(reps.std(ddof=1)) if reps.size > 1 else float("nan")
+        err = _parametric_sd(lambda row: _first_crossing(phi, row, level), f,
+                             _check_errors("f_err", f_err, phi.shape[0])[order], n_boot, seed)
     return Estimate(value, err)
+
+
+def _parametric_sd(stat, f: np.ndarray, e: np.ndarray, n_boot: int, seed) -> float:
+    """The standard deviation of ``stat`` over replicates f* ~ N(f, e) (those where it is not finite left out)."""
+    rng = _rng(seed)
+    fb = f[None, :] + e[None, :] * rng.standard_normal((_check_int("n_boot", n_boot, 2), f.size))
+    reps = np.array([stat(row) for row in fb])
+    reps = reps[np.isfinite(reps)]
+    return float(reps.std(ddof=1)) if reps.size > 1 else float("nan")
 
 
 def transition_width(
@@ -437,12 +440,7 @@ def transition_width(
     value = width(f)
     err = float("nan")
     if f_err is not None and math.isfinite(value):
-        e = _check_errors("f_err", f_err, phi.shape[0])[order]
-        rng = _rng(seed)
-        fb = f[None, :] + e[None, :] * rng.standard_normal((_check_int("n_boot", n_boot, 2), f.size))
-        reps = np.array([width(row) for row in fb])
-        reps = reps[np.isfinite(reps)]
-        err = float(reps.std(ddof=1)) if reps.size > 1 else float("nan")
+        err = _parametric_sd(width, f, _check_errors("f_err", f_err, phi.shape[0])[order], n_boot, seed)
     return Estimate(value, err)
 
 
