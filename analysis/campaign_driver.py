@@ -34,7 +34,7 @@ from jaxsusp import Scene, run, sizes as jsizes
 from jaxsusp.lock import OutputLockedError
 from jaxsusp.runner import SimulationError
 
-from .campaign import to_float
+from .campaign import FAST, to_float  # FAST: the campaigns' step setting (disp_max, cg_rtol), not named in member names
 from .points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_pairs, point_row, point_series,
                      write_clusters_csv, write_pairs_csv)
 from .velocity import VELOCITY_BLOCKS, point_velocity, velocity_map, write_map_csv, write_velocity_csv
@@ -57,9 +57,6 @@ POINT_COLUMNS = KEY_COLUMNS + [
 def rms_scale(sizes: str, n: int, seed: int) -> float:
     r = jsizes.preset(sizes, n, seed=seed)
     return float(1.0 / np.sqrt(np.mean(r**2)))
-
-
-FAST = (2e-3, 1e-4)  # the campaigns' step setting (disp_max, cg_rtol): not named in member names
 
 
 def member_name(sc: Scene) -> str:
