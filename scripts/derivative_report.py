@@ -9,7 +9,9 @@ finite difference, their difference in combined errors, the tangent's growth rat
 CPU of the windows against that of the finite difference's runs) and ``bias_variance.png`` (the elasticity
 d ln η_r / d ln θ against the window, the finite difference's as a band; a column per parameter, a row per
 size preset, a colour per φ, seeds by marker) and the second table (the least-error estimate per check,
-chosen after the fact, and the finite difference's cost at equal error). Without an argument it also
+chosen after the fact, and the finite difference's cost at equal error) and the third (the fixed rule a user
+can apply — windows of 0.32 strain read over their last half — per packing and pooled over packings, against
+the finite differences, with the count within two errors). Without an argument it also
 rewrites RESULTS.md's block ``derivatives-table``.
 """
 
@@ -104,6 +106,74 @@ def best_table(checks) -> str:
     return "\n".join(out) + "\n"
 
 
+RULE_WINDOW = 0.32  # the README's and conventions' rule: windows of ≈ 0.3 strain, read over their last half
+
+
+def _rule_estimate(d, window=RULE_WINDOW):
+    """(derivative, error) of a check at the fixed rule (the window of length ``window`` read over its last
+    half), or None where the check has no such reading."""
+    for w in d["sensitivity"]:
+        if math.isclose(w["window"], window, rel_tol=1e-9) and "late" in w:
+            return tuple(w["late"]["0.5"])
+    return None
+
+
+def _pool(values):
+    """Mean of per-packing (value, error) pairs, its error the larger of the propagated one and the scatter
+    between packings (sd / √n; n ≥ 2)."""
+    n = len(values)
+    mean = sum(v for v, _ in values) / n
+    prop = math.sqrt(sum(e * e for _, e in values)) / n
+    if n < 2:
+        return mean, prop
+    sd = math.sqrt(sum((v - mean) ** 2 for v, _ in values) / (n - 1))
+    return mean, max(prop, sd / math.sqrt(n))
+
+
+def rule_table(checks, window=RULE_WINDOW) -> str:
+    """The rule a user can apply, fixed before looking (windows of ``window`` strain read over their last
+    half), against the finite difference: one row per scene, parameter and φ, the packings' values side by
+    side and, with several packings, both pooled (mean; error the larger of the propagated one and the
+    scatter between packings); then the count within two combined errors."""
+    head = ["scene", "θ", "packings", f"rule ({window:g} strain, last half), per packing", "finite difference, per "
+            "packing", "z per packing", "pooled rule", "pooled FD", "z pooled"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    groups: dict = {}
+    for d in checks:
+        sc = d["scene"]
+        groups.setdefault((d["param"], str(sc["sizes"]), sc["phi"], sc["n"]), []).append(d)
+    within = total = 0
+    missing = []
+    for (prm, sizes, phi, n), ds in groups.items():
+        have = [(d, _rule_estimate(d, window)) for d in ds]
+        missing += [f"{LABEL.get(prm, prm)} {sizes} φ = {phi:g} seed {d['scene']['seed']}" for d, r in have
+                    if r is None]
+        have = [(d, r) for d, r in have if r is not None]
+        if not have:
+            continue
+        digits = 1 if abs(have[0][0]["finite_difference"]["slope"]) > 10 else 3
+        f = f".{digits}f"
+        rs = [r for _, r in have]
+        fds = [(d["finite_difference"]["slope"], d["finite_difference"]["err"]) for d, _ in have]
+        zs = [(r[0] - fd[0]) / math.hypot(r[1], fd[1]) for r, fd in zip(rs, fds)]
+        total += len(zs)
+        within += sum(abs(z) <= 2 for z in zs)
+        pooled = ["—", "—", "—"]
+        if len(have) > 1:
+            pr, pf = _pool(rs), _pool(fds)
+            pooled = [f"{pr[0]:{f}} ± {pr[1]:{f}}", f"{pf[0]:{f}} ± {pf[1]:{f}}",
+                      f"{(pr[0] - pf[0]) / math.hypot(pr[1], pf[1]):+.1f}"]
+        seeds = ", ".join(str(d["scene"]["seed"]) for d, _ in have)
+        out.append(f"| {sizes}, N = {n}, φ = {phi:g} | {LABEL.get(prm, prm)} | {seeds} | "
+                   + "; ".join(f"{v:{f}} ± {e:{f}}" for v, e in rs) + " | "
+                   + "; ".join(f"{v:{f}} ± {e:{f}}" for v, e in fds) + " | "
+                   + ", ".join(f"{z:+.1f}" for z in zs) + " | " + " | ".join(pooled) + " |")
+    out.append("")
+    out.append(f"(the rule within two combined errors of the finite difference in {within} of {total} packings"
+               + (f"; not read at {window:g} strain yet: {'; '.join(missing)}" if missing else "") + ")")
+    return "\n".join(out) + "\n"
+
+
 def _centre_eta(d) -> float:
     pts = d["finite_difference"].get("points", [])
     centre = [p["eta_r"] for p in pts if math.isclose(p["theta"], d["theta"], rel_tol=1e-9)]
@@ -170,7 +240,7 @@ def main(argv=None):
                                                        "also updates RESULTS.md's marked block)"})]).parse_args(argv)
     folder = Path(args.folder) if args.folder else ROOT / "results" / "derivatives"
     checks = load(folder)
-    text = table(checks) + "\n" + best_table(checks)
+    text = table(checks) + "\n" + best_table(checks) + "\n" + rule_table(checks)
     (folder / "table.md").write_text(text + "\n(end of table)\n")
     figure(checks, folder / "bias_variance.png")
     print(text)
