@@ -494,12 +494,18 @@ def list_points(cfg: dict, root) -> list[str]:
                 hours += est
             else:
                 unknown += 1
-            status += f"  ≈ {est:.2f} CPU-h ({basis})"
+            status += f"  ≈ {est:.2f} CPU-h ({basis})" if math.isfinite(est) else f"  cost not estimated ({basis})"
         lines.append(f"{member_name(sc)}  {status}")
-    lines.append(f"# to run: {todo} point{'s' if todo != 1 else ''}, ≈ {hours:.1f} CPU-h if every one flows to its "
-                 "strain (estimated from the measured costs in points.csv; a run file that exists resumes, "
-                 "costing less)" + (f"; {unknown} without a measured point of their σ, k_n and setting: not "
-                                   "estimated" if unknown else ""))
+    known = todo - unknown
+    if todo and not known:
+        cost = "none estimated (no measured point of their σ, k_n and setting)"
+    else:
+        cost = (f"≈ {hours:.1f} CPU-h" + (f" for the {known} estimated" if unknown else "")
+                + " if every one flows to its strain (estimated from the measured costs in points.csv; a run file "
+                "that exists resumes, costing less)"
+                + (f"; {unknown} without a measured point of their σ, k_n and setting: not estimated" if unknown
+                   else ""))
+    lines.append(f"# to run: {todo} point{'s' if todo != 1 else ''}, {cost}")
     return lines
 
 

@@ -521,3 +521,32 @@ def test_the_cost_estimate_takes_the_nearest_measured_points_and_scales_with_n()
     h5, basis5 = estimate_cpu_hours(rows, Scene(n=1000, phi=0.8, sizes="normal-0.2", sigma=50, kn=2000,
                                                 disp_max=2e-3, cg_rtol=1e-4), 4.0)
     assert np.isnan(h5) and basis5 == "no measured point"
+
+
+def test_the_list_totals_only_what_it_could_estimate_and_says_what_it_could_not(tmp_path):
+    import csv
+
+    from analysis.campaign_driver import list_points
+
+    cfg = {"campaign": {"name": "t", "runs": str(tmp_path / "runs")},
+           "scene": {"n": 100, "sigma": 100, "kn": 2000, "disp_max": 2e-3, "cg_rtol": 1e-4},
+           "points": [{"sizes": ["bidisperse-normal-0.2"], "phi": [0.70, 0.72]}]}
+    lines = list_points(cfg, tmp_path)
+    assert len(lines) == 3 and all("cost not estimated (no measured point)" in ln for ln in lines[:2])
+    assert lines[2] == "# to run: 2 points, none estimated (no measured point of their σ, k_n and setting)"
+    # one measured point of the same condition (φ = 0.74, not in the list): both estimated from it
+    (tmp_path / "results" / "t").mkdir(parents=True)
+    row = {"sizes": "bidisperse-normal-0.2", "sigma": "100", "kn": "2000", "n": "100", "phi": "0.74",
+           "outcome": "done", "cpu_seconds": "360", "strain_to": "4.0", "disp_max": "0.002", "cg_rtol": "0.0001",
+           "seed": "0", "radius_scale": "1.0"}
+    with open(tmp_path / "results" / "t" / "points.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(row))
+        w.writeheader()
+        w.writerow(row)
+    lines = list_points(cfg, tmp_path)
+    assert all("≈ 0.10 CPU-h (1 point at N = 100, φ 0.74)" in ln for ln in lines[:2])
+    assert lines[2].startswith("# to run: 2 points, ≈ 0.2 CPU-h if every one flows") and "not estimated" not in lines[2]
+    # another condition added to the list: counted, left out of the total, and named as such
+    cfg["points"].append({"sizes": ["bidisperse-normal-0.2"], "phi": [0.70], "sigma": 25})
+    lines = list_points(cfg, tmp_path)
+    assert "≈ 0.2 CPU-h for the 2 estimated" in lines[-1] and "1 without a measured point" in lines[-1]
