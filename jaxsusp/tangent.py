@@ -55,7 +55,7 @@ from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, fla
 from .lees_edwards import Box
 
 __all__ = ["PARAMETERS", "OBSERVABLES", "SLIDING_MARGIN", "WindowDerivatives", "Sensitivity", "window_derivatives",
-           "window_start", "default_strategy", "sensitivity"]
+           "window_starts", "window_start", "default_strategy", "sensitivity"]
 
 # name → (where in DynamicsParams, internal units per user unit): the user's units are the Scene's
 # (sigma in sigma_0 = paper units, internal = sigma / 6π; the others as in Scene / ForceParams)
@@ -187,7 +187,7 @@ _steps: dict = register_cache({})
 def _compiled(model: DynamicsModel, names: tuple, states, t, params, theta0):
     """The tangent step compiled for these shapes (cached: a second window of the same model and batch
     reuses it; ``compile_s`` is then ~0)."""
-    key = (model, names, states.positions.shape)
+    key = (model, names, states.positions.shape, theta0.shape)  # theta0: k directions (names may be empty)
     if key not in _steps:
         _steps[key] = _make_tangent_step(model, names).lower(states, t, params, theta0).compile()
     return _steps[key]
@@ -458,6 +458,22 @@ def window_start(scene, spec: nb.NeighbourSpec, snapshot: h5py.Group) -> SimStat
     return state
 
 
+def window_starts(snap_strain, steady_from: float, window: float, windows: int) -> list[int]:
+    """Indices of the snapshots that start :func:`sensitivity`'s windows: of the snapshots at strain ≥
+    ``steady_from``, a greedy chain each at least ``window`` after the previous (the windows do not overlap
+    in the run's own history), of which ``windows`` evenly spread; a ValueError when the chain is shorter."""
+    snap_strain = np.asarray(snap_strain, dtype=float)
+    picked: list[int] = []
+    for c in np.flatnonzero(snap_strain >= steady_from):
+        if not picked or snap_strain[c] >= snap_strain[picked[-1]] + window:
+            picked.append(int(c))
+    if len(picked) < windows:
+        raise ValueError(f"{len(picked)} steady snapshots at least {window:g} strain apart after strain "
+                         f"{steady_from:g}, {windows} windows asked: ask fewer or shorter windows, pass a shorter "
+                         f"transient, or run longer")
+    return [picked[i] for i in np.round(np.linspace(0, len(picked) - 1, windows)).astype(int)]
+
+
 class Sensitivity(Mapping):
     """Result of :func:`sensitivity`: a mapping ``name → (derivative, standard error)`` of the steady mean of
     ``observable``, in the Scene's units. Also: ``value`` / ``value_err`` (the observable's mean over the
@@ -567,16 +583,10 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
             raise ValueError(f"{path}: fewer than 10 steps after the transient ({tr:g} strain): run longer")
         per_step = float(np.mean(gd[steady] * dt[steady]))
         n_steps = max(1, int(round(window / per_step)))
-        cand = np.flatnonzero(snap_strain >= s[0] + tr)
-        picked = []
-        for c in cand:  # greedy: each start at least one window after the previous
-            if not picked or snap_strain[c] >= snap_strain[picked[-1]] + window:
-                picked.append(c)
-        if len(picked) < windows:
-            raise ValueError(f"{path}: {len(picked)} steady snapshots at least {window:g} strain apart after the "
-                             f"transient ({tr:g}), {windows} windows asked: ask fewer or shorter windows, or run "
-                             f"longer")
-        sel = [picked[i] for i in np.round(np.linspace(0, len(picked) - 1, windows)).astype(int)]
+        try:
+            sel = window_starts(snap_strain, s[0] + tr, window, windows)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e} (transient {tr:g})") from None
         starts = [window_start(scene, spec, f[f"snapshots/{i:06d}"]) for i in sel]
     jscene = replace(scene, engine="jax", solver="sequential" if scene.solver == "numba" else scene.solver,
                      precision="float64")

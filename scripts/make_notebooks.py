@@ -201,9 +201,9 @@ k_n with μ known, two ways: **gradient descent with optax** on χ²(θ) whose g
 `jaxsusp.sensitivity` (ensemble sensitivity over windows started from each run's steady snapshots), and a
 **derivative-free** Brent search (scipy) on plain runs. Both report θ ± 1/√F (F: the fit's Fisher information)
 and the CPU seconds of every run and window they made (`analysis/calibration.py`). `SIZE`: `"small"` (stored:
-N = 100, three φ, three packings each for target and model, 3 strain units per run; about half an hour on one core), `"tiny"` (what CI executes: μ only, a few
+N = 100, three φ, three packings each for target and model, 3 strain units per run; ≈ 0.35 CPU-h of runs and windows on one core, compilation apart), `"tiny"` (what CI executes: μ only, a few
 hundred steps, only shows the pipeline works), `"paper"` (N = 500, four φ, 10 strain units: a day on one core)."""),
-    new_code_cell("""SIZE = "small"  # "tiny" (CI), "small" (stored outputs, about an hour), "paper" (a day)
+    new_code_cell("""SIZE = "small"  # "tiny" (CI), "small" (stored outputs, ≈ 0.35 CPU-h), "paper" (a day)
 
 import json
 from dataclasses import replace

@@ -28,18 +28,22 @@ WRT = ("mu", "kn", "sigma", "F0", "tau_n")
 WINDOW = 0.014  # ≈ 200 steps
 
 
-def _window_value(model, params, state, n_steps, first=0):
-    """eta_r of one window (its steps ``first:``) run by the plain (primal) jitted step: the
-    finite-difference oracle."""
+def _window_value(model, params, state, n_steps, first=0, observable="eta_r"):
+    """eta_r (or the time-weighted mean N1 in sigma_0 units) of one window (its steps ``first:``) run by the
+    plain (primal) jitted step: the finite-difference oracle."""
     step = jitted_step(model)
     num = den = 0.0
     for i in range(n_steps):
         state, rec = step(state, params)
         assert int(rec.errors) == 0
         if i >= first:
-            num += float(rec.sigma_xy) * float(rec.dt)
-            den += float(rec.shear_rate) * float(rec.dt)
-    return num / (den * float(tangent.ETA0))
+            if observable == "n1":
+                num += float(rec.n1) * float(rec.dt) * 6.0 * np.pi  # internal stress -> sigma_0 units
+                den += float(rec.dt)
+            else:
+                num += float(rec.sigma_xy) * float(rec.dt)
+                den += float(rec.shear_rate) * float(rec.dt) * float(tangent.ETA0)
+    return num / den
 
 
 def test_window_derivatives_are_exact(tmp_path):
@@ -104,6 +108,18 @@ def test_window_derivatives_are_exact(tmp_path):
         assert abs(d5[0, k] - d0[0, k]) > 1e-3 * abs(d0[0, k])  # a different quantity, not the whole window
     late = res.late(0.5)
     assert late["mu"][0] == pytest.approx(np.mean(d5[:, 0])) and late["mu"][1] > 0
+
+    # 2c. another observable through the same tangents: the mean first normal-stress difference
+    wn = tangent.window_derivatives(model, params, stack_trees(starts), WRT, wd.n_steps, observable="n1")
+    assert wn.value[0] == pytest.approx(_window_value(model, params, starts[0], wd.n_steps, observable="n1"),
+                                        rel=1e-10)
+    for k, name in ((0, "mu"), (2, "sigma")):
+        h = 1e-6 * base[name]
+        scale = tangent.PARAMETERS[name][1]
+        vals = [_window_value(model, tangent.with_parameters(params, (name,), [(base[name] + s * h) * scale]),
+                              starts[0], wd.n_steps, observable="n1") for s in (1, -1)]
+        assert wn.derivative[0, k] == pytest.approx((vals[0] - vals[1]) / (2 * h), rel=1e-5), name
+        assert abs(wn.derivative[0, k]) > 1e-6 * abs(wn.value[0]) / base[name]  # not a trivial zero
 
     # 3. the scaling identity F0 ∂η/∂F0 + σ ∂η/∂σ + k_n ∂η/∂k_n − τ_n ∂η/∂τ_n = 0 (dt_max does not bind here)
     d = wd.derivative
