@@ -42,16 +42,22 @@ checks=(
   "--phi 0.76 --param sigma --seed 1 --lengths 0.16,0.32"
   "--phi 0.76 --param kn --seed 2 --lengths 0.16,0.32"
   "--phi 0.76 --param sigma --seed 2 --lengths 0.16,0.32"
-  # longer windows where the short ones are biased (k_n and sigma at 0.76, mu at 0.70): the bias against the
-  # variance beyond 0.16 strain; each adds its windows to the committed check (--extend), and re-reads the
-  # shorter ones for the late readings (the response after part of the window: Sensitivity.late)
-  "--phi 0.76 --param kn --lengths 0.04,0.16,0.32,0.64 --extend"
-  "--phi 0.76 --param sigma --lengths 0.04,0.16,0.32,0.64 --extend"
-  "--phi 0.70 --param mu --lengths 0.16,0.32,0.64 --extend"
+  # longer windows where the short ones are biased (k_n and sigma at 0.76): the bias against the variance
+  # beyond 0.16 strain; each adds its windows to the committed check (--extend) with their late readings
+  # (the response after part of the window: Sensitivity.late)
+  "--phi 0.76 --param kn --lengths 0.32,0.64 --extend"
+  "--phi 0.76 --param sigma --lengths 0.32,0.64 --extend"
+  # the fixed rule (0.32 strain, read over the last half) for every bidisperse check and packing: the report's
+  # third table (2026-12-23 late; the 0.70 k_n check also re-read its 0.16 windows for their late reading)
   "--phi 0.70 --param kn --lengths 0.16,0.32 --extend"
-  "--phi 0.78 --param kn --lengths 0.16,0.32 --extend"
-  "--phi 0.78 --param sigma --lengths 0.16,0.32 --extend"
-  "--phi 0.70 --param sigma --lengths 0.16,0.32 --extend"
+  "--phi 0.78 --param kn --lengths 0.32 --extend"
+  "--phi 0.78 --param sigma --lengths 0.32 --extend"
+  "--phi 0.70 --param sigma --lengths 0.32 --extend"
+  "--phi 0.70 --param mu --lengths 0.32 --extend"
+  "--phi 0.78 --param mu --lengths 0.32 --extend"
+  "--phi 0.76 --param mu --lengths 0.32 --extend"
+  "--phi 0.76 --param mu --seed 1 --lengths 0.32 --extend"
+  "--phi 0.76 --param mu --seed 2 --lengths 0.32 --extend"
 )
 for c in "${checks[@]}"; do
   out=$(python scripts/derivative_check.py $c --dry-name)
