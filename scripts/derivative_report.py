@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from analysis.campaign import update_results_md  # noqa: E402
+from analysis.correlated import pool_runs  # noqa: E402
 
 LABEL = {"mu": "μ", "kn": "k_n", "sigma": "σ", "F0": "F0", "tau_n": "τ_n"}
 
@@ -118,23 +119,11 @@ def _rule_estimate(d, window=RULE_WINDOW):
     return None
 
 
-def _pool(values):
-    """Mean of per-packing (value, error) pairs, its error the larger of the propagated one and the scatter
-    between packings (sd / √n; n ≥ 2)."""
-    n = len(values)
-    mean = sum(v for v, _ in values) / n
-    prop = math.sqrt(sum(e * e for _, e in values)) / n
-    if n < 2:
-        return mean, prop
-    sd = math.sqrt(sum((v - mean) ** 2 for v, _ in values) / (n - 1))
-    return mean, max(prop, sd / math.sqrt(n))
-
-
 def rule_table(checks, window=RULE_WINDOW) -> str:
     """The rule a user can apply, fixed before looking (windows of ``window`` strain read over their last
     half), against the finite difference: one row per scene, parameter and φ, the packings' values side by
-    side and, with several packings, both pooled (mean; error the larger of the propagated one and the
-    scatter between packings); then the count within two combined errors."""
+    side and, with several packings, both pooled (``analysis.correlated.pool_runs``: the mean, its error the
+    larger of the propagated one and the scatter between packings); then the count within two errors."""
     head = ["scene", "θ", "packings", f"rule ({window:g} strain, last half), per packing", "finite difference, per "
             "packing", "z per packing", "pooled rule", "pooled FD", "z pooled"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -155,12 +144,12 @@ def rule_table(checks, window=RULE_WINDOW) -> str:
         f = f".{digits}f"
         rs = [r for _, r in have]
         fds = [(d["finite_difference"]["slope"], d["finite_difference"]["err"]) for d, _ in have]
-        zs = [(r[0] - fd[0]) / math.hypot(r[1], fd[1]) for r, fd in zip(rs, fds)]
+        zs = [_z(r[0], r[1], d["finite_difference"]) for (d, _), r in zip(have, rs)]
         total += len(zs)
         within += sum(abs(z) <= 2 for z in zs)
         pooled = ["—", "—", "—"]
         if len(have) > 1:
-            pr, pf = _pool(rs), _pool(fds)
+            pr, pf = (tuple(float(x) for x in pool_runs(*zip(*pairs))) for pairs in (rs, fds))
             pooled = [f"{pr[0]:{f}} ± {pr[1]:{f}}", f"{pf[0]:{f}} ± {pf[1]:{f}}",
                       f"{(pr[0] - pf[0]) / math.hypot(pr[1], pf[1]):+.1f}"]
         seeds = ", ".join(str(d["scene"]["seed"]) for d, _ in have)
