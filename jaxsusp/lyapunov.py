@@ -64,11 +64,7 @@ def _reorthonormalise(t):
 
 
 def _setup(model: DynamicsModel, params: DynamicsParams, state: SimState, k: int):
-    if model.engine != "jax" or model.solver == "numba":
-        raise ValueError("the tangent dynamics need engine='jax' with a JAX CG (solver 'sequential' or 'fused'): "
-                         "the host engine and the numba solver have no derivatives")
-    if state.positions.dtype != jnp.float64:
-        raise ValueError("the tangent dynamics are computed in float64: give a float64 state (jax_enable_x64)")
+    tg.check_derivable(model, state.positions.dtype)
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
         raise ValueError(f"k must be an integer >= 1 (the number of tangent directions), got {k!r}")
     states = stack_trees([state])

@@ -55,7 +55,8 @@ from .state import ETA0, DynamicsModel, DynamicsParams, ErrorCode, SimState, fla
 from .lees_edwards import Box
 
 __all__ = ["PARAMETERS", "OBSERVABLES", "SLIDING_MARGIN", "WindowDerivatives", "Sensitivity", "window_derivatives",
-           "window_starts", "window_start", "default_strategy", "sensitivity"]
+           "window_starts", "window_start", "default_strategy", "sensitivity", "SteadyRun", "read_steady",
+           "check_derivable"]
 
 # name → (where in DynamicsParams, internal units per user unit): the user's units are the Scene's
 # (sigma in sigma_0 = paper units, internal = sigma / 6π; the others as in Scene / ForceParams)
@@ -334,6 +335,21 @@ def default_strategy() -> str:
     return "sequential" if jax.default_backend() == "cpu" else "vmap"
 
 
+def check_derivable(model: DynamicsModel, dtype=None) -> None:
+    """Raise a ValueError unless ``model`` (and states of ``dtype``, when given) can carry tangents: the JAX
+    engine with a JAX CG, in float64 (the checks every tangent computation here and in
+    :mod:`jaxsusp.lyapunov` makes)."""
+    if model.engine != "jax":
+        raise ValueError("derivatives need engine='jax': the host engine (engine='host') is compiled host code "
+                         "without derivatives; build the model with engine='jax' (the same physics, "
+                         "tests/test_host_step.py)")
+    if model.solver == "numba":
+        raise ValueError("derivatives need a JAX CG: solver='sequential' or 'fused', not 'numba'")
+    if dtype is not None and dtype != jnp.float64:
+        raise ValueError("derivatives are computed in float64 (the reference precision): give float64 states "
+                         "(jax_enable_x64)")
+
+
 def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: SimState, wrt, n_steps: int, *,
                        observable: str = "eta_r", chunk: int = 50, strategy: str = "auto",
                        discard: float = 0.0, overlap_abort: float = OVERLAP_ABORT) -> WindowDerivatives:
@@ -349,12 +365,7 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
     the overlap / smaller radius at which a window fails, as a run's chunk does (default the runner's 0.5);
     ``max_overlap`` of the result says how close each window came.
     """
-    if model.engine != "jax":
-        raise ValueError("derivatives need engine='jax': the host engine (engine='host') is compiled host code "
-                         "without derivatives; build the model with engine='jax' (the same physics, "
-                         "tests/test_host_step.py)")
-    if model.solver == "numba":
-        raise ValueError("derivatives need a JAX CG: solver='sequential' or 'fused', not 'numba'")
+    check_derivable(model)
     names = tuple(_canonical(n) for n in ([wrt] if isinstance(wrt, str) else list(wrt)))
     if len(set(names)) != len(names):
         raise ValueError(f"wrt names a parameter twice: {names}")
@@ -363,9 +374,7 @@ def window_derivatives(model: DynamicsModel, params: DynamicsParams, states: Sim
     if "shear_rate" in names and model.control != "rate":
         raise ValueError("wrt='shear_rate' needs rate control (the Scene's shear_rate); under stress control use 'sigma'")
     observable = _check_observable(observable)
-    if states.positions.dtype != jnp.float64:
-        raise ValueError("derivatives are computed in float64 (the reference precision): give float64 states "
-                         "(jax_enable_x64)")
+    check_derivable(model, states.positions.dtype)
     n_steps = int(n_steps)
     if n_steps < 1:
         raise ValueError(f"n_steps must be >= 1, got {n_steps}")
@@ -474,6 +483,58 @@ def window_starts(snap_strain, steady_from: float, window: float, windows: int) 
     return [picked[i] for i in np.round(np.linspace(0, len(picked) - 1, windows)).astype(int)]
 
 
+@dataclass(frozen=True)
+class SteadyRun:
+    """What a derivative computation reads from a run file (:func:`read_steady`): its ``scene`` and neighbour
+    ``spec``, the snapshots' strains ``snap_strain``, the strain ``steady_from`` where the steady part begins
+    (after ``transient``), and ``per_step``, the mean strain per step over the steady part (to turn a window
+    strain into a step count)."""
+
+    path: Path
+    scene: object
+    spec: nb.NeighbourSpec
+    snap_strain: np.ndarray
+    transient: float
+    steady_from: float
+    per_step: float
+
+    def starts(self, indices) -> list[SimState]:
+        """The full states at the snapshots ``indices`` (:func:`window_start`)."""
+        with h5py.File(self.path, "r") as f:
+            return [window_start(self.scene, self.spec, f[f"snapshots/{int(i):06d}"]) for i in indices]
+
+    def dynamics(self):
+        """``(model, params)`` of the run's physics on the JAX engine in float64 (a numba CG becomes the
+        sequential JAX CG): the model the tangents need whatever engine wrote the file."""
+        sc = self.scene
+        jscene = replace(sc, engine="jax", solver="sequential" if sc.solver == "numba" else sc.solver,
+                         precision="float64")
+        return jscene.dynamics(self.spec)
+
+
+def read_steady(run_file, transient: float | None = None) -> SteadyRun:
+    """Read a run file's scene, neighbour spec and steady strain per step (:class:`SteadyRun`). ``transient``:
+    the strain left out at the start (default: the first half of the run's strain, the runner's rule); a
+    ValueError naming the file when fewer than 10 steps follow it."""
+    from .run_file import check_run_file, read_state
+    from .scene import Scene
+
+    path = Path(run_file).expanduser()
+    check_run_file(path)
+    with h5py.File(path, "r") as f:
+        scene = Scene.from_json(f.attrs["scene"])
+        _, spec = read_state(f["checkpoint"])
+        s = np.asarray(f["rheology/strain"][()])
+        gd = np.asarray(f["rheology/shear_rate"][()])
+        dt = np.asarray(f["rheology/dt"][()])
+        snap_strain = np.asarray(f["snapshots/strain"][()]) if "snapshots/strain" in f else np.zeros(0)
+    tr = 0.5 * (s[-1] - s[0]) if transient is None else float(transient)
+    steady = s >= s[0] + tr
+    if steady.sum() < 10:
+        raise ValueError(f"{path}: fewer than 10 steps after the transient ({tr:g} strain): run longer")
+    return SteadyRun(path, scene, spec, snap_strain, tr, float(s[0] + tr), float(np.mean(gd[steady] * dt[steady])))
+
+
 class Sensitivity(Mapping):
     """Result of :func:`sensitivity`: a mapping ``name → (derivative, standard error)`` of the steady mean of
     ``observable``, in the Scene's units. Also: ``value`` / ``value_err`` (the observable's mean over the
@@ -553,9 +614,6 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
     ``overlap_abort``: as :func:`window_derivatives` (a window fails where a run's chunk would).
     """
     _first_step(discard, 2)  # the range check, before any work
-    from .run_file import check_run_file, read_state
-    from .scene import Scene
-
     if engine != "jax":
         raise ValueError(f"engine must be 'jax' for derivatives, got {engine!r}: the host engine is compiled host "
                          f"code without derivatives (docs/conventions.md, 'Derivatives')")
@@ -567,30 +625,14 @@ def sensitivity(run_file, wrt, *, window: float, windows: int, observable: str =
         raise ValueError(f"windows must be an integer >= 2 (the error is their scatter), got {windows!r}")
     if not jax.config.jax_enable_x64:
         raise ValueError("derivatives are computed in float64: enable jax_enable_x64 (the jaxsusp default)")
-    path = Path(run_file)
-    check_run_file(path)
     t_wall = time.perf_counter()
-    with h5py.File(path, "r") as f:
-        scene = Scene.from_json(f.attrs["scene"])
-        _, spec = read_state(f["checkpoint"])
-        s = np.asarray(f["rheology/strain"][()])
-        gd = np.asarray(f["rheology/shear_rate"][()])
-        dt = np.asarray(f["rheology/dt"][()])
-        snap_strain = np.asarray(f["snapshots/strain"][()]) if "snapshots/strain" in f else np.zeros(0)
-        tr = 0.5 * (s[-1] - s[0]) if transient is None else float(transient)
-        steady = s >= s[0] + tr
-        if steady.sum() < 10:
-            raise ValueError(f"{path}: fewer than 10 steps after the transient ({tr:g} strain): run longer")
-        per_step = float(np.mean(gd[steady] * dt[steady]))
-        n_steps = max(1, int(round(window / per_step)))
-        try:
-            sel = window_starts(snap_strain, s[0] + tr, window, windows)
-        except ValueError as e:
-            raise ValueError(f"{path}: {e} (transient {tr:g})") from None
-        starts = [window_start(scene, spec, f[f"snapshots/{i:06d}"]) for i in sel]
-    jscene = replace(scene, engine="jax", solver="sequential" if scene.solver == "numba" else scene.solver,
-                     precision="float64")
-    model, params = jscene.dynamics(spec)
-    wd = window_derivatives(model, params, stack_trees(starts), wrt, n_steps, observable=observable, chunk=chunk,
-                            strategy=strategy, discard=discard, overlap_abort=overlap_abort)
-    return Sensitivity(wd, snap_strain[sel], time.perf_counter() - t_wall)
+    run = read_steady(run_file, transient)
+    n_steps = max(1, int(round(window / run.per_step)))
+    try:
+        sel = window_starts(run.snap_strain, run.steady_from, window, windows)
+    except ValueError as e:
+        raise ValueError(f"{run.path}: {e} (transient {run.transient:g})") from None
+    model, params = run.dynamics()
+    wd = window_derivatives(model, params, stack_trees(run.starts(sel)), wrt, n_steps, observable=observable,
+                            chunk=chunk, strategy=strategy, discard=discard, overlap_abort=overlap_abort)
+    return Sensitivity(wd, run.snap_strain[sel], time.perf_counter() - t_wall)

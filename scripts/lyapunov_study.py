@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -42,29 +41,16 @@ ARGS = [
 
 def main(argv=None):
     a = script_parser(__doc__, ARGS).parse_args(argv)
-    import h5py
-
     from analysis.correlated import block_average
     from jaxsusp import lyapunov
-    from jaxsusp.run_file import check_run_file, read_state
-    from jaxsusp.scene import Scene
-    from jaxsusp.tangent import window_start
+    from jaxsusp.tangent import read_steady
 
-    path = Path(a.run).expanduser()
-    check_run_file(path)
-    with h5py.File(path, "r") as f:
-        scene = Scene.from_json(f.attrs["scene"])
-        _, spec = read_state(f["checkpoint"])
-        s = np.asarray(f["rheology/strain"][()])
-        gd, dt = np.asarray(f["rheology/shear_rate"][()]), np.asarray(f["rheology/dt"][()])
-        snaps = np.asarray(f["snapshots/strain"][()])
-        steady = s >= s[0] + 0.5 * (s[-1] - s[0])
-        per_step = float(np.mean(gd[steady] * dt[steady]))
-        i = len(snaps) - 1 if a.start == "last" else int(np.argmin(np.abs(snaps - float(a.start))))
-        start = window_start(scene, spec, f[f"snapshots/{i:06d}"])
-    jscene = replace(scene, engine="jax", solver="sequential" if scene.solver == "numba" else scene.solver,
-                     precision="float64")
-    model, params = jscene.dynamics(spec)
+    run_file = read_steady(a.run)
+    path, snaps = run_file.path, run_file.snap_strain
+    i = len(snaps) - 1 if a.start == "last" else int(np.argmin(np.abs(snaps - float(a.start))))
+    (start,) = run_file.starts([i])
+    model, params = run_file.dynamics()
+    per_step, scene = run_file.per_step, run_file.scene
     n_steps = max(a.every, int(round(a.strain / per_step / a.every)) * a.every)
     c0 = time.process_time()
     res = lyapunov.lyapunov_spectrum(model, params, start, a.k, n_steps, every=a.every, skip=a.skip, seed=a.seed)

@@ -113,3 +113,44 @@ def test_refusals(sheared):
     with pytest.raises(ValueError, match="float64"):
         lyapunov.lyapunov_spectrum(model, params, jax.tree.map(
             lambda x: x.astype(jnp.float32) if hasattr(x, "dtype") and x.dtype == jnp.float64 else x, state), 2, 40)
+
+
+def test_the_study_script_is_the_library_call_on_a_run_file(tmp_path):
+    """scripts/lyapunov_study.py reads a run file through tangent.read_steady (scene, spec, steady strain per
+    step, snapshot states) and gives the exponents lyapunov_spectrum gives from the same snapshot."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    import h5py
+
+    import jaxsusp
+    from jaxsusp import tangent
+
+    path = tmp_path / "run.h5"
+    jaxsusp.run(SCENE, 0.04, path, snapshot_interval=0.01, progress=False)
+    run = tangent.read_steady(path)  # the default transient: the first half of the run's strain
+    with h5py.File(path, "r") as f:
+        s, gd, dt = (np.asarray(f[f"rheology/{k}"][()]) for k in ("strain", "shear_rate", "dt"))
+        steady = s >= s[0] + 0.5 * (s[-1] - s[0])
+        assert run.per_step == pytest.approx(np.mean(gd[steady] * dt[steady]), rel=1e-12)
+        assert np.array_equal(run.snap_strain, f["snapshots/strain"][()])
+        last = len(run.snap_strain) - 1
+        (start,) = run.starts([last])
+        assert np.array_equal(np.asarray(start.positions), f[f"snapshots/{last:06d}/positions"][()])
+    model, params = run.dynamics()
+    assert model.engine == "jax" and model.solver != "numba" and start.positions.dtype == jnp.float64
+    with pytest.raises(ValueError, match="fewer than 10 steps after the transient"):
+        tangent.read_steady(path, transient=1.0)
+
+    spec = importlib.util.spec_from_file_location(
+        "lyapunov_study", Path(__file__).resolve().parents[1] / "scripts" / "lyapunov_study.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    script.main([str(path), "--k", "2", "--strain", "0.004", "--every", "10", "--skip", "0", "--out", str(tmp_path)])
+    out = json.loads((tmp_path / "lyapunov_run_k2.json").read_text())
+    n_steps = max(10, int(round(0.004 / run.per_step / 10)) * 10)
+    ref = lyapunov.lyapunov_spectrum(model, params, start, 2, n_steps, every=10, skip=0.0, seed=0)
+    assert out["n_steps"] == ref.n_steps >= 10 and out["start_strain"] == pytest.approx(run.snap_strain[last])
+    assert np.allclose(out["exponents"], ref.exponents, rtol=1e-10, atol=1e-10)
+    assert np.all(np.isfinite(out["errors"]))
