@@ -24,7 +24,7 @@ from .exponents import fit_beta, fit_gamma
 from .phi_c import fit_phi_c
 from .points import read_pairs_csv, xi_from_pairs, xi_from_series
 
-__all__ = ["HALF_WIDTHS", "FAST", "to_float", "step_setting", "curve_key", "load", "pool", "fit_curve_phi_c",
+__all__ = ["HALF_WIDTHS", "WINDOW_SCAN", "window_scan", "FAST", "to_float", "step_setting", "curve_key", "load", "pool", "fit_curve_phi_c",
            "fit_curve_beta", "GAMMA_WINDOWS", "fit_curve_gamma", "curve_xi", "label", "PAPER_MP",
            "curve_maron_pierce", "transient_check", "thirds_flags", "REPLICATE_COLUMNS", "replicate_check",
            "n_seeds", "twin_of", "fit_curves", "scene_of", "is_main_curve", "format_pm", "SETTING_COLUMNS",
@@ -32,6 +32,9 @@ __all__ = ["HALF_WIDTHS", "FAST", "to_float", "step_setting", "curve_key", "load
 
 
 HALF_WIDTHS = (0.0075, 0.0105)
+# the window sensitivity beside φ_c (issue 27 item 1): the parabola's vertex through the points within each
+# half-width of the χ maximum (3, 5, 7 and 9 points on a Δφ = 0.0025 grid), point estimates on the pooled χ
+WINDOW_SCAN = (0.003, 0.0055, 0.0075, 0.0105)
 
 
 def to_float(x):
@@ -149,11 +152,33 @@ def fit_curve_phi_c(pts, column, n):
     except ValueError as e:
         return {"status": f"fit failed: {e}"}
     in_window = [len(g) for g, keep in zip(runs, near) if keep]
+    scan = window_scan(phi, chi)
+    finite = [v for v in scan.values() if v is not None]
     return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
             "seeds_in_window": in_window, "error_level": "seeds" if min(in_window) > 1 else
             "snapshots at single-seed points: a lower bound",
             "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
-            "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample}
+            "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample,
+            "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None}
+
+
+def window_scan(phi, chi, half_widths=WINDOW_SCAN) -> dict:
+    """φ_c from the log-χ parabola through the points within each half-width of the χ maximum (a point
+    estimate, no bootstrap): ``{"<half-width>": φ_c}``, None where the window holds fewer than 3 points,
+    does not bracket the maximum or the fit fails (a vertex outside its window, no maximum)."""
+    phi, chi = np.asarray(phi, float), np.asarray(chi, float)
+    k = int(np.argmax(chi))
+    out = {}
+    for half in half_widths:
+        near = np.abs(phi - phi[k]) <= half + 1e-9
+        value = None
+        if near.sum() >= 3 and phi[near].min() < phi[k] < phi[near].max():
+            try:
+                value = float(fit_phi_c(phi, chi, window=(phi[near].min(), phi[near].max()), n_boot=0).phi_c)
+            except ValueError:
+                pass
+        out[f"{half:g}"] = value
+    return out
 
 
 def fit_curve_beta(pts, fit, column="f_rig", err_column="f_rig_err"):

@@ -117,7 +117,8 @@ def _a_rms(xi: dict) -> float:
 
 def extrapolations(sizes: dict) -> dict:
     ok = [(n, f) for n, (_, f, _) in sizes.items() if f.get("status") == "ok"]
-    out = {"phi_c_N": {str(n): {"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"], "window": f["window"]}
+    out = {"phi_c_N": {str(n): {"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"], "window": f["window"],
+                                "n_seeds": f.get("seeds_in_window"), "window_scan": f.get("window_scan")}
                        for n, f in ok}}
     if len(ok) < 2:
         out["status"] = f"{len(ok)} sizes with a phi_c: the extrapolation needs 2 (nu fixed) or 4 (nu free)"

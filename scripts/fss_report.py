@@ -5,7 +5,8 @@
 RESULTS (default results/rigidity) holds the campaign's points.csv, series/, pairs/ and clusters/. The FSS family
 (default: the `normal-0.2` preset, α = 0.133, σ = 100, k_n = 2000, a = rms radius, the campaigns' first step setting) is
 every curve whose key equals ``--family`` once its ``|n=<N>`` is removed. Per size: φ_c(N) by the rigidity
-report's method (parabola in log χ, bootstrap over snapshots and window). Then:
+report's method (parabola in log χ, bootstrap over seeds, snapshots and window), with the seeds per point in its window
+and the window sensitivity (φ_c through the points within ±0.003-0.0105 of the χ maximum). Then:
 
 * φ_c∞ and ν from φ_c(L) = φ_c∞ + A L^(−1/ν), with L = √N (the paper's choice) and with L = the box side at
   φ_c, √(π N ⟨a²⟩/φ_c) (ν is free from 4 sizes on — three parameters and at least one degree of freedom; ν is always
@@ -58,9 +59,13 @@ def lfdem_label_table(sizes_lf: dict, ext_lf: dict) -> list[str]:
 
 
 def write_table(out: Path, ext: dict, col: dict) -> str:
-    lines = ["| N | φ_c(N) | window |", "|---|---|---|"]
+    lines = ["| N | φ_c(N) | window | seeds per point in the window | φ_c with the window's half-width "
+             "(point estimates: the window sensitivity) |", "|---|---|---|---|---|"]
     for n, f in ext["phi_c_N"].items():
-        lines.append(f"| {n} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['window'][0]:.4f}-{f['window'][1]:.4f} |")
+        scan = " / ".join(f"±{h}: " + ("–" if v is None else f"{v:.4f}") for h, v in (f.get("window_scan") or {}).items())
+        seeds = ", ".join(str(k) for k in f.get("n_seeds") or [])
+        lines.append(f"| {n} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['window'][0]:.4f}-{f['window'][1]:.4f} | "
+                     f"{seeds} | {scan} |")
     if ext.get("status") != "ok":
         lines += ["", f"φ_c∞: {ext.get('status')}"]
     else:

@@ -11,7 +11,9 @@ style, fitted log-χ parabola and φ_c) and ``master.png`` (Fig. 6 style, agains
 (``analysis.critical.fit_phi_c`` on the points within ±0.0075 of the maximum, or ±0.0105 when the
 grid there is still the coarse one; error: two-level bootstrap — the independent seeds at each φ, then
 their snapshots (moving blocks) — and the fit window, ``resample="seeds"``; runs of other seeds at one φ are
-pooled; where a point has one seed only its error is the snapshot level, a lower bound) with the correct labels and with LF-DEM-style labels; β from f_rig above φ_c with
+pooled; where a point has one seed only its error is the snapshot level, a lower bound) with the correct labels and with LF-DEM-style labels,
+and beside it the window sensitivity (``analysis.campaign.window_scan``: the vertex through the points within
+±0.003, ±0.0055, ±0.0075 and ±0.0105 of the maximum; fits.json's ``window_scan``, the table its spread); β from f_rig above φ_c with
 its window; and, per pair of a polydisperse curve and its bidisperse twin, Δφ_c in combined standard
 errors and the point-by-point z-scores of f_rig and χ. A curve whose χ maximum is at the edge of its φ
 range is reported as "peak not bracketed" (no φ_c) rather than extrapolated.
@@ -101,8 +103,11 @@ def write_table(results, curves, fits, tc=None, rc=None, th=None):
             "| CPU h |", "|---|---|---|---|---|---|"]
     for key, f in fits.items():
         def show(p):
-            return (f"{p['phi_c']:.4f} ± {p['phi_c_err']:.4f} (window {p['window'][0]:.3f}-{p['window'][1]:.3f})"
-                    if p.get("status") == "ok" else p.get("status"))
+            if p.get("status") != "ok":
+                return p.get("status")
+            spread = p.get("window_spread")
+            return (f"{p['phi_c']:.4f} ± {p['phi_c_err']:.4f} (window {p['window'][0]:.3f}-{p['window'][1]:.3f}"
+                    + (f"; window sensitivity {spread:.4f}" if spread is not None else "") + ")")
         b = f["beta"]
         bt = f"{b['beta']:.3f} ± {b['beta_err']:.3f} ({b['window'][0]:.3f}-{b['window'][1]:.3f})" if b.get("status") == "ok" else b.get("status")
         gt = " / ".join(f"{g['gamma']:.2f} ± {g['gamma_err']:.2f} ({g['window'][0]:.4f}-{g['window'][1]:.3f}, "

@@ -473,6 +473,35 @@ def test_a_chi_rise_cut_by_jamming_is_named_so():
     assert st.endswith("the edge of the range)")
 
 
+def test_the_window_scan_recovers_a_known_vertex_and_says_where_it_cannot():
+    """issue 27 item 1's window sensitivity: on an exact log-parabola every window finds the vertex; a
+    parabola skewed by a cubic term moves with the window (the sensitivity is not zero where it should not
+    be); a window with too few points, or one that does not bracket the maximum, gives None."""
+    from analysis import campaign
+
+    phi = np.round(np.arange(0.790, 0.8176, 0.0025), 5)
+    vertex = 0.8043
+    chi = np.exp(5.0 - (phi - vertex) ** 2 / (2 * 0.004 ** 2))
+    scan = campaign.window_scan(phi, chi)
+    assert list(scan) == [f"{h:g}" for h in campaign.WINDOW_SCAN]
+    assert all(v == pytest.approx(vertex, abs=1e-10) for v in scan.values())
+    skewed = np.exp(np.log(chi) + 2e6 * (phi - vertex) ** 3)
+    moved = [v for v in campaign.window_scan(phi, skewed).values() if v is not None]
+    assert len(moved) >= 3 and max(moved) - min(moved) > 1e-4
+    assert campaign.window_scan(phi, chi, half_widths=(0.001,)) == {"0.001": None}  # one point: no fit
+    edge = np.exp(-((phi - 0.790) / 0.01) ** 2)  # maximum at the first point: not bracketed
+    assert all(v is None for v in campaign.window_scan(phi, edge).values())
+    # through the curve fit: the scan and its spread ride along with φ_c
+    rng = np.random.default_rng(3)
+    pts = [({"phi": str(p)}, {"f_rig": 0.5 + np.sqrt(c / 1000) * rng.standard_normal(400)})
+           for p, c in zip(phi, chi)]
+    fit = campaign.fit_curve_phi_c(pts, "f_rig", 1000)
+    assert fit["status"] == "ok" and set(fit["window_scan"]) == set(scan)
+    finite = [v for v in fit["window_scan"].values() if v is not None]
+    assert fit["window_spread"] == pytest.approx(max(finite) - min(finite))
+    assert abs(fit["phi_c"] - vertex) < 0.002
+
+
 def test_results_md_blocks_are_replaced_from_table_md(tmp_path):
     from analysis import campaign as rigidity_report
 
