@@ -152,11 +152,18 @@ def fit_curve_phi_c(pts, column, n):
     except ValueError as e:
         return {"status": f"fit failed: {e}"}
     in_window = [len(g) for g, keep in zip(runs, near) if keep]
+    nearest = np.argsort(np.abs(phi - phi[k]), kind="stable")[:3]  # the maximum and its two nearest points
+    if min(in_window) > 1:
+        level = "seeds"
+    elif min(len(runs[i]) for i in nearest) > 1:
+        level = ("seeds at the three points nearest the maximum (the issue's rule); single seeds further out "
+                 "in the window")
+    else:
+        level = "snapshots at single-seed points: a lower bound"
     scan = window_scan(phi, chi)
     finite = [v for v in scan.values() if v is not None]
     return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
-            "seeds_in_window": in_window, "error_level": "seeds" if min(in_window) > 1 else
-            "snapshots at single-seed points: a lower bound",
+            "seeds_in_window": in_window, "error_level": level,
             "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
             "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample,
             "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None}

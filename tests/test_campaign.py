@@ -500,6 +500,18 @@ def test_the_window_scan_recovers_a_known_vertex_and_says_where_it_cannot():
     finite = [v for v in fit["window_scan"].values() if v is not None]
     assert fit["window_spread"] == pytest.approx(max(finite) - min(finite))
     assert abs(fit["phi_c"] - vertex) < 0.002
+    assert "lower bound" in fit["error_level"]  # one seed per point: the snapshot level only
+    # the error level: seeds at the three points nearest the maximum (the rule) is named as such
+    k = int(np.argmax([c for c in chi]))
+    nearest = set(np.argsort(np.abs(phi - phi[k]), kind="stable")[:3].tolist())
+    seeded = []
+    for i, (row, ser) in enumerate(pts):
+        if i in nearest:
+            other = {"f_rig": 0.5 + np.sqrt(chi[i] / 1000) * rng.standard_normal(400)}
+            row = dict(row, _series_list=[ser, other])
+        seeded.append((row, ser))
+    level = campaign.fit_curve_phi_c(seeded, "f_rig", 1000)["error_level"]
+    assert level.startswith("seeds at the three points nearest the maximum") and "lower bound" not in level
 
 
 def test_results_md_blocks_are_replaced_from_table_md(tmp_path):
