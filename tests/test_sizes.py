@@ -25,7 +25,7 @@ def test_moments_match_scipy_population_definitions():
 
 
 def test_equivalent_bidisperse_reproduces_moments_and_paper_values():
-    # paper's log-normal row and the values quoted for its bidisperse twin
+    # the paper's log-normal row (Table II) and the twin values issue 1 quoted (the paper's source prints none)
     a_s, a_l, p = sizes.equivalent_bidisperse(1.197, 0.448, 0.694)
     assert (a_s, a_l, p) == pytest.approx((0.878, 1.827, 0.336), abs=1e-3)
     for mean, sd, s in [(1.5, 0.2, 0.0), (1.197, 0.448, 0.694), (2.0, 0.3, -0.8), (1.0, 0.1, 2.5)]:
