@@ -163,7 +163,7 @@ def fit_curve_phi_c(pts, column, n):
     scan = window_scan(phi, chi)
     finite = [v for v in scan.values() if v is not None]
     return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
-            "seeds_in_window": in_window, "error_level": level,
+            "seeds_in_window": in_window, "seeds_nearest": int(min(len(runs[i]) for i in nearest)), "error_level": level,
             "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
             "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample,
             "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None}
@@ -396,12 +396,15 @@ def replicate_check(curves) -> dict:
 
 
 def n_seeds(pts, fit) -> int:
-    """Independent seeds behind the curve's φ_c: the fewest seeds among the three flowing φ nearest φ_c (nearest
-    the χ maximum where φ_c is not fitted)."""
-    done = [(r, ser) for r, ser in pts if ser is not None]
+    """Independent seeds behind the curve's φ_c: the fewest seeds among the χ maximum's point and its two nearest
+    (the issues' rule, and the same three points as the fit's error level); from the χ column where φ_c is not
+    fitted."""
+    if "seeds_nearest" in fit:
+        return fit["seeds_nearest"]
+    done = sorted(((r, ser) for r, ser in pts if ser is not None), key=lambda t: to_float(t[0]["phi"]))
     if not done:
         return 0
-    centre = fit["phi_c"] if fit.get("status") == "ok" else to_float(max(done, key=lambda t: to_float(t[0]["chi"]))[0]["phi"])
+    centre = to_float(max(done, key=lambda t: to_float(t[0]["chi"]))[0]["phi"])
     near = sorted(done, key=lambda t: abs(to_float(t[0]["phi"]) - centre))[:3]
     return min(len(str(r["seed"]).split("+")) for r, _ in near)
 

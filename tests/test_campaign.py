@@ -510,8 +510,11 @@ def test_the_window_scan_recovers_a_known_vertex_and_says_where_it_cannot():
             other = {"f_rig": 0.5 + np.sqrt(chi[i] / 1000) * rng.standard_normal(400)}
             row = dict(row, _series_list=[ser, other])
         seeded.append((row, ser))
-    level = campaign.fit_curve_phi_c(seeded, "f_rig", 1000)["error_level"]
+    fit2 = campaign.fit_curve_phi_c(seeded, "f_rig", 1000)
+    level = fit2["error_level"]
     assert level.startswith("seeds at the three points nearest the maximum") and "lower bound" not in level
+    # n_seeds (fits.json) counts the same three points as the error level, not the three nearest the vertex
+    assert fit["seeds_nearest"] == 1 and fit2["seeds_nearest"] == 2 and campaign.n_seeds(seeded, fit2) == 2
 
 
 def test_results_md_blocks_are_replaced_from_table_md(tmp_path):
