@@ -26,7 +26,7 @@ from .points import read_pairs_csv, xi_from_pairs, xi_from_series
 
 __all__ = ["HALF_WIDTHS", "WINDOW_SCAN", "window_scan", "FAST", "to_float", "step_setting", "curve_key", "load", "pool", "fit_curve_phi_c",
            "fit_curve_beta", "GAMMA_WINDOWS", "fit_curve_gamma", "curve_xi", "label", "PAPER_MP",
-           "curve_maron_pierce", "transient_check", "thirds_flags", "REPLICATE_COLUMNS", "replicate_check",
+           "curve_maron_pierce", "transient_check", "thirds_flags", "long_runs", "FIRST_WINDOW_END", "REPLICATE_COLUMNS", "replicate_check",
            "n_seeds", "twin_of", "fit_curves", "scene_of", "is_main_curve", "format_pm", "SETTING_COLUMNS",
            "settings_table", "BLOCKS", "update_results_md"]
 
@@ -360,6 +360,41 @@ def thirds_flags(curves, p_flag: float = 0.01) -> dict:
     return {"n_runs": n_runs, "p_flag": p_flag, "flagged": sorted(flagged, key=lambda d: d["p"])}
 
 
+FIRST_WINDOW_END = 4.0  # the campaigns' strain: a run longer than this was extended (issue 27 item 5)
+
+
+def long_runs(curves, first_end: float = FIRST_WINDOW_END, p_flag: float = 0.01) -> list[dict]:
+    """Issue 27 item 5: every run extended past ``first_end`` (strain 8 in examples/rigidity_long_sigma100.toml)
+    with :func:`analysis.correlated.extension_verdict` on its f_rig series — transient (discard to ``start``),
+    slow fluctuation (longer windows), persisting drift, or stationary — and f_rig and χ = N Var(f_rig) over the
+    first window, the whole window and the window from ``start`` on."""
+    from analysis.correlated import autocorrelation_time, extension_verdict
+
+    def window(x, n):
+        err = math.sqrt(2 * autocorrelation_time(x).tau_int * np.var(x) / x.size) if np.ptp(x) > 0 else 0.0
+        return {"f_rig": float(x.mean()), "f_rig_err": err, "chi": float(n * np.var(x)), "n_snapshots": int(x.size)}
+
+    out = []
+    for key, pts in curves.items():
+        for r, s in pts:
+            if s is None:
+                continue
+            for k, s1 in enumerate(r.get("_series_list", [s])):
+                row = r.get("_rows", [r])[k]
+                g, x = np.asarray(s1["strain"], float), np.asarray(s1["f_rig"], float)
+                if g.size < 30 or g[-1] < first_end + 1.0:
+                    continue
+                n = int(row["n"])
+                v = extension_verdict(x, g, first_end=first_end, p_flag=p_flag, seed=len(out))
+                out.append({"curve": key, "phi": to_float(row["phi"]), "seed": str(row["seed"]), "n": n,
+                            "strain": [float(g[0]), float(g[-1])], "verdict": v.verdict, "start": v.start,
+                            "shift_z": v.shift_z, "p_first": v.first.p, "thirds_first": v.first.means.tolist(),
+                            "p_whole": v.whole.p, "thirds_whole": v.whole.means.tolist(), "p_rest": v.rest.p,
+                            "first": window(x[g <= first_end], n), "whole": window(x, n),
+                            "rest": window(x[g >= v.start - 1e-9], n)})
+    return sorted(out, key=lambda d: (d["n"], d["phi"], d["curve"], d["seed"]))
+
+
 REPLICATE_COLUMNS = ("f_rig", "chi", "z", "eta_r")
 
 
@@ -474,6 +509,7 @@ def fit_curves(results: Path) -> tuple[dict, dict, dict]:
     public["transient_check"] = transient_check(curves)
     public["replicate_check"] = replicate_check(curves)
     public["thirds_check"] = thirds_flags(curves)
+    public["long_runs"] = long_runs(curves)
     return curves, fits, public
 
 def scene_of(key: str) -> str:

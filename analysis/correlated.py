@@ -22,7 +22,7 @@ from scipy import stats
 
 from ._checks import DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_int, _check_positive, _rng
 
-__all__ = ["pool_runs", "AutocorrelationTime", "BlockingResult", "BootstrapResult", "autocorrelation_time",
+__all__ = ["pool_runs", "thirds_check", "ThirdsCheck", "extension_verdict", "ExtensionVerdict", "equilibration_start", "AutocorrelationTime", "BlockingResult", "BootstrapResult", "autocorrelation_time",
            "block_average", "bootstrap", "block_length_arg", "resample_indices"]
 
 class BlockingResult(NamedTuple):
@@ -266,6 +266,79 @@ def thirds_check(x, *, n_null: int = 200, seed: int = 0) -> ThirdsCheck:
     null = np.array([_thirds_chi2(row)[2] for row in z])
     p = float((1 + np.sum(null >= chi2)) / (1 + n_null))
     return ThirdsCheck(means, errs, chi2, p, tau)
+
+
+class ExtensionVerdict(NamedTuple):
+    """What a run extended past its first window says about a drift in that window (issue 27 item 5).
+
+    ``first`` / ``whole``: the thirds check of the first window (strain ≤ ``first_end``) and of the whole
+    extended window; ``start``: the strain from which the most independent samples remain (the equilibration
+    start); ``rest``: the thirds check from ``start`` on; ``shift_z``: the mean before ``start`` against the
+    mean after, in combined errors; ``verdict``: ``"stationary"`` (no drift anywhere), ``"transient"`` (the part
+    before ``start``, inside the first window, differs by more than 3 errors and the rest is stationary: discard
+    to ``start``),
+    ``"slow fluctuation"`` (a window drifts, no transient explains it, and the rest is stationary: longer
+    windows, whose τ_int covers it), or ``"persisting drift"`` (the rest drifts, or only a start past the first
+    window leaves it clean: longer still). One slow oscillation in the window cannot be told from a transient."""
+
+    first: ThirdsCheck
+    whole: ThirdsCheck
+    start: float
+    rest: ThirdsCheck
+    shift_z: float
+    verdict: str
+
+
+def equilibration_start(x, strain, *, step: float = 0.1, max_fraction: float = 0.5) -> float:
+    """The start that leaves the most independent samples, n(t0) / (2 τ_int(t0)), over starts every ``step``
+    of strain through the first ``max_fraction`` of the window (the criterion of Chodera, J. Chem. Theory
+    Comput. 12, 1799 (2016)): a transient inflates the variance and τ_int of any window that contains it."""
+    x, strain = _as_1d("x", x, min_len=18), _as_1d("strain", strain)
+    if strain.shape != x.shape:
+        raise ValueError(f"strain: shape {strain.shape} must match x's {x.shape}")
+    best, at = -1.0, float(strain[0])
+    for t0 in np.arange(strain[0], strain[0] + max_fraction * (strain[-1] - strain[0]) + 1e-9, step):
+        y = x[strain >= t0 - 1e-9]
+        if y.size < 18:
+            break
+        tau = autocorrelation_time(y).tau_int if np.ptp(y) > 0 else 0.5
+        if y.size / (2 * tau) > best:
+            best, at = y.size / (2 * tau), float(t0)
+    return at
+
+
+def extension_verdict(x, strain, *, first_end: float, p_flag: float = 0.01, seed: int = 0) -> ExtensionVerdict:
+    """Transient or slow fluctuation? ``x`` is one run's series over its whole steady window (strain
+    ``strain``, the discarded transient already cut), extended past the first window's end ``first_end``.
+    Drifts are judged by the thirds check (:func:`thirds_check`, calibrated p < ``p_flag``), the transient
+    by :func:`equilibration_start` and the shift of the mean before it (> 3 errors, both errors from the
+    rest's τ_int and variance). The rule's rates on synthetic series of known truth (AR(1) noise, a decaying
+    transient, a linear drift, a slow oscillation) are pinned in ``tests/test_correlated.py``."""
+    x, strain = _as_1d("x", x, min_len=18), _as_1d("strain", strain)
+    if strain.shape != x.shape:
+        raise ValueError(f"strain: shape {strain.shape} must match x's {x.shape}")
+    if not strain[0] < first_end < strain[-1]:
+        raise ValueError(f"first_end: {first_end} must lie inside the window ({strain[0]:g}, {strain[-1]:g})")
+    first = thirds_check(x[strain <= first_end], seed=seed)
+    whole = thirds_check(x, seed=seed + 1)
+    t0 = equilibration_start(x, strain)
+    after = strain >= t0 - 1e-9
+    rest = thirds_check(x[after], seed=seed + 2)
+    z = 0.0
+    if (~after).sum() >= 2:
+        y = x[after]
+        v = float(np.var(y)) * 2 * max(rest.tau_int, 0.5)
+        err = math.sqrt(v / (~after).sum() + v / y.size)
+        z = float((x[~after].mean() - y.mean()) / err) if err > 0 else 0.0
+    if rest.p < p_flag or (abs(z) > 3 and t0 >= first_end):  # no start inside the first window leaves it clean
+        verdict = "persisting drift"
+    elif abs(z) > 3:
+        verdict = "transient"
+    elif first.p < p_flag or whole.p < p_flag:
+        verdict = "slow fluctuation"
+    else:
+        verdict = "stationary"
+    return ExtensionVerdict(first, whole, t0, rest, z, verdict)
 
 
 def pool_runs(values, errors, weights=None):

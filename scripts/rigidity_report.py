@@ -39,7 +39,8 @@ from analysis.phi_c import log_chi_parabola  # noqa: E402
 def report(results: Path):
     curves, fits, public = fit_curves(results)
     (results / "fits.json").write_text(json.dumps(public, indent=1, default=float))
-    write_table(results, curves, fits, public["transient_check"], public["replicate_check"], public["thirds_check"])
+    write_table(results, curves, fits, public["transient_check"], public["replicate_check"], public["thirds_check"],
+                public["long_runs"])
     figures(results, curves, fits)
     return fits
 
@@ -84,7 +85,7 @@ def summary_table(fits) -> list[str]:
     return out
 
 
-def write_table(results, curves, fits, tc=None, rc=None, th=None):
+def write_table(results, curves, fits, tc=None, rc=None, th=None, lr=None):
     out = summary_table(fits) + [""] + ["| curve | φ | outcome | strain | snapshots (indep.) | f_rig | f_rig (all) | χ | χ (Eq. 13) | Z | sliding | "
            "largest cluster | η_r | f_rig, LF-DEM labels | CPU h |", "|" + "---|" * 15]
     for key, pts in curves.items():
@@ -157,6 +158,20 @@ def write_table(results, curves, fits, tc=None, rc=None, th=None):
                 out.append(f"| {label(d['curve'])} | {d['phi']:.4f} | {d['seed']} | "
                            f"{' / '.join(f'{v:.3f}' for v in d['thirds'])} | {' / '.join(f'{v:.3f}' for v in d['errs'])} | "
                            f"{d['tau_int']:.1f} | {d['p']:.3f} |")
+    if lr:
+        out += ["", f"Long runs (issue 27 item 5: strain {lr[0]['strain'][1]:.0f} where a window drifted; "
+                "`analysis.correlated.extension_verdict`: thirds of the first window (to strain 4) and of the whole, "
+                "the start that leaves the most independent samples, the shift before it in errors):", "",
+                "| curve | N | φ | seed | thirds to 4 (p) | thirds of the whole (p) | start | shift (σ) | verdict | "
+                "f_rig to 4 / whole / from start | χ to 4 / whole / from start |", "|" + "---|" * 11]
+        for d in lr:
+            w = [d[k] for k in ("first", "whole", "rest")]
+            out.append(f"| {label(d['curve'])} | {d['n']} | {d['phi']:.4f} | {d['seed']} | "
+                       f"{' / '.join(f'{v:.3f}' for v in d['thirds_first'])} ({d['p_first']:.3f}) | "
+                       f"{' / '.join(f'{v:.3f}' for v in d['thirds_whole'])} ({d['p_whole']:.3f}) | {d['start']:.1f} | "
+                       f"{d['shift_z']:+.1f} | {d['verdict']} | "
+                       f"{' / '.join(format_pm(x['f_rig'], x['f_rig_err'], 3) for x in w)} | "
+                       f"{' / '.join(str(round(x['chi'])) for x in w)} |")
     xs = [(k, f["xi"]) for k, f in fits.items() if f.get("xi")]
     if xs:
         out += ["", "| curve | φ | ξ, finite rigid clusters (2nd moment) | ξ, g(r) tail at g − 1 = 0.01 (± τ_int / "

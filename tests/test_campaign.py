@@ -594,3 +594,25 @@ def test_the_list_totals_only_what_it_could_estimate_and_says_what_it_could_not(
     cfg["points"].append({"sizes": ["bidisperse-normal-0.2"], "phi": [0.70], "sigma": 25})
     lines = list_points(cfg, tmp_path)
     assert "≈ 0.2 CPU-h for the 2 estimated" in lines[-1] and "1 without a measured point" in lines[-1]
+
+
+def test_long_runs_are_judged_and_short_ones_left_out():
+    """analysis.campaign.long_runs (issue 27 item 5): a run extended to strain 8 with a transient in its first
+    window is called a transient with its start inside the first window; a strain-4 run is not listed."""
+    from analysis import campaign
+
+    rng = np.random.default_rng(5)
+    g = np.round(np.arange(1.0, 8.0001, 0.02), 4)
+    noise = np.empty(g.size)
+    noise[0] = rng.standard_normal()
+    for t in range(1, g.size):
+        noise[t] = 0.8 * noise[t - 1] + rng.standard_normal()
+    f = 0.5 + 0.06 * noise + 0.5 * np.exp(-(g - 1) / 0.5)
+    long_row = {"phi": "0.8025", "seed": "0", "n": "1000"}
+    short = g <= 4.0
+    curves = {"normal-0.2|sigma=100": [(long_row, {"strain": g, "f_rig": f}),
+                                       ({"phi": "0.805", "seed": "0", "n": "1000"}, {"strain": g[short], "f_rig": f[short]})]}
+    out = campaign.long_runs(curves)
+    assert len(out) == 1 and out[0]["phi"] == 0.8025 and out[0]["verdict"] == "transient"
+    assert 1.0 < out[0]["start"] < 4.0 and out[0]["rest"]["f_rig"] < out[0]["first"]["f_rig"]
+    assert out[0]["whole"]["chi"] == pytest.approx(1000 * np.var(f))
