@@ -187,13 +187,14 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
     PHI_AT_PEAK, for s_min = 10, 20, 50 up to N/10; χ at its grid maximum against L (γ/ν's effective value
     between neighbouring sizes); the width of f_rig's rise (φ between f_rig = WIDTH_LEVELS, seeds pooled,
     :func:`analysis.phi_c.transition_width`) against L, whose slope is −1/ν (``nu_width``) — an estimate of ν
-    that goes through neither χ nor a collapse."""
+    that goes through neither χ nor a collapse — and the FWHM of χ's peak from the φ_c parabola over its window
+    (:func:`analysis.phi_c.chi_peak_width`, pooled χ errors) against L (``nu_chi_fwhm``)."""
     from .cluster_exponents import D_PERCOLATION, TAU_PERCOLATION, fit_power_law, fit_tau
-    from .phi_c import transition_width
+    from .phi_c import chi_peak_width, transition_width
     from .points import read_clusters_csv
 
     out = {"phi": PHI_AT_PEAK, "percolation": {"D": D_PERCOLATION, "tau": TAU_PERCOLATION}, "per_size": {}}
-    L, M, E, Lc, Mc, Ec, Lx, X, XE, Lw, W, WE = ([] for _ in range(12))
+    L, M, E, Lc, Mc, Ec, Lx, X, XE, Lw, W, WE, Lp, P, PE = ([] for _ in range(15))
     for n, (pts, fit, _) in sizes.items():
         entry = {}
         r, ser = _pooled_at(pts, PHI_AT_PEAK)
@@ -228,21 +229,28 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
                 entry.update(width=w.value, width_err=w.err)
                 Lw.append(math.sqrt(n)), W.append(w.value), WE.append(w.err)
         done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
+        if fit.get("status") == "ok" and len(done) >= 3:
+            pw = chi_peak_width([rr.to_float(r["phi"]) for r, _ in done], [rr.to_float(r["chi"]) for r, _ in done],
+                                [rr.to_float(r["chi_err"]) for r, _ in done], window=fit["window"], n_boot=400)
+            if math.isfinite(pw.value) and pw.err > 0:
+                entry.update(chi_fwhm=pw.value, chi_fwhm_err=pw.err)
+                Lp.append(math.sqrt(n)), P.append(pw.value), PE.append(pw.err)
         if done:
             r = max(done, key=lambda t: rr.to_float(t[0]["chi"]))[0]
             entry.update(chi_max=rr.to_float(r["chi"]), chi_max_err=rr.to_float(r["chi_err"]), chi_max_phi=rr.to_float(r["phi"]))
             Lx.append(math.sqrt(n)), X.append(rr.to_float(r["chi"])), XE.append(rr.to_float(r["chi_err"]))
         out["per_size"][str(n)] = entry
     for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE),
-                            "minus_inv_nu_width": (Lw, W, WE)}.items():
+                            "minus_inv_nu_width": (Lw, W, WE), "minus_inv_nu_chi_fwhm": (Lp, P, PE)}.items():
         ok = [i for i in range(len(a)) if b[i] > 0 and c[i] > 0 and math.isfinite(c[i])]
         if len(ok) >= 2:
             out[name] = fit_power_law([a[i] for i in ok], [b[i] for i in ok], [c[i] for i in ok])._asdict()
         else:
             out[name] = {"status": f"{len(ok)} sizes: too few"}
-    fw = out["minus_inv_nu_width"]
-    if "D" in fw and fw["D"] < 0:  # width ∝ L^(−1/ν): ν = −1/slope, its error propagated
-        out["nu_width"] = {"nu": -1.0 / fw["D"], "err": fw["err"] / fw["D"] ** 2}
+    for src, dst in (("minus_inv_nu_width", "nu_width"), ("minus_inv_nu_chi_fwhm", "nu_chi_fwhm")):
+        fw = out[src]
+        if "D" in fw and fw["D"] < 0:  # width ∝ L^(−1/ν): ν = −1/slope, its error propagated
+            out[dst] = {"nu": -1.0 / fw["D"], "err": fw["err"] / fw["D"] ** 2}
     return out
 
 

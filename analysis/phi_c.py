@@ -19,7 +19,8 @@ from .correlated import block_length_arg, resample_indices
 from .order import susceptibility
 
 __all__ = ["CriticalPoint", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
-           "log_chi_parabola", "phi_at_level", "phi_c_inflection", "phi_c_window_scan", "transition_width"]
+           "log_chi_parabola", "phi_at_level", "phi_c_inflection", "phi_c_window_scan", "transition_width",
+           "chi_peak_width"]
 
 
 # --------------------------------------------------------------------------------------
@@ -442,6 +443,34 @@ def transition_width(
     if f_err is not None and math.isfinite(value):
         err = _parametric_sd(width, f, _check_errors("f_err", f_err, phi.shape[0])[order], n_boot, seed)
     return Estimate(value, err)
+
+
+def chi_peak_width(phi, chi, chi_err, *, window, n_boot: int = DEFAULT_N_BOOT, seed=DEFAULT_SEED) -> Estimate:
+    """The full width at half maximum of χ(φ)'s peak from the log-χ parabola (the φ_c fit's model,
+    :func:`fit_phi_c`) through the points in ``window`` = (lo, hi): 2 √(ln 2 / (−c₂)) for log χ = c₀ + c₁ u +
+    c₂ u². At a critical point it shrinks as L^(−1/ν), like :func:`transition_width` but read off the
+    fluctuation, not the order parameter. Error from a parametric bootstrap log χ* ~ N(log χ, χ_err/χ)
+    (replicates without a maximum left out); NaN where the parabola has no maximum or fewer than 3 points."""
+    phi = _as_1d("phi", phi, min_len=3)
+    chi = _as_1d("chi", chi)
+    _check_same_length(phi=phi, chi=chi)
+    err = _check_errors("chi_err", chi_err, phi.shape[0])
+    lo, hi = window
+    keep = (phi >= lo - 1e-9) & (phi <= hi + 1e-9) & (chi > 0)
+    if keep.sum() < 3:
+        return Estimate(float("nan"), float("nan"))
+    u = phi[keep] - phi[keep].mean()
+    y = np.log(chi[keep])
+    sig = err[keep] / chi[keep]
+    X = _parabola_design(u)
+    w = 1.0 / sig**2
+    P = np.linalg.pinv(X * np.sqrt(w)[:, None]) * np.sqrt(w)[None, :]
+
+    def fwhm(row):
+        c2 = float(P[2] @ row)
+        return 2.0 * math.sqrt(math.log(2.0) / -c2) if c2 < 0 else float("nan")
+
+    return Estimate(fwhm(y), _parametric_sd(fwhm, y, sig, n_boot, seed))
 
 
 def _cubic_inflection(u, y, w):

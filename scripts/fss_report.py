@@ -142,29 +142,31 @@ def figures(out: Path, sizes: dict, ext: dict, col: dict, ext_lf: dict | None = 
 
 def cluster_table(ce: dict) -> list[str]:
     lines = ["", f"Cluster exponents and χ_max(L) (φ = {ce['phi']} is the grid point nearest every φ_c(N)):", "",
-             "| N | ⟨largest⟩ at φ | at φ_c(N) | χ max (at φ) | τ (s_min = 10 / 20 / 50, s ≤ N/10) | width of the f_rig rise (0.25 → 0.75) |",
-             "|---|---|---|---|---|---|"]
+             "| N | ⟨largest⟩ at φ | at φ_c(N) | χ max (at φ) | τ (s_min = 10 / 20 / 50, s ≤ N/10) | width of the f_rig rise (0.25 → 0.75) | FWHM of χ's peak (φ_c parabola) |",
+             "|---|---|---|---|---|---|---|"]
     for n, e in ce["per_size"].items():
         tau = " / ".join(f"{t['tau']:.2f} ± {t['err']:.2f}" for t in e.get("tau", {}).values()) or "no cluster file"
         lines.append(f"| {n} | {e.get('largest', float('nan')):.0f} ± {e.get('largest_err', float('nan')):.0f} | "
                      f"{e.get('largest_at_phi_c', float('nan')):.0f} ± {e.get('largest_at_phi_c_err', float('nan')):.0f} | "
                      f"{e.get('chi_max', float('nan')):.0f} ± {e.get('chi_max_err', float('nan')):.0f} "
                      f"({e.get('chi_max_phi', float('nan')):.4f}) | {tau} | "
-                     + (f"{e['width']:.5f} ± {e['width_err']:.5f} |" if "width" in e else "not crossed |"))
+                     + (f"{e['width']:.5f} ± {e['width_err']:.5f} |" if "width" in e else "not crossed |")
+                     + (f" {e['chi_fwhm']:.5f} ± {e['chi_fwhm_err']:.5f} |" if "chi_fwhm" in e else " – |"))
     for name, what in (("D_at_phi", "D (largest cluster at φ)"), ("D_at_phi_c", "D (largest cluster at φ_c(N))"),
                        ("gamma_over_nu_chi_max", "γ/ν (χ at its grid maximum)"),
-                       ("minus_inv_nu_width", "−1/ν (width of the f_rig rise ∝ L^(−1/ν))")):
+                       ("minus_inv_nu_width", "−1/ν (width of the f_rig rise ∝ L^(−1/ν))"),
+                       ("minus_inv_nu_chi_fwhm", "−1/ν (FWHM of χ's peak ∝ L^(−1/ν))")):
         f = ce.get(name, {"status": "not computed"})
         if "D" not in f:
-            lines.append(f"| {what} | {f['status']} | | | | |")
+            lines.append(f"| {what} | {f['status']} | | | | | |")
             continue
         local = ", ".join(f"{s:.2f} ± {e:.2f}" for _, _, s, e in f["local"])
-        extra = (f"ν = {ce['nu_width']['nu']:.2f} ± {ce['nu_width']['err']:.2f}"
-                 if name == "minus_inv_nu_width" and "nu_width" in ce else "")
+        nu = {"minus_inv_nu_width": "nu_width", "minus_inv_nu_chi_fwhm": "nu_chi_fwhm"}.get(name)
+        extra = f"ν = {ce[nu]['nu']:.2f} ± {ce[nu]['err']:.2f}" if nu in ce else ""
         lines.append(f"| {what} | {f['D']:.2f} ± {f['err']:.2f} | χ²/dof {f['chi2']:.1f}/{f['dof']} | "
-                     f"local: {local} | | {extra} |")
+                     f"local: {local} | | {extra} | |")
     lines.append(f"| 2D percolation | D = {ce['percolation']['D']:.3f} | | γ/ν = 1.792 | τ = {ce['percolation']['tau']:.3f} | "
-                 "ν = 4/3: −1/ν = −0.75 (2D Ising ν = 1) |")
+                 "ν = 4/3: −1/ν = −0.75 (2D Ising ν = 1) | |")
     return lines
 
 
