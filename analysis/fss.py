@@ -187,8 +187,9 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
     PHI_AT_PEAK, for s_min = 10, 20, 50 up to N/10; χ at its grid maximum against L (γ/ν's effective value
     between neighbouring sizes); the width of f_rig's rise (φ between f_rig = WIDTH_LEVELS, seeds pooled,
     :func:`analysis.phi_c.transition_width`) against L, whose slope is −1/ν (``nu_width``) — an estimate of ν
-    that goes through neither χ nor a collapse — and the FWHM of χ's peak from the φ_c parabola over its window
-    (:func:`analysis.phi_c.chi_peak_width`, pooled χ errors) against L (``nu_chi_fwhm``)."""
+    that goes through neither χ nor a collapse — and the FWHM of χ's peak from the log-χ parabola through the
+    maximum and its neighbours (:func:`analysis.phi_c.chi_peak_width` over the narrowest of WINDOW_SCAN's
+    half-widths that holds 3 points, pooled χ errors; every window's value beside it) against L (``nu_chi_fwhm``)."""
     from .cluster_exponents import D_PERCOLATION, TAU_PERCOLATION, fit_power_law, fit_tau
     from .phi_c import chi_peak_width, transition_width
     from .points import read_clusters_csv
@@ -230,11 +231,19 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
                 Lw.append(math.sqrt(n)), W.append(w.value), WE.append(w.err)
         done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
         if fit.get("status") == "ok" and len(done) >= 3:
-            pw = chi_peak_width([rr.to_float(r["phi"]) for r, _ in done], [rr.to_float(r["chi"]) for r, _ in done],
-                                [rr.to_float(r["chi_err"]) for r, _ in done], window=fit["window"], n_boot=400)
-            if math.isfinite(pw.value) and pw.err > 0:
-                entry.update(chi_fwhm=pw.value, chi_fwhm_err=pw.err)
-                Lp.append(math.sqrt(n)), P.append(pw.value), PE.append(pw.err)
+            # χ's tails are heavier than the log-parabola's: its FWHM grows with the window (0.0033 → 0.0072 at
+            # N = 8000 from ±0.003 to ±0.0105), so the width is read from the narrowest window with a fit (≥ 3
+            # points about the maximum) and every window's value is kept as its sensitivity
+            ph, ch, ce = ([rr.to_float(r[c]) for r, _ in done] for c in ("phi", "chi", "chi_err"))
+            top = ph[int(np.argmax(ch))]
+            scan = {}
+            for h in rr.WINDOW_SCAN:
+                pw = chi_peak_width(ph, ch, ce, window=(top - h, top + h), n_boot=400)
+                scan[f"{h:g}"] = pw.value if math.isfinite(pw.value) else None
+                if "chi_fwhm" not in entry and math.isfinite(pw.value) and pw.err > 0:  # the narrowest that fits
+                    entry.update(chi_fwhm=pw.value, chi_fwhm_err=pw.err, chi_fwhm_window=h)
+                    Lp.append(math.sqrt(n)), P.append(pw.value), PE.append(pw.err)
+            entry["chi_fwhm_scan"] = scan
         if done:
             r = max(done, key=lambda t: rr.to_float(t[0]["chi"]))[0]
             entry.update(chi_max=rr.to_float(r["chi"]), chi_max_err=rr.to_float(r["chi_err"]), chi_max_phi=rr.to_float(r["phi"]))

@@ -96,8 +96,8 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
     assert abs(t["tau"] - 2.05) < 3 * t["err"] and t["blocks"] == 10
     assert "tau" not in ce["per_size"]["500"] and ce["per_size"]["500"]["cluster_files"] == 0
     assert abs(ce["gamma_over_nu_chi_max"]["D"] - GN) < 0.3
-    w = ce["minus_inv_nu_chi_fwhm"]  # χ's peak narrows as L^(−1/ν) (three sizes on a coarse grid: loosely;
-    assert all(ce["per_size"][k]["chi_fwhm"] > 0 for k in ce["per_size"])  # measured −0.42 ± 0.73)
+    w = ce["minus_inv_nu_chi_fwhm"]  # χ's peak narrows as L^(−1/ν) (three sizes on a coarse grid: loosely)
+    assert all(ce["per_size"][k]["chi_fwhm"] > 0 for k in ce["per_size"])
     assert abs(w["D"] + 1 / NU) < max(3 * w["err"], 0.2) and w["err"] < 1.5, w
     assert "Cluster exponents" in (tmp_path / "fss" / "table.md").read_text()
 
