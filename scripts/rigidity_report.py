@@ -161,7 +161,9 @@ def write_table(results, curves, fits, tc=None, rc=None, th=None, lr=None):
     if lr:
         out += ["", f"Long runs (issue 27 item 5: strain {lr[0]['strain'][1]:.0f} where a window drifted; "
                 "`analysis.correlated.extension_verdict`: thirds of the first window (to strain 4) and of the whole, "
-                "the start that leaves the most independent samples, the shift before it in errors):", "",
+                "the start that leaves the most independent samples, the shift before it in errors; a run rerun from its config "
+                "is a new realisation from the same packing, so a transient of that state recurs in it, a fluctuation "
+                "does not):", "",
                 "| curve | N | φ | seed | thirds to 4 (p) | thirds of the whole (p) | start | shift (σ) | verdict | "
                 "f_rig to 4 / whole / from start | χ to 4 / whole / from start |", "|" + "---|" * 11]
         for d in lr:
