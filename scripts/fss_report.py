@@ -39,6 +39,7 @@ sys.path.insert(0, str(ROOT))
 # the method lives in analysis.fss (over analysis.campaign); this script writes its tables and figures
 from analysis.fss import (COLLAPSES, FAMILY, PAPER, cluster_exponents, collapse_data, collapses, extrapolations,  # noqa: E402
                           lfdem_label_sizes, sizes_of)
+from analysis.campaign import update_results_md  # noqa: E402
 
 def lfdem_label_table(sizes_lf: dict, ext_lf: dict) -> list[str]:
     lines = ["", "LF-DEM-style labels (the written-state artefact), per size:", "",
@@ -194,10 +195,13 @@ def main(argv=None):
                                               indent=1, default=float))
     text = write_table(out, ext, col)
     text += "\n".join(lfdem_label_table(sizes_lf, ext_lf) + cluster_table(ce)) + "\n"
-    (out / "table.md").write_text(text)
+    (out / "table.md").write_text(text + "\n(end of table)\n")
     print(text)
     figures(out, sizes, ext, col, ext_lf)
     print(f"wrote {out}/fits.json, table.md and figures ({len(sizes)} sizes: {sorted(sizes)})")
+    if Path(args.results) == ROOT / "results" / "rigidity" and out == ROOT / "results" / "fss":
+        names = update_results_md(ROOT / "RESULTS.md", out / "table.md", {"fss-table": ("| N | φ_c(N) |", "(end of table)")})
+        print(f"RESULTS.md blocks rewritten: {names}")
     return ext, col
 
 
