@@ -188,14 +188,15 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
     between neighbouring sizes); the width of f_rig's rise (φ between f_rig = WIDTH_LEVELS, seeds pooled,
     :func:`analysis.phi_c.transition_width`) against L, whose slope is −1/ν (``nu_width``) — an estimate of ν
     that goes through neither χ nor a collapse — and the FWHM of χ's peak from the log-χ parabola through the
-    maximum and its neighbours (:func:`analysis.phi_c.chi_peak_width` over the narrowest of WINDOW_SCAN's
-    half-widths that holds 3 points, pooled χ errors; every window's value beside it) against L (``nu_chi_fwhm``)."""
+    maximum and its neighbours (:func:`analysis.phi_c.chi_peak` over the narrowest of WINDOW_SCAN's half-widths
+    that holds 3 points, pooled χ errors; every window's value beside it) against L (``nu_chi_fwhm``), and that
+    parabola's height against L (``gamma_over_nu_chi_peak``: the peak itself, not its nearest grid point)."""
     from .cluster_exponents import D_PERCOLATION, TAU_PERCOLATION, fit_power_law, fit_tau
-    from .phi_c import chi_peak_width, transition_width
+    from .phi_c import chi_peak, transition_width
     from .points import read_clusters_csv
 
     out = {"phi": PHI_AT_PEAK, "percolation": {"D": D_PERCOLATION, "tau": TAU_PERCOLATION}, "per_size": {}}
-    L, M, E, Lc, Mc, Ec, Lx, X, XE, Lw, W, WE, Lp, P, PE = ([] for _ in range(15))
+    L, M, E, Lc, Mc, Ec, Lx, X, XE, Lw, W, WE, Lp, P, PE, Lh, H, HE = ([] for _ in range(18))
     for n, (pts, fit, _) in sizes.items():
         entry = {}
         r, ser = _pooled_at(pts, PHI_AT_PEAK)
@@ -238,11 +239,13 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
             top = ph[int(np.argmax(ch))]
             scan = {}
             for h in rr.WINDOW_SCAN:
-                pw = chi_peak_width(ph, ch, ce, window=(top - h, top + h), n_boot=400)
-                scan[f"{h:g}"] = pw.value if math.isfinite(pw.value) else None
-                if "chi_fwhm" not in entry and math.isfinite(pw.value) and pw.err > 0:  # the narrowest that fits
-                    entry.update(chi_fwhm=pw.value, chi_fwhm_err=pw.err, chi_fwhm_window=h)
-                    Lp.append(math.sqrt(n)), P.append(pw.value), PE.append(pw.err)
+                pk = chi_peak(ph, ch, ce, window=(top - h, top + h), n_boot=400)
+                scan[f"{h:g}"] = pk.fwhm if math.isfinite(pk.fwhm) else None
+                if "chi_fwhm" not in entry and math.isfinite(pk.fwhm) and pk.fwhm_err > 0:  # the narrowest that fits
+                    entry.update(chi_fwhm=pk.fwhm, chi_fwhm_err=pk.fwhm_err, chi_fwhm_window=h,
+                                 chi_peak=pk.height, chi_peak_err=pk.height_err)
+                    Lp.append(math.sqrt(n)), P.append(pk.fwhm), PE.append(pk.fwhm_err)
+                    Lh.append(math.sqrt(n)), H.append(pk.height), HE.append(pk.height_err)
             entry["chi_fwhm_scan"] = scan
         if done:
             r = max(done, key=lambda t: rr.to_float(t[0]["chi"]))[0]
@@ -250,7 +253,8 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
             Lx.append(math.sqrt(n)), X.append(rr.to_float(r["chi"])), XE.append(rr.to_float(r["chi_err"]))
         out["per_size"][str(n)] = entry
     for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE),
-                            "minus_inv_nu_width": (Lw, W, WE), "minus_inv_nu_chi_fwhm": (Lp, P, PE)}.items():
+                            "minus_inv_nu_width": (Lw, W, WE), "minus_inv_nu_chi_fwhm": (Lp, P, PE),
+                            "gamma_over_nu_chi_peak": (Lh, H, HE)}.items():
         ok = [i for i in range(len(a)) if b[i] > 0 and c[i] > 0 and math.isfinite(c[i])]
         if len(ok) >= 2:
             out[name] = fit_power_law([a[i] for i in ok], [b[i] for i in ok], [c[i] for i in ok])._asdict()

@@ -20,7 +20,7 @@ from .order import susceptibility
 
 __all__ = ["CriticalPoint", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
            "log_chi_parabola", "phi_at_level", "phi_c_inflection", "phi_c_window_scan", "transition_width",
-           "chi_peak_width"]
+           "chi_peak", "ChiPeak"]
 
 
 # --------------------------------------------------------------------------------------
@@ -445,32 +445,55 @@ def transition_width(
     return Estimate(value, err)
 
 
-def chi_peak_width(phi, chi, chi_err, *, window, n_boot: int = DEFAULT_N_BOOT, seed=DEFAULT_SEED) -> Estimate:
-    """The full width at half maximum of χ(φ)'s peak from the log-χ parabola (the φ_c fit's model,
-    :func:`fit_phi_c`) through the points in ``window`` = (lo, hi): 2 √(ln 2 / (−c₂)) for log χ = c₀ + c₁ u +
-    c₂ u². At a critical point it shrinks as L^(−1/ν), like :func:`transition_width` but read off the
-    fluctuation, not the order parameter. Error from a parametric bootstrap log χ* ~ N(log χ, χ_err/χ)
-    (replicates without a maximum left out); NaN where the parabola has no maximum or fewer than 3 points."""
+class ChiPeak(NamedTuple):
+    """χ(φ)'s peak from the log-χ parabola: its ``height`` (the parabola's maximum), its ``fwhm`` and its
+    ``vertex``, each with a parametric-bootstrap error (NaN where the parabola has no maximum)."""
+
+    height: float
+    height_err: float
+    fwhm: float
+    fwhm_err: float
+    vertex: float
+
+
+def chi_peak(phi, chi, chi_err, *, window, n_boot: int = DEFAULT_N_BOOT, seed=DEFAULT_SEED) -> ChiPeak:
+    """The height and the full width at half maximum of χ(φ)'s peak from the log-χ parabola (the φ_c fit's
+    model, :func:`fit_phi_c`) through the points in ``window`` = (lo, hi): for log χ = c₀ + c₁ u + c₂ u² the
+    height exp(c₀ − c₁²/(4c₂)) and the FWHM 2 √(ln 2 / (−c₂)). At a critical point the height grows as
+    L^(γ/ν) and the width shrinks as L^(−1/ν) — read off the fluctuation's peak itself, not the grid point
+    nearest it. Errors from a parametric bootstrap log χ* ~ N(log χ, χ_err/χ) (replicates without a maximum
+    left out); NaN where the parabola has no maximum or the window holds fewer than 3 points."""
     phi = _as_1d("phi", phi, min_len=3)
     chi = _as_1d("chi", chi)
     _check_same_length(phi=phi, chi=chi)
     err = _check_errors("chi_err", chi_err, phi.shape[0])
     lo, hi = window
     keep = (phi >= lo - 1e-9) & (phi <= hi + 1e-9) & (chi > 0)
+    nan = float("nan")
     if keep.sum() < 3:
-        return Estimate(float("nan"), float("nan"))
-    u = phi[keep] - phi[keep].mean()
+        return ChiPeak(nan, nan, nan, nan, nan)
+    centre = float(phi[keep].mean())
+    u = phi[keep] - centre
     y = np.log(chi[keep])
     sig = err[keep] / chi[keep]
     X = _parabola_design(u)
     w = 1.0 / sig**2
     P = np.linalg.pinv(X * np.sqrt(w)[:, None]) * np.sqrt(w)[None, :]
 
-    def fwhm(row):
-        c2 = float(P[2] @ row)
-        return 2.0 * math.sqrt(math.log(2.0) / -c2) if c2 < 0 else float("nan")
+    def shape(row):
+        c0, c1, c2 = P @ row
+        if c2 >= 0:
+            return nan, nan
+        return c0 - c1 * c1 / (4 * c2), 2.0 * math.sqrt(math.log(2.0) / -c2)
 
-    return Estimate(fwhm(y), _parametric_sd(fwhm, y, sig, n_boot, seed))
+    log_h, fwhm = shape(y)
+    if not math.isfinite(fwhm):
+        return ChiPeak(nan, nan, nan, nan, nan)
+    c = P @ y
+    h_err = _parametric_sd(lambda r: shape(r)[0], y, sig, n_boot, seed)
+    w_err = _parametric_sd(lambda r: shape(r)[1], y, sig, n_boot, seed)
+    height = math.exp(log_h)
+    return ChiPeak(height, height * h_err, fwhm, w_err, centre - c[1] / (2 * c[2]))
 
 
 def _cubic_inflection(u, y, w):

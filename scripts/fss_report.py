@@ -143,20 +143,22 @@ def figures(out: Path, sizes: dict, ext: dict, col: dict, ext_lf: dict | None = 
 
 def cluster_table(ce: dict) -> list[str]:
     lines = ["", f"Cluster exponents and χ_max(L) (φ = {ce['phi']} is the grid point nearest every φ_c(N)):", "",
-             "| N | ⟨largest⟩ at φ | at φ_c(N) | χ max (at φ) | τ (s_min = 10 / 20 / 50, s ≤ N/10) | width of the f_rig rise (0.25 → 0.75) | FWHM of χ's peak (log-χ parabola, the narrowest window; at ±0.003 / ±0.0055 / ±0.0075 / ±0.0105) |",
+             "| N | ⟨largest⟩ at φ | at φ_c(N) | χ max (at φ); the parabola's peak | τ (s_min = 10 / 20 / 50, s ≤ N/10) | width of the f_rig rise (0.25 → 0.75) | FWHM of χ's peak (log-χ parabola, the narrowest window; at ±0.003 / ±0.0055 / ±0.0075 / ±0.0105) |",
              "|---|---|---|---|---|---|---|"]
     for n, e in ce["per_size"].items():
         tau = " / ".join(f"{t['tau']:.2f} ± {t['err']:.2f}" for t in e.get("tau", {}).values()) or "no cluster file"
         lines.append(f"| {n} | {e.get('largest', float('nan')):.0f} ± {e.get('largest_err', float('nan')):.0f} | "
                      f"{e.get('largest_at_phi_c', float('nan')):.0f} ± {e.get('largest_at_phi_c_err', float('nan')):.0f} | "
                      f"{e.get('chi_max', float('nan')):.0f} ± {e.get('chi_max_err', float('nan')):.0f} "
-                     f"({e.get('chi_max_phi', float('nan')):.4f}) | {tau} | "
+                     f"({e.get('chi_max_phi', float('nan')):.4f})"
+                     + (f"; {e['chi_peak']:.0f} ± {e['chi_peak_err']:.0f}" if "chi_peak" in e else "") + f" | {tau} | "
                      + (f"{e['width']:.5f} ± {e['width_err']:.5f} |" if "width" in e else "not crossed |")
                      + (f" {e['chi_fwhm']:.5f} ± {e['chi_fwhm_err']:.5f} ("
                         + " / ".join("–" if v is None else f"{v:.4f}" for v in e["chi_fwhm_scan"].values())
                         + ") |" if "chi_fwhm" in e else " – |"))
     for name, what in (("D_at_phi", "D (largest cluster at φ)"), ("D_at_phi_c", "D (largest cluster at φ_c(N))"),
                        ("gamma_over_nu_chi_max", "γ/ν (χ at its grid maximum)"),
+                       ("gamma_over_nu_chi_peak", "γ/ν (the parabola's peak height, narrowest window)"),
                        ("minus_inv_nu_width", "−1/ν (width of the f_rig rise ∝ L^(−1/ν))"),
                        ("minus_inv_nu_chi_fwhm", "−1/ν (FWHM of χ's peak ∝ L^(−1/ν))")):
         f = ce.get(name, {"status": "not computed"})

@@ -438,24 +438,29 @@ def test_transition_width_is_the_distance_between_two_levels_and_recovers_nu_fro
     assert 0 < fit.err < 0.2
 
 
-def test_chi_peak_width_is_the_gaussian_fwhm_and_its_error_covers():
-    """analysis.phi_c.chi_peak_width: on a Gaussian χ(φ) (log χ exactly a parabola) the FWHM 2 s √(2 ln 2);
-    with 10 % χ errors on a campaign-like grid its parametric error covers the truth at the 1σ rate."""
-    from analysis.phi_c import chi_peak_width
+def test_chi_peak_is_the_gaussian_height_and_fwhm_and_its_errors_cover():
+    """analysis.phi_c.chi_peak: on a Gaussian χ(φ) (log χ exactly a parabola) the height A, the FWHM 2 s √(2 ln 2)
+    and the vertex, with the maximum between grid points; with 10 % χ errors on a campaign-like grid its
+    parametric errors cover the truth at the 1σ rate."""
+    from analysis.phi_c import chi_peak
 
     phi = np.round(np.arange(0.7975, 0.81001, 0.0025), 5)
-    s, truth = 0.002, 2 * 0.002 * np.sqrt(2 * np.log(2))
-    chi = 200 * np.exp(-(phi - 0.8043) ** 2 / (2 * s**2))
-    w = chi_peak_width(phi, chi, 0.1 * chi, window=(0.7975, 0.81), n_boot=50)
-    assert w.value == pytest.approx(truth, rel=1e-9) and w.err > 0
+    s, truth, top = 0.002, 2 * 0.002 * np.sqrt(2 * np.log(2)), 200.0
+    chi = top * np.exp(-(phi - 0.8043) ** 2 / (2 * s**2))
+    pk = chi_peak(phi, chi, 0.1 * chi, window=(0.7975, 0.81), n_boot=50)
+    assert pk.fwhm == pytest.approx(truth, rel=1e-9) and pk.height == pytest.approx(top, rel=1e-9)
+    assert pk.vertex == pytest.approx(0.8043, abs=1e-12) and pk.fwhm_err > 0 and pk.height_err > 0
+    assert pk.height > chi.max()  # the peak, not its nearest grid point
     rng = np.random.default_rng(2)
-    hits, n = 0, 150
+    hits_w = hits_h = 0
+    n = 150
     for i in range(n):
         noisy = chi * np.exp(0.1 * rng.standard_normal(phi.size))
-        est = chi_peak_width(phi, noisy, 0.1 * noisy, window=(0.7975, 0.81), n_boot=200, seed=i)
-        hits += abs(est.value - truth) < est.err
-    assert 0.58 < hits / n < 0.78, hits / n
+        est = chi_peak(phi, noisy, 0.1 * noisy, window=(0.7975, 0.81), n_boot=200, seed=i)
+        hits_w += abs(est.fwhm - truth) < est.fwhm_err
+        hits_h += abs(est.height - top) < est.height_err
+    assert 0.58 < hits_w / n < 0.78 and 0.58 < hits_h / n < 0.78, (hits_w / n, hits_h / n)
     # no maximum (a dip) or too few points in the window: NaN, not a number
     dip = 1 / chi
-    assert np.isnan(chi_peak_width(phi, dip, 0.1 * dip, window=(0.79, 0.82)).value)
-    assert np.isnan(chi_peak_width(phi, chi, 0.1 * chi, window=(0.80, 0.8026)).value)
+    assert np.isnan(chi_peak(phi, dip, 0.1 * dip, window=(0.79, 0.82)).fwhm)
+    assert np.isnan(chi_peak(phi, chi, 0.1 * chi, window=(0.80, 0.8026)).height)

@@ -99,6 +99,8 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
     w = ce["minus_inv_nu_chi_fwhm"]  # χ's peak narrows as L^(−1/ν) (three sizes on a coarse grid: loosely)
     assert all(ce["per_size"][k]["chi_fwhm"] > 0 for k in ce["per_size"])
     assert abs(w["D"] + 1 / NU) < max(3 * w["err"], 0.2) and w["err"] < 1.5, w
+    h = ce["gamma_over_nu_chi_peak"]  # and its height grows as L^(γ/ν)
+    assert abs(h["D"] - GN) < max(3 * h["err"], 0.3), h
     assert "Cluster exponents" in (tmp_path / "fss" / "table.md").read_text()
 
 
