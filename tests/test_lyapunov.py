@@ -118,8 +118,9 @@ def test_refusals(sheared):
 def test_the_study_script_is_the_library_call_on_a_run_file(tmp_path):
     """scripts/lyapunov_study.py reads a run file through tangent.read_steady (scene, spec, steady strain per
     step, snapshot states) and gives the exponents lyapunov_spectrum gives from the same snapshot."""
-    import importlib.util
     import json
+    import subprocess
+    import sys
     from pathlib import Path
 
     import h5py
@@ -143,11 +144,10 @@ def test_the_study_script_is_the_library_call_on_a_run_file(tmp_path):
     with pytest.raises(ValueError, match="fewer than 10 steps after the transient"):
         tangent.read_steady(path, transient=1.0)
 
-    spec = importlib.util.spec_from_file_location(
-        "lyapunov_study", Path(__file__).resolve().parents[1] / "scripts" / "lyapunov_study.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    script.main([str(path), "--k", "2", "--strain", "0.004", "--every", "10", "--skip", "0", "--out", str(tmp_path)])
+    script = Path(__file__).resolve().parents[1] / "scripts" / "lyapunov_study.py"  # run as a user runs it
+    done = subprocess.run([sys.executable, str(script), str(path), "--k", "2", "--strain", "0.004", "--every", "10",
+                           "--skip", "0", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
     out = json.loads((tmp_path / "lyapunov_run_k2.json").read_text())
     n_steps = max(10, int(round(0.004 / run.per_step / 10)) * 10)
     ref = lyapunov.lyapunov_spectrum(model, params, start, 2, n_steps, every=10, skip=0.0, seed=0)
