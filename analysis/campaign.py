@@ -26,7 +26,7 @@ from .points import read_pairs_csv, xi_from_pairs, xi_from_series
 
 __all__ = ["HALF_WIDTHS", "WINDOW_SCAN", "window_scan", "FAST", "to_float", "step_setting", "curve_key", "load", "pool", "fit_curve_phi_c",
            "fit_curve_beta", "GAMMA_WINDOWS", "fit_curve_gamma", "curve_xi", "label", "PAPER_MP",
-           "curve_maron_pierce", "transient_check", "thirds_flags", "long_runs", "FIRST_WINDOW_END", "REPLICATE_COLUMNS", "replicate_check",
+           "curve_maron_pierce", "transient_check", "each_run", "thirds_flags", "long_runs", "FIRST_WINDOW_END", "REPLICATE_COLUMNS", "replicate_check",
            "n_seeds", "twin_of", "fit_curves", "scene_of", "is_main_curve", "format_pm", "SETTING_COLUMNS",
            "settings_table", "BLOCKS", "update_results_md"]
 
@@ -337,6 +337,16 @@ def transient_check(curves) -> dict:
     return out
 
 
+def each_run(curves):
+    """Every single run of the curves (a pooled point's seeds one by one): ``(curve key, row, series)``."""
+    for key, pts in curves.items():
+        for r, s in pts:
+            if s is None:
+                continue
+            for k, s1 in enumerate(r.get("_series_list", [s])):
+                yield key, r.get("_rows", [r])[k], s1
+
+
 def thirds_flags(curves, p_flag: float = 0.01) -> dict:
     """Issue 27 item 5: per run, f_rig in the first, middle and last third of its steady window
     (``analysis.correlated.thirds_check``: errors from τ_int, p calibrated on AR(1) series of the same τ_int);
@@ -344,19 +354,14 @@ def thirds_flags(curves, p_flag: float = 0.01) -> dict:
     from analysis.correlated import thirds_check
 
     flagged, n_runs = [], 0
-    for key, pts in curves.items():
-        for r, s in pts:
-            if s is None:
-                continue
-            for k, s1 in enumerate(r.get("_series_list", [s])):
-                row = r.get("_rows", [r])[k]
-                if s1["strain"].size < 30:
-                    continue
-                n_runs += 1
-                t = thirds_check(s1["f_rig"], seed=n_runs)
-                if t.p < p_flag:
-                    flagged.append({"curve": key, "phi": to_float(row["phi"]), "seed": str(row["seed"]), "p": t.p,
-                                    "thirds": t.means.tolist(), "errs": t.errs.tolist(), "tau_int": t.tau_int})
+    for key, row, s1 in each_run(curves):
+        if s1["strain"].size < 30:
+            continue
+        n_runs += 1
+        t = thirds_check(s1["f_rig"], seed=n_runs)
+        if t.p < p_flag:
+            flagged.append({"curve": key, "phi": to_float(row["phi"]), "seed": str(row["seed"]), "p": t.p,
+                            "thirds": t.means.tolist(), "errs": t.errs.tolist(), "tau_int": t.tau_int})
     return {"n_runs": n_runs, "p_flag": p_flag, "flagged": sorted(flagged, key=lambda d: d["p"])}
 
 
@@ -375,23 +380,18 @@ def long_runs(curves, first_end: float = FIRST_WINDOW_END, p_flag: float = 0.01)
         return {"f_rig": float(x.mean()), "f_rig_err": err, "chi": float(n * np.var(x)), "n_snapshots": int(x.size)}
 
     out = []
-    for key, pts in curves.items():
-        for r, s in pts:
-            if s is None:
-                continue
-            for k, s1 in enumerate(r.get("_series_list", [s])):
-                row = r.get("_rows", [r])[k]
-                g, x = np.asarray(s1["strain"], float), np.asarray(s1["f_rig"], float)
-                if g.size < 30 or g[-1] < first_end + 1.0:
-                    continue
-                n = int(row["n"])
-                v = extension_verdict(x, g, first_end=first_end, p_flag=p_flag, seed=len(out))
-                out.append({"curve": key, "phi": to_float(row["phi"]), "seed": str(row["seed"]), "n": n,
-                            "strain": [float(g[0]), float(g[-1])], "verdict": v.verdict, "start": v.start,
-                            "shift_z": v.shift_z, "p_first": v.first.p, "thirds_first": v.first.means.tolist(),
-                            "p_whole": v.whole.p, "thirds_whole": v.whole.means.tolist(), "p_rest": v.rest.p,
-                            "first": window(x[g <= first_end], n), "whole": window(x, n),
-                            "rest": window(x[g >= v.start - 1e-9], n)})
+    for key, row, s1 in each_run(curves):
+        g, x = np.asarray(s1["strain"], float), np.asarray(s1["f_rig"], float)
+        if g.size < 30 or g[-1] < first_end + 1.0:
+            continue
+        n = int(row["n"])
+        v = extension_verdict(x, g, first_end=first_end, p_flag=p_flag, seed=len(out))
+        out.append({"curve": key, "phi": to_float(row["phi"]), "seed": str(row["seed"]), "n": n,
+                    "strain": [float(g[0]), float(g[-1])], "verdict": v.verdict, "start": v.start,
+                    "shift_z": v.shift_z, "p_first": v.first.p, "thirds_first": v.first.means.tolist(),
+                    "p_whole": v.whole.p, "thirds_whole": v.whole.means.tolist(), "p_rest": v.rest.p,
+                    "first": window(x[g <= first_end], n), "whole": window(x, n),
+                    "rest": window(x[g >= v.start - 1e-9], n)})
     return sorted(out, key=lambda d: (d["n"], d["phi"], d["curve"], d["seed"]))
 
 
