@@ -89,6 +89,7 @@ def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
                    b=mp["b"] if ok_j else math.nan, b_err=mp["b_err"] if ok_j else math.nan,
                    mp_chi2_red=mp.get("chi2_red", math.nan), mp_range=mp.get("phi_range"),
                    edge_phi=pc.get("edge_phi"), jammed_next=pc.get("jammed_next"),
+                   phi_max=pc.get("center", pc.get("edge_phi")),  # the χ maximum's grid point (the fit's centre)
                    n_seeds=f.get("n_seeds", 0), cpu_hours=f.get("cpu_hours", math.nan))
         row["gap"] = row["phi_j"] - row["phi_c"]
         row["gap_err"] = math.hypot(row["phi_j_err"], row["phi_c_err"])
@@ -97,8 +98,10 @@ def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
 
 
 def completeness(points_csv: Path, row: dict) -> dict:
-    """The issue's per-curve requirements: ≥ 5 flowing points within ±0.01 of the χ maximum (φ_c where fitted)
-    and ≥ 2 seeds at the three points nearest it; Maron-Pierce points with φ_J − φ ≥ 0.02."""
+    """The issue's per-curve requirements: ≥ 5 flowing points within ±0.01 of the χ maximum and ≥ 2 seeds at
+    the three points nearest it (the maximum's grid point and its two nearest, as φ_c's error level and
+    ``n_seeds`` count them: ``phi_max``, else the largest χ of the rows); Maron-Pierce points with
+    φ_J − φ ≥ 0.02."""
     from .campaign import curve_key
 
     with open(points_csv, newline="") as f:
@@ -106,7 +109,9 @@ def completeness(points_csv: Path, row: dict) -> dict:
     flowing = [r for r in pts if r.get("outcome", "done") == "done"]
     if not flowing:
         return dict(n_points=len(pts), near=0, seeds_near=0, far_points=0, complete=False, complete_phi_j=False)
-    centre = row["phi_c"] if math.isfinite(row["phi_c"]) else float(max(flowing, key=lambda r: float(r["chi"]))["phi"])
+    centre = row.get("phi_max")
+    if centre is None or not math.isfinite(centre):
+        centre = float(max(flowing, key=lambda r: float(r["chi"]))["phi"])
     phis = sorted({round(float(r["phi"]), 5) for r in flowing})
     near = [p for p in phis if abs(p - centre) <= 0.01 + 1e-9]
     nearest = sorted(phis, key=lambda p: abs(p - centre))[:3]

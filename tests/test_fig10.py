@@ -151,3 +151,25 @@ def test_report_from_committed_style_files(tmp_path):
     assert "**supported** (provisional:" in text and "normal-0.2 σ = 100 k_n = 2000" in text
     assert "**not testable yet** (provisional" not in text
     assert (tmp_path / "fig10" / "fig10.png").exists()
+
+
+def test_completeness_counts_seeds_at_the_chi_maximum_and_its_neighbours(tmp_path):
+    """The three points nearest the χ maximum (as φ_c's error level and n_seeds count them), not the three
+    nearest the vertex: normal-0.108's vertex 0.8072 lies nearer 0.81 (one seed) than 0.8025 (three)."""
+    from analysis import fig10
+
+    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "disp_max", "cg_rtol"]
+    rs = f"{_rms_scale('normal-0.108'):.6f}"
+    with open(tmp_path / "points.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for phi, chi in ((0.80, 20), (0.8025, 60), (0.805, 92), (0.8075, 88), (0.81, 62), (0.8125, 17)):
+            for seed in ((0, 1, 2) if 0.802 < phi < 0.808 else (0,)):
+                w.writerow(dict(sizes="normal-0.108", sigma=100, kn=2000, n=1000, phi=phi, seed=seed, radius_scale=rs,
+                                outcome="done", chi=chi, disp_max="", cg_rtol=""))
+    row = dict(key=f"normal-0.108|sigma=100|kn=2000|n=1000|rs={float(rs):.4f}", phi_c=0.8072, phi_max=0.805,
+               phi_j=0.835)
+    got = fig10.completeness(tmp_path / "points.csv", row)
+    assert got["seeds_near"] == 3 and got["near"] == 6 and got["complete"]
+    got = fig10.completeness(tmp_path / "points.csv", dict(row, phi_max=None))  # no centre given: the largest χ
+    assert got["seeds_near"] == 3
