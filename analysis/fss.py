@@ -232,7 +232,7 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
                 Lw.append(math.sqrt(n)), W.append(w.value), WE.append(w.err)
         done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
         if fit.get("status") == "ok" and len(done) >= 3:
-            # χ's tails are heavier than the log-parabola's: its FWHM grows with the window (0.0033 → 0.0072 at
+            # χ's tails are heavier than the log-parabola's: its FWHM grows with the window (0.0033 → 0.0066 at
             # N = 8000 from ±0.003 to ±0.0105), so the width is read from the narrowest window with a fit (≥ 3
             # points about the maximum) and every window's value is kept as its sensitivity
             ph, ch, ce = ([rr.to_float(r[c]) for r, _ in done] for c in ("phi", "chi", "chi_err"))
