@@ -289,13 +289,18 @@ class ExtensionVerdict(NamedTuple):
     verdict: str
 
 
+def _series_in_strain(x, strain) -> tuple[np.ndarray, np.ndarray]:
+    x, strain = _as_1d("x", x, min_len=18), _as_1d("strain", strain)
+    if strain.shape != x.shape:
+        raise ValueError(f"strain: shape {strain.shape} must match x's {x.shape}")
+    return x, strain
+
+
 def equilibration_start(x, strain, *, step: float = 0.1, max_fraction: float = 0.5) -> float:
     """The start that leaves the most independent samples, n(t0) / (2 τ_int(t0)), over starts every ``step``
     of strain through the first ``max_fraction`` of the window (the criterion of Chodera, J. Chem. Theory
     Comput. 12, 1799 (2016)): a transient inflates the variance and τ_int of any window that contains it."""
-    x, strain = _as_1d("x", x, min_len=18), _as_1d("strain", strain)
-    if strain.shape != x.shape:
-        raise ValueError(f"strain: shape {strain.shape} must match x's {x.shape}")
+    x, strain = _series_in_strain(x, strain)
     best, at = -1.0, float(strain[0])
     for t0 in np.arange(strain[0], strain[0] + max_fraction * (strain[-1] - strain[0]) + 1e-9, step):
         y = x[strain >= t0 - 1e-9]
@@ -314,9 +319,7 @@ def extension_verdict(x, strain, *, first_end: float, p_flag: float = 0.01, seed
     by :func:`equilibration_start` and the shift of the mean before it (> 3 errors, both errors from the
     rest's τ_int and variance). The rule's rates on synthetic series of known truth (AR(1) noise, a decaying
     transient, a linear drift, a slow oscillation) are pinned in ``tests/test_correlated.py``."""
-    x, strain = _as_1d("x", x, min_len=18), _as_1d("strain", strain)
-    if strain.shape != x.shape:
-        raise ValueError(f"strain: shape {strain.shape} must match x's {x.shape}")
+    x, strain = _series_in_strain(x, strain)
     if not strain[0] < first_end < strain[-1]:
         raise ValueError(f"first_end: {first_end} must lie inside the window ({strain[0]:g}, {strain[-1]:g})")
     first = thirds_check(x[strain <= first_end], seed=seed)

@@ -406,13 +406,22 @@ def phi_at_level(
     return Estimate(value, err)
 
 
-def _parametric_sd(stat, f: np.ndarray, e: np.ndarray, n_boot: int, seed) -> float:
-    """The standard deviation of ``stat`` over replicates f* ~ N(f, e) (those where it is not finite left out)."""
+def _parametric_sds(stat, f: np.ndarray, e: np.ndarray, n_boot: int, seed) -> tuple[float, ...]:
+    """The standard deviation of each output of ``stat`` (a tuple of scalars) over replicates f* ~ N(f, e)
+    (per output, the replicates where it is not finite left out)."""
     rng = _rng(seed)
     fb = f[None, :] + e[None, :] * rng.standard_normal((_check_int("n_boot", n_boot, 2), f.size))
-    reps = np.array([stat(row) for row in fb])
-    reps = reps[np.isfinite(reps)]
-    return float(reps.std(ddof=1)) if reps.size > 1 else float("nan")
+    reps = np.array([stat(row) for row in fb], dtype=float).reshape(fb.shape[0], -1)
+    out = []
+    for col in reps.T:
+        col = col[np.isfinite(col)]
+        out.append(float(col.std(ddof=1)) if col.size > 1 else float("nan"))
+    return tuple(out)
+
+
+def _parametric_sd(stat, f: np.ndarray, e: np.ndarray, n_boot: int, seed) -> float:
+    """The standard deviation of ``stat`` over replicates f* ~ N(f, e) (those where it is not finite left out)."""
+    return _parametric_sds(lambda row: (stat(row),), f, e, n_boot, seed)[0]
 
 
 def transition_width(
@@ -490,8 +499,7 @@ def chi_peak(phi, chi, chi_err, *, window, n_boot: int = DEFAULT_N_BOOT, seed=DE
     if not math.isfinite(fwhm):
         return ChiPeak(nan, nan, nan, nan, nan)
     c = P @ y
-    h_err = _parametric_sd(lambda r: shape(r)[0], y, sig, n_boot, seed)
-    w_err = _parametric_sd(lambda r: shape(r)[1], y, sig, n_boot, seed)
+    h_err, w_err = _parametric_sds(shape, y, sig, n_boot, seed)  # both from one set of replicates
     height = math.exp(log_h)
     return ChiPeak(height, height * h_err, fwhm, w_err, centre - c[1] / (2 * c[2]))
 
