@@ -69,7 +69,10 @@ def load(results: Path):
             curves[curve_key(r)].append((r, None))
             continue
         ser = list(csv.DictReader(open(results / r["series"])))
-        curves[curve_key(r)].append((r, {k: np.array([to_float(s[k]) for s in ser]) for k in ser[0]}))
+        cols = {k: np.array([to_float(s[k]) for s in ser]) for k in ser[0]}
+        if "largest_cluster" in cols:  # the largest rigid cluster's fraction, percolation's P∞ of a finite box
+            cols["p_largest"] = cols["largest_cluster"] / to_float(r["n"])
+        curves[curve_key(r)].append((r, cols))
     for k in curves:
         by_phi = defaultdict(list)
         for r, ser in curves[k]:

@@ -181,6 +181,45 @@ def _largest_at_phi_c(pts, fit, n):
     return float("nan"), float("nan")
 
 
+def _peak(ph, ch, ce) -> dict:
+    """χ's peak (:func:`analysis.phi_c.chi_peak`) from the narrowest of WINDOW_SCAN's windows about the grid
+    maximum that fits (≥ 3 points): χ's tails are heavier than the log-parabola's, so its FWHM grows with the
+    window (0.0033 → 0.0066 at N = 8000 from ±0.003 to ±0.0105); every window's FWHM is kept (``scan``) as the
+    sensitivity. {} when no window fits."""
+    from .phi_c import chi_peak
+
+    top = ph[int(np.argmax(ch))]
+    out, scan = {}, {}
+    for h in rr.WINDOW_SCAN:
+        pk = chi_peak(ph, ch, ce, window=(top - h, top + h), n_boot=400)
+        scan[f"{h:g}"] = pk.fwhm if math.isfinite(pk.fwhm) else None
+        if "fwhm" not in out and math.isfinite(pk.fwhm) and pk.fwhm_err > 0:  # the narrowest that fits
+            out.update(fwhm=pk.fwhm, fwhm_err=pk.fwhm_err, window=h, height=pk.height, height_err=pk.height_err,
+                       vertex=pk.vertex)
+    if out:
+        out["scan"] = scan
+    return out
+
+
+def _largest_susceptibility(row, ser, n) -> tuple[float, float]:
+    """χ_P = N Var(P) of one (pooled) point, P = s_max/N per snapshot: over every snapshot of every seed (as
+    χ, :func:`analysis.campaign.pool`), its error the larger of the runs' moving-block bootstrap errors
+    combined and the between-seed scatter (:func:`analysis.correlated.pool_runs`)."""
+    from .correlated import pool_runs
+    from .order import order_parameter
+
+    runs = [s["p_largest"] for s in row.get("_series_list", [ser]) if "p_largest" in s]
+    runs = [p[np.isfinite(p)] for p in runs]
+    runs = [p for p in runs if p.shape[0] >= 2]
+    if not runs:
+        return float("nan"), float("nan")
+    ops = [order_parameter(np.clip(p, 0.0, 1.0), n, n_boot=400) for p in runs]
+    if len(ops) == 1:
+        return ops[0].chi, ops[0].chi_err
+    _, err = pool_runs([o.chi for o in ops], [o.chi_err for o in ops], [p.shape[0] for p in runs])
+    return float(n * np.var(np.concatenate(runs))), float(err)
+
+
 def cluster_exponents(results: Path, sizes: dict) -> dict:
     """Exponents that do not go through χ's fit: D from the largest rigid cluster at φ = PHI_AT_PEAK and at
     φ_c(N); τ of n_s ∝ s^(−τ) from the committed cluster sizes (clusters/<member>.csv, block jackknife) at
@@ -190,13 +229,19 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
     that goes through neither χ nor a collapse — and the FWHM of χ's peak from the log-χ parabola through the
     maximum and its neighbours (:func:`analysis.phi_c.chi_peak` over the narrowest of WINDOW_SCAN's half-widths
     that holds 3 points, pooled χ errors; every window's value beside it) against L (``nu_chi_fwhm``), and that
-    parabola's height against L (``gamma_over_nu_chi_peak``: the peak itself, not its nearest grid point)."""
+    parabola's height against L (``gamma_over_nu_chi_peak``: the peak itself, not its nearest grid point).
+    The same for the largest rigid cluster's fraction P = s_max/N (percolation's order parameter in a finite
+    box, where f_rig counts every rigid cluster): χ_P = N Var(P) per φ (:func:`_largest_susceptibility`),
+    its grid maximum and peak height against L (``gamma_over_nu_largest_max``, ``gamma_over_nu_largest_peak``)
+    and φ_c from its maximum (``phi_c_largest``, the paper's parabola with the seed bootstrap), and the
+    relative fluctuation √Var(P)/⟨P⟩ at χ_P's maximum against L (``largest_rel_fluct``: slope 0 at a
+    critical point obeying hyperscaling, −d/2 = −1 for a self-averaging fluctuation)."""
     from .cluster_exponents import D_PERCOLATION, TAU_PERCOLATION, fit_power_law, fit_tau
-    from .phi_c import chi_peak, transition_width
+    from .phi_c import transition_width
     from .points import read_clusters_csv
 
     out = {"phi": PHI_AT_PEAK, "percolation": {"D": D_PERCOLATION, "tau": TAU_PERCOLATION}, "per_size": {}}
-    L, M, E, Lc, Mc, Ec, Lx, X, XE, Lw, W, WE, Lp, P, PE, Lh, H, HE = ([] for _ in range(18))
+    L, M, E, Lc, Mc, Ec, Lx, X, XE, Lw, W, WE, Lp, P, PE, Lh, H, HE, Lq, Q, QE, Lr, R, RE, Ls, S, SE = ([] for _ in range(27))
     for n, (pts, fit, _) in sizes.items():
         entry = {}
         r, ser = _pooled_at(pts, PHI_AT_PEAK)
@@ -231,30 +276,51 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
                 entry.update(width=w.value, width_err=w.err)
                 Lw.append(math.sqrt(n)), W.append(w.value), WE.append(w.err)
         done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
-        if fit.get("status") == "ok" and len(done) >= 3:
-            # χ's tails are heavier than the log-parabola's: its FWHM grows with the window (0.0033 → 0.0066 at
-            # N = 8000 from ±0.003 to ±0.0105), so the width is read from the narrowest window with a fit (≥ 3
-            # points about the maximum) and every window's value is kept as its sensitivity
-            ph, ch, ce = ([rr.to_float(r[c]) for r, _ in done] for c in ("phi", "chi", "chi_err"))
-            top = ph[int(np.argmax(ch))]
-            scan = {}
-            for h in rr.WINDOW_SCAN:
-                pk = chi_peak(ph, ch, ce, window=(top - h, top + h), n_boot=400)
-                scan[f"{h:g}"] = pk.fwhm if math.isfinite(pk.fwhm) else None
-                if "chi_fwhm" not in entry and math.isfinite(pk.fwhm) and pk.fwhm_err > 0:  # the narrowest that fits
-                    entry.update(chi_fwhm=pk.fwhm, chi_fwhm_err=pk.fwhm_err, chi_fwhm_window=h,
-                                 chi_peak=pk.height, chi_peak_err=pk.height_err)
-                    Lp.append(math.sqrt(n)), P.append(pk.fwhm), PE.append(pk.fwhm_err)
-                    Lh.append(math.sqrt(n)), H.append(pk.height), HE.append(pk.height_err)
-            entry["chi_fwhm_scan"] = scan
         if done:
-            r = max(done, key=lambda t: rr.to_float(t[0]["chi"]))[0]
-            entry.update(chi_max=rr.to_float(r["chi"]), chi_max_err=rr.to_float(r["chi_err"]), chi_max_phi=rr.to_float(r["phi"]))
-            Lx.append(math.sqrt(n)), X.append(rr.to_float(r["chi"])), XE.append(rr.to_float(r["chi_err"]))
+            ph, ch, ce = ([rr.to_float(r[c]) for r, _ in done] for c in ("phi", "chi", "chi_err"))
+            pk = _peak(ph, ch, ce) if fit.get("status") == "ok" and len(done) >= 3 else {}
+            if "fwhm" in pk:
+                entry.update(chi_fwhm=pk["fwhm"], chi_fwhm_err=pk["fwhm_err"], chi_fwhm_window=pk["window"],
+                             chi_peak=pk["height"], chi_peak_err=pk["height_err"])
+                Lp.append(math.sqrt(n)), P.append(pk["fwhm"]), PE.append(pk["fwhm_err"])
+                Lh.append(math.sqrt(n)), H.append(pk["height"]), HE.append(pk["height_err"])
+            if pk:
+                entry["chi_fwhm_scan"] = pk["scan"]
+            k = int(np.argmax(ch))
+            entry.update(chi_max=ch[k], chi_max_err=ce[k], chi_max_phi=ph[k])
+            Lx.append(math.sqrt(n)), X.append(ch[k]), XE.append(ce[k])
+        # the same for the largest cluster's fraction P = s_max/N, percolation's order parameter in a finite box
+        # (the paper's f_rig is "analogous to the percolation probability", Sec. IV B): χ_P = N Var(P)
+        big = [(rr.to_float(r["phi"]),) + _largest_susceptibility(r, s, n)
+               + (rr.to_float(r.get("largest_cluster")), rr.to_float(r.get("largest_cluster_err")))
+               for r, s in pts if s is not None and "p_largest" in s]
+        big = [t for t in big if math.isfinite(t[2]) and t[2] > 0]
+        if len(big) >= 3:
+            ph, ch, ce, pm, pe = (list(c) for c in zip(*big))
+            k = int(np.argmax(ch))
+            entry.update(chi_largest_max=ch[k], chi_largest_max_err=ce[k], chi_largest_max_phi=ph[k])
+            Lq.append(math.sqrt(n)), Q.append(ch[k]), QE.append(ce[k])
+            if pm[k] > 0 and math.isfinite(pe[k]):
+                # hyperscaling's test without an exponent: at a critical point the largest cluster's relative
+                # fluctuation √Var(P)/⟨P⟩ at χ_P's maximum is the same at every L; a self-averaging one falls
+                # as L^(−d/2) = L^(−1)
+                rel = math.sqrt(ch[k] / n) / pm[k]
+                rel_err = rel * math.hypot(0.5 * ce[k] / ch[k], pe[k] / pm[k])
+                entry.update(largest_rel_fluct=rel, largest_rel_fluct_err=rel_err)
+                Ls.append(math.sqrt(n)), S.append(rel), SE.append(rel_err)
+            pk = _peak(ph, ch, ce)
+            if "height" in pk:
+                entry.update(chi_largest_peak=pk["height"], chi_largest_peak_err=pk["height_err"],
+                             chi_largest_vertex=pk["vertex"], chi_largest_window=pk["window"])
+                Lr.append(math.sqrt(n)), R.append(pk["height"]), RE.append(pk["height_err"])
+            lf = rr.fit_curve_phi_c(pts, "p_largest", n)
+            if lf.get("status") == "ok":
+                entry.update(phi_c_largest=lf["phi_c"], phi_c_largest_err=lf["phi_c_err"])
         out["per_size"][str(n)] = entry
     for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE),
                             "minus_inv_nu_width": (Lw, W, WE), "minus_inv_nu_chi_fwhm": (Lp, P, PE),
-                            "gamma_over_nu_chi_peak": (Lh, H, HE)}.items():
+                            "gamma_over_nu_chi_peak": (Lh, H, HE), "gamma_over_nu_largest_max": (Lq, Q, QE),
+                            "gamma_over_nu_largest_peak": (Lr, R, RE), "largest_rel_fluct": (Ls, S, SE)}.items():
         ok = [i for i in range(len(a)) if b[i] > 0 and c[i] > 0 and math.isfinite(c[i])]
         if len(ok) >= 2:
             out[name] = fit_power_law([a[i] for i in ok], [b[i] for i in ok], [c[i] for i in ok])._asdict()

@@ -160,7 +160,10 @@ def cluster_table(ce: dict) -> list[str]:
                        ("gamma_over_nu_chi_max", "γ/ν (χ at its grid maximum)"),
                        ("gamma_over_nu_chi_peak", "γ/ν (the parabola's peak height, narrowest window)"),
                        ("minus_inv_nu_width", "−1/ν (width of the f_rig rise ∝ L^(−1/ν))"),
-                       ("minus_inv_nu_chi_fwhm", "−1/ν (FWHM of χ's peak ∝ L^(−1/ν))")):
+                       ("minus_inv_nu_chi_fwhm", "−1/ν (FWHM of χ's peak ∝ L^(−1/ν))"),
+                       ("gamma_over_nu_largest_max", "γ/ν (χ_P = N Var(s_max/N) at its grid maximum)"),
+                       ("gamma_over_nu_largest_peak", "γ/ν (χ_P's parabola peak height)"),
+                       ("largest_rel_fluct", "slope of √Var(P)/⟨P⟩ at χ_P's max (0 critical, −1 self-averaging)")):
         f = ce.get(name, {"status": "not computed"})
         if "D" not in f:
             lines.append(f"| {what} | {f['status']} | | | | | |")
@@ -172,6 +175,21 @@ def cluster_table(ce: dict) -> list[str]:
                      f"local: {local} | | {extra} | |")
     lines.append(f"| 2D percolation | D = {ce['percolation']['D']:.3f} | | γ/ν = 1.792 | τ = {ce['percolation']['tau']:.3f} | "
                  "ν = 4/3: −1/ν = −0.75 (2D Ising ν = 1) | |")
+    lines += ["", "The largest rigid cluster's fraction P = s_max/N (percolation's order parameter in a finite box; "
+              "f_rig counts every rigid cluster): its susceptibility χ_P = N Var(P), seeds pooled as χ's:", "",
+              "| N | χ_P max (at φ) | χ_P's parabola peak (vertex; window) | φ_c from χ_P's maximum | √Var(P)/⟨P⟩ at χ_P's max | χ max (at φ), for comparison |",
+              "|---|---|---|---|---|---|"]
+    for n, e in ce["per_size"].items():
+        if "chi_largest_max" not in e:
+            lines.append(f"| {n} | no largest-cluster series | | | | |")
+            continue
+        peak = (f"{e['chi_largest_peak']:.0f} ± {e['chi_largest_peak_err']:.0f} ({e['chi_largest_vertex']:.4f}; "
+                f"±{e['chi_largest_window']:g})" if "chi_largest_peak" in e else "no window fits")
+        pc = (f"{e['phi_c_largest']:.4f} ± {e['phi_c_largest_err']:.4f}" if "phi_c_largest" in e else "not fitted")
+        lines.append(f"| {n} | {e['chi_largest_max']:.0f} ± {e['chi_largest_max_err']:.0f} ({e['chi_largest_max_phi']:.4f}) | "
+                     f"{peak} | {pc} | "
+                     + (f"{e['largest_rel_fluct']:.3f} ± {e['largest_rel_fluct_err']:.3f}" if "largest_rel_fluct" in e else "–")
+                     + f" | {e.get('chi_max', float('nan')):.0f} ({e.get('chi_max_phi', float('nan')):.4f}) |")
     return lines
 
 

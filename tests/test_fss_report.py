@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 PHI_C, NU, BN, GN = 0.80, 4.0 / 3.0, 5.0 / 48.0, 43.0 / 24.0
 X0, WX = -0.2, 0.15  # the χ peak sits at x = (φ − φ_c∞) L^(1/ν) = X0: φ_c(L) = φ_c∞ + X0 L^(−1/ν)
+GP = 1.3  # the largest cluster's susceptibility grows as L^GP (deliberately not γ/ν: read separately)
 
 
 def _write_family(root: Path, rng, sizes=(500, 1000, 2000), n_samples=300):
@@ -26,11 +27,14 @@ def _write_family(root: Path, rng, sizes=(500, 1000, 2000), n_samples=300):
             f = L**-BN * 1.2 / (1 + math.exp(-1.5 * x))
             chi = L**GN * 0.004 * math.exp(-0.5 * ((x - X0) / WX) ** 2)
             m = f + math.sqrt(chi / n) * rng.standard_normal(n_samples)
+            # the largest cluster's fraction, with a susceptibility of its own growth (GP, not γ/ν)
+            p = np.clip(0.8 * f + math.sqrt(L**GP * 0.004 * math.exp(-0.5 * ((x - X0) / WX) ** 2) / n)
+                        * rng.standard_normal(n_samples), 0.0, 1.0)
             name = f"normal-0.2_sigma100_kn2000_n{n}_phi{phi:.4f}_seed0_rs0.6608"
             with open(root / "series" / f"{name}.csv", "w", newline="") as fh:
                 w = csv.writer(fh)
-                w.writerow(["strain", "f_rig", "f_rig_lfdem"])
-                w.writerows([[1 + 0.02 * k, v, v] for k, v in enumerate(m)])
+                w.writerow(["strain", "f_rig", "f_rig_lfdem", "largest_cluster"])
+                w.writerows([[1 + 0.02 * k, v, v, round(q * n)] for k, (v, q) in enumerate(zip(m, p))])
             c = n * np.var(m)
             rows.append(dict(sizes="normal-0.2", sigma=100, kn=2000, n=n, phi=round(phi, 4), seed=0,
                              radius_scale=0.6608, outcome="done", series=f"series/{name}.csv", f_rig=m.mean(),
@@ -102,6 +106,16 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
     h = ce["gamma_over_nu_chi_peak"]  # and its height grows as L^(γ/ν)
     assert abs(h["D"] - GN) < max(3 * h["err"], 0.3), h
     assert "Cluster exponents" in (tmp_path / "fss" / "table.md").read_text()
+    # χ_P = N Var(s_max/N) is read from the largest-cluster series, not from χ: its own growth, its own φ_c
+    g = ce["gamma_over_nu_largest_peak"]
+    assert abs(g["D"] - GP) < max(3 * g["err"], 0.3) and abs(g["D"] - GN) > 0.2, g
+    for n, e in ce["per_size"].items():
+        truth = PHI_C + X0 * math.sqrt(float(n)) ** (-1 / NU)
+        assert abs(e["phi_c_largest"] - truth) < max(4 * e["phi_c_largest_err"], 0.003), (n, e["phi_c_largest"])
+    assert "χ_P = N Var(P)" in (tmp_path / "fss" / "table.md").read_text()
+    # √Var(P)/⟨P⟩ at χ_P's maximum: here ∝ L^(GP/2 − 1) · L^(β/ν) (P ∝ L^(−β/ν), Var(P) ∝ L^(GP − 2))
+    r = ce["largest_rel_fluct"]
+    assert abs(r["D"] - (GP / 2 - 1 + BN)) < max(3 * r["err"], 0.15), r
 
 
 def test_fss_report_with_one_size_says_what_is_missing(tmp_path):
