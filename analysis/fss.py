@@ -220,6 +220,26 @@ def _largest_susceptibility(row, ser, n) -> tuple[float, float]:
     return float(n * np.var(np.concatenate(runs))), float(err)
 
 
+def _largest_rest_correlation(row, ser, n_blocks: int = 10) -> tuple[float, float]:
+    """corr(P, f_incl − P) over the snapshots of a (pooled) point: how the largest rigid cluster's fraction P
+    co-varies with the rest of the rigid particles (f_rig_incl counts every particle of a rigid cluster). A
+    negative value means a breaking largest cluster leaves its pieces rigid, which damps Var(f_rig) against
+    Var(P). Error: block jackknife over ``n_blocks`` contiguous blocks of the seeds' concatenated series."""
+    runs = [s for s in row.get("_series_list", [ser]) if "p_largest" in s and "f_rig_incl" in s]
+    if not runs:
+        return float("nan"), float("nan")
+    p = np.concatenate([s["p_largest"] for s in runs])
+    rest = np.concatenate([s["f_rig_incl"] for s in runs]) - p
+    ok = np.isfinite(p) & np.isfinite(rest)
+    p, rest = p[ok], rest[ok]
+    if p.shape[0] < 2 * n_blocks or np.std(p) == 0 or np.std(rest) == 0:
+        return float("nan"), float("nan")
+    r = float(np.corrcoef(p, rest)[0, 1])
+    blocks = np.array_split(np.arange(p.shape[0]), n_blocks)
+    jk = np.array([np.corrcoef(np.delete(p, ix), np.delete(rest, ix))[0, 1] for ix in blocks])
+    return r, float(math.sqrt((n_blocks - 1) * np.mean((jk - jk.mean()) ** 2)))
+
+
 def cluster_exponents(results: Path, sizes: dict) -> dict:
     """Exponents that do not go through χ's fit: D from the largest rigid cluster at φ = PHI_AT_PEAK and at
     φ_c(N); τ of n_s ∝ s^(−τ) from the committed cluster sizes (clusters/<member>.csv, block jackknife) at
@@ -235,7 +255,8 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
     its grid maximum and peak height against L (``gamma_over_nu_largest_max``, ``gamma_over_nu_largest_peak``)
     and φ_c from its maximum (``phi_c_largest``, the paper's parabola with the seed bootstrap), and the
     relative fluctuation √Var(P)/⟨P⟩ at χ_P's maximum against L (``largest_rel_fluct``: slope 0 at a
-    critical point obeying hyperscaling, −d/2 = −1 for a self-averaging fluctuation)."""
+    critical point obeying hyperscaling, −d/2 = −1 for a self-averaging fluctuation), and at PHI_AT_PEAK the
+    correlation of P with the rest of the rigid particles (``largest_rest_corr``)."""
     from .cluster_exponents import D_PERCOLATION, TAU_PERCOLATION, fit_power_law, fit_tau
     from .phi_c import transition_width
     from .points import read_clusters_csv
@@ -248,6 +269,9 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
         if r is not None and math.isfinite(rr.to_float(r.get("largest_cluster"))):
             m, e = rr.to_float(r["largest_cluster"]) * n, rr.to_float(r.get("largest_cluster_err")) * n
             entry.update(largest=m, largest_err=e, seeds=str(r["seed"]))
+            c, ce_ = _largest_rest_correlation(r, ser)
+            if math.isfinite(c):
+                entry.update(largest_rest_corr=c, largest_rest_corr_err=ce_)
             L.append(math.sqrt(n)), M.append(m), E.append(e)
             files = [results / "clusters" / Path(q.get("series", "")).name for q in r.get("_rows", [r])
                      if q.get("series")]

@@ -177,11 +177,11 @@ def cluster_table(ce: dict) -> list[str]:
                  "ν = 4/3: −1/ν = −0.75 (2D Ising ν = 1) | |")
     lines += ["", "The largest rigid cluster's fraction P = s_max/N (percolation's order parameter in a finite box; "
               "f_rig counts every rigid cluster): its susceptibility χ_P = N Var(P), seeds pooled as χ's:", "",
-              "| N | χ_P max (at φ) | χ_P's parabola peak (vertex; window) | φ_c from χ_P's maximum | √Var(P)/⟨P⟩ at χ_P's max | χ max (at φ), for comparison |",
-              "|---|---|---|---|---|---|"]
+              "| N | χ_P max (at φ) | χ_P's parabola peak (vertex; window) | φ_c from χ_P's maximum | √Var(P)/⟨P⟩ at χ_P's max | χ max (at φ), for comparison | corr(P, f_incl − P) at φ = " + f"{ce['phi']} |",
+              "|---|---|---|---|---|---|---|"]
     for n, e in ce["per_size"].items():
         if "chi_largest_max" not in e:
-            lines.append(f"| {n} | no largest-cluster series | | | | |")
+            lines.append(f"| {n} | no largest-cluster series | | | | | |")
             continue
         peak = (f"{e['chi_largest_peak']:.0f} ± {e['chi_largest_peak_err']:.0f} ({e['chi_largest_vertex']:.4f}; "
                 f"±{e['chi_largest_window']:g})" if "chi_largest_peak" in e else "no window fits")
@@ -189,7 +189,9 @@ def cluster_table(ce: dict) -> list[str]:
         lines.append(f"| {n} | {e['chi_largest_max']:.0f} ± {e['chi_largest_max_err']:.0f} ({e['chi_largest_max_phi']:.4f}) | "
                      f"{peak} | {pc} | "
                      + (f"{e['largest_rel_fluct']:.3f} ± {e['largest_rel_fluct_err']:.3f}" if "largest_rel_fluct" in e else "–")
-                     + f" | {e.get('chi_max', float('nan')):.0f} ({e.get('chi_max_phi', float('nan')):.4f}) |")
+                     + f" | {e.get('chi_max', float('nan')):.0f} ({e.get('chi_max_phi', float('nan')):.4f}) | "
+                     + (f"{e['largest_rest_corr']:.2f} ± {e['largest_rest_corr_err']:.2f}" if "largest_rest_corr" in e else "–")
+                     + " |")
     return lines
 
 

@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PHI_C, NU, BN, GN = 0.80, 4.0 / 3.0, 5.0 / 48.0, 43.0 / 24.0
 X0, WX = -0.2, 0.15  # the χ peak sits at x = (φ − φ_c∞) L^(1/ν) = X0: φ_c(L) = φ_c∞ + X0 L^(−1/ν)
 GP = 1.3  # the largest cluster's susceptibility grows as L^GP (deliberately not γ/ν: read separately)
+RHO = -0.7  # the correlation of the rest of the rigid particles with the largest cluster
 
 
 def _write_family(root: Path, rng, sizes=(500, 1000, 2000), n_samples=300):
@@ -33,8 +34,12 @@ def _write_family(root: Path, rng, sizes=(500, 1000, 2000), n_samples=300):
             name = f"normal-0.2_sigma100_kn2000_n{n}_phi{phi:.4f}_seed0_rs0.6608"
             with open(root / "series" / f"{name}.csv", "w", newline="") as fh:
                 w = csv.writer(fh)
-                w.writerow(["strain", "f_rig", "f_rig_lfdem", "largest_cluster"])
-                w.writerows([[1 + 0.02 * k, v, v, round(q * n)] for k, (v, q) in enumerate(zip(m, p))])
+                # f_rig_incl: the largest cluster plus a rest that moves against it with correlation RHO
+                rest = 0.1 * f * (1 + 0.3 * (RHO * (p - p.mean()) / (p.std() + 1e-12)
+                                              + math.sqrt(1 - RHO**2) * rng.standard_normal(n_samples)))
+                w.writerow(["strain", "f_rig", "f_rig_lfdem", "largest_cluster", "f_rig_incl"])
+                w.writerows([[1 + 0.02 * k, v, v, round(q * n), q + t]
+                             for k, (v, q, t) in enumerate(zip(m, p, rest))])
             c = n * np.var(m)
             rows.append(dict(sizes="normal-0.2", sigma=100, kn=2000, n=n, phi=round(phi, 4), seed=0,
                              radius_scale=0.6608, outcome="done", series=f"series/{name}.csv", f_rig=m.mean(),
@@ -116,6 +121,10 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
     # √Var(P)/⟨P⟩ at χ_P's maximum: here ∝ L^(GP/2 − 1) · L^(β/ν) (P ∝ L^(−β/ν), Var(P) ∝ L^(GP − 2))
     r = ce["largest_rel_fluct"]
     assert abs(r["D"] - (GP / 2 - 1 + BN)) < max(3 * r["err"], 0.15), r
+    for e in ce["per_size"].values():  # where P fluctuates (the largest size's 0.805 is past its peak)
+        if "largest_rest_corr" in e and e["largest_rest_corr_err"] < 0.1:
+            assert abs(e["largest_rest_corr"] - RHO) < max(4 * e["largest_rest_corr_err"], 0.1), e
+    assert sum("largest_rest_corr" in e for e in ce["per_size"].values()) >= 2
 
 
 def test_fss_report_with_one_size_says_what_is_missing(tmp_path):
