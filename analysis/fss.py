@@ -240,6 +240,12 @@ def _largest_rest_correlation(row, ser, n_blocks: int = 10) -> tuple[float, floa
     return r, float(math.sqrt((n_blocks - 1) * np.mean((jk - jk.mean()) ** 2)))
 
 
+#: the power laws in L that :func:`cluster_exponents` fits (value ∝ L^slope; fits.json's keys)
+_POWER_LAWS = ("D_at_phi", "D_at_phi_c", "gamma_over_nu_chi_max", "minus_inv_nu_width", "minus_inv_nu_chi_fwhm",
+               "gamma_over_nu_chi_peak", "gamma_over_nu_largest_max", "gamma_over_nu_largest_peak",
+               "largest_rel_fluct")
+
+
 def cluster_exponents(results: Path, sizes: dict) -> dict:
     """Exponents that do not go through χ's fit: D from the largest rigid cluster at φ = PHI_AT_PEAK and at
     φ_c(N); τ of n_s ∝ s^(−τ) from the committed cluster sizes (clusters/<member>.csv, block jackknife) at
@@ -262,7 +268,8 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
     from .points import read_clusters_csv
 
     out = {"phi": PHI_AT_PEAK, "percolation": {"D": D_PERCOLATION, "tau": TAU_PERCOLATION}, "per_size": {}}
-    L, M, E, Lc, Mc, Ec, Lx, X, XE, Lw, W, WE, Lp, P, PE, Lh, H, HE, Lq, Q, QE, Lr, R, RE, Ls, S, SE = ([] for _ in range(27))
+    # each power law's points, (L, value, error) per size, in the order the fits below are written
+    laws = {name: [] for name in _POWER_LAWS}
     for n, (pts, fit, _) in sizes.items():
         entry = {}
         r, ser = _pooled_at(pts, PHI_AT_PEAK)
@@ -272,7 +279,7 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
             c, ce_ = _largest_rest_correlation(r, ser)
             if math.isfinite(c):
                 entry.update(largest_rest_corr=c, largest_rest_corr_err=ce_)
-            L.append(math.sqrt(n)), M.append(m), E.append(e)
+            laws["D_at_phi"].append((math.sqrt(n), m, e))
             files = [results / "clusters" / Path(q.get("series", "")).name for q in r.get("_rows", [r])
                      if q.get("series")]
             files = [f for f in files if f.exists()]
@@ -289,7 +296,7 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
             m, e = _largest_at_phi_c(pts, fit, n)
             if math.isfinite(m):
                 entry.update(largest_at_phi_c=m, largest_at_phi_c_err=e)
-                Lc.append(math.sqrt(n)), Mc.append(m), Ec.append(e)
+                laws["D_at_phi_c"].append((math.sqrt(n), m, e))
         rise = sorted((rr.to_float(r["phi"]), rr.to_float(r.get("f_rig")), rr.to_float(r.get("f_rig_err")))
                       for r, s in pts if s is not None)
         rise = [t for t in rise if all(math.isfinite(v) for v in t)]
@@ -298,7 +305,7 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
                                  lo=WIDTH_LEVELS[0], hi=WIDTH_LEVELS[1], n_boot=400)
             if math.isfinite(w.value) and w.err > 0:
                 entry.update(width=w.value, width_err=w.err)
-                Lw.append(math.sqrt(n)), W.append(w.value), WE.append(w.err)
+                laws["minus_inv_nu_width"].append((math.sqrt(n), w.value, w.err))
         done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
         if done:
             ph, ch, ce = ([rr.to_float(r[c]) for r, _ in done] for c in ("phi", "chi", "chi_err"))
@@ -306,13 +313,13 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
             if "fwhm" in pk:
                 entry.update(chi_fwhm=pk["fwhm"], chi_fwhm_err=pk["fwhm_err"], chi_fwhm_window=pk["window"],
                              chi_peak=pk["height"], chi_peak_err=pk["height_err"])
-                Lp.append(math.sqrt(n)), P.append(pk["fwhm"]), PE.append(pk["fwhm_err"])
-                Lh.append(math.sqrt(n)), H.append(pk["height"]), HE.append(pk["height_err"])
+                laws["minus_inv_nu_chi_fwhm"].append((math.sqrt(n), pk["fwhm"], pk["fwhm_err"]))
+                laws["gamma_over_nu_chi_peak"].append((math.sqrt(n), pk["height"], pk["height_err"]))
             if pk:
                 entry["chi_fwhm_scan"] = pk["scan"]
             k = int(np.argmax(ch))
             entry.update(chi_max=ch[k], chi_max_err=ce[k], chi_max_phi=ph[k])
-            Lx.append(math.sqrt(n)), X.append(ch[k]), XE.append(ce[k])
+            laws["gamma_over_nu_chi_max"].append((math.sqrt(n), ch[k], ce[k]))
         # the same for the largest cluster's fraction P = s_max/N, percolation's order parameter in a finite box
         # (the paper's f_rig is "analogous to the percolation probability", Sec. IV B): χ_P = N Var(P)
         big = [(rr.to_float(r["phi"]),) + _largest_susceptibility(r, s, n)
@@ -323,7 +330,7 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
             ph, ch, ce, pm, pe = (list(c) for c in zip(*big))
             k = int(np.argmax(ch))
             entry.update(chi_largest_max=ch[k], chi_largest_max_err=ce[k], chi_largest_max_phi=ph[k])
-            Lq.append(math.sqrt(n)), Q.append(ch[k]), QE.append(ce[k])
+            laws["gamma_over_nu_largest_max"].append((math.sqrt(n), ch[k], ce[k]))
             if pm[k] > 0 and math.isfinite(pe[k]):
                 # hyperscaling's test without an exponent: at a critical point the largest cluster's relative
                 # fluctuation √Var(P)/⟨P⟩ at χ_P's maximum is the same at every L; a self-averaging one falls
@@ -331,23 +338,20 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
                 rel = math.sqrt(ch[k] / n) / pm[k]
                 rel_err = rel * math.hypot(0.5 * ce[k] / ch[k], pe[k] / pm[k])
                 entry.update(largest_rel_fluct=rel, largest_rel_fluct_err=rel_err)
-                Ls.append(math.sqrt(n)), S.append(rel), SE.append(rel_err)
+                laws["largest_rel_fluct"].append((math.sqrt(n), rel, rel_err))
             pk = _peak(ph, ch, ce)
             if "height" in pk:
                 entry.update(chi_largest_peak=pk["height"], chi_largest_peak_err=pk["height_err"],
                              chi_largest_vertex=pk["vertex"], chi_largest_window=pk["window"])
-                Lr.append(math.sqrt(n)), R.append(pk["height"]), RE.append(pk["height_err"])
+                laws["gamma_over_nu_largest_peak"].append((math.sqrt(n), pk["height"], pk["height_err"]))
             lf = rr.fit_curve_phi_c(pts, "p_largest", n)
             if lf.get("status") == "ok":
                 entry.update(phi_c_largest=lf["phi_c"], phi_c_largest_err=lf["phi_c_err"])
         out["per_size"][str(n)] = entry
-    for name, (a, b, c) in {"D_at_phi": (L, M, E), "D_at_phi_c": (Lc, Mc, Ec), "gamma_over_nu_chi_max": (Lx, X, XE),
-                            "minus_inv_nu_width": (Lw, W, WE), "minus_inv_nu_chi_fwhm": (Lp, P, PE),
-                            "gamma_over_nu_chi_peak": (Lh, H, HE), "gamma_over_nu_largest_max": (Lq, Q, QE),
-                            "gamma_over_nu_largest_peak": (Lr, R, RE), "largest_rel_fluct": (Ls, S, SE)}.items():
-        ok = [i for i in range(len(a)) if b[i] > 0 and c[i] > 0 and math.isfinite(c[i])]
+    for name, pts_ in laws.items():
+        ok = [t for t in pts_ if t[1] > 0 and t[2] > 0 and math.isfinite(t[2])]
         if len(ok) >= 2:
-            out[name] = fit_power_law([a[i] for i in ok], [b[i] for i in ok], [c[i] for i in ok])._asdict()
+            out[name] = fit_power_law(*(list(c) for c in zip(*ok)))._asdict()
         else:
             out[name] = {"status": f"{len(ok)} sizes: too few"}
     for src, dst in (("minus_inv_nu_width", "nu_width"), ("minus_inv_nu_chi_fwhm", "nu_chi_fwhm")):
