@@ -43,19 +43,23 @@ from analysis.campaign import update_results_md  # noqa: E402
 
 def lfdem_label_table(sizes_lf: dict, ext_lf: dict) -> list[str]:
     lines = ["", "LF-DEM-style labels (the written-state artefact), per size:", "",
-             "| N | φ_c^LF(N) | window | status |", "|---|---|---|---|"]
+             "| N | φ_c^LF(N) | window | seeds per point in the window | error from | φ_c^LF with the window's "
+             "half-width |", "|---|---|---|---|---|---|"]
     for n, (_, f, _) in sizes_lf.items():
         if f.get("status") == "ok":
-            lines.append(f"| {n} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['window'][0]:.4f}-{f['window'][1]:.4f} | ok |")
+            seeds = ", ".join(str(k) for k in f.get("seeds_in_window") or [])
+            scan = " / ".join(f"±{h}: " + ("–" if v is None else f"{v:.4f}") for h, v in (f.get("window_scan") or {}).items())
+            lines.append(f"| {n} | {f['phi_c']:.4f} ± {f['phi_c_err']:.4f} | {f['window'][0]:.4f}-{f['window'][1]:.4f} | "
+                         f"{seeds} | {f.get('error_level', '')} | {scan} |")
         else:
-            lines.append(f"| {n} | – | | {f.get('status')} |")
+            lines.append(f"| {n} | – | | | {f.get('status')} | |")
     for name in ("sqrt_N",):
         for label, e in ext_lf.get(name, {}).items():
             if e.get("status") == "ok":
                 lines.append(f"| ∞ ({name}, {label}) | {e['phi_c_inf']:.4f} ± {e['phi_c_inf_err']:.4f} | "
-                             f"χ²/dof {e['chi2_red']:.2f} | amplitude {e['amplitude']:.3g} ± {e['amplitude_err']:.2g} |")
+                             f"χ²/dof {e['chi2_red']:.2f} | | amplitude {e['amplitude']:.3g} ± {e['amplitude_err']:.2g} | |")
     if ext_lf.get("status") != "ok":
-        lines.append(f"| ∞ | – | | {ext_lf.get('status')} |")
+        lines.append(f"| ∞ | – | | | {ext_lf.get('status')} | |")
     return lines
 
 
