@@ -115,7 +115,24 @@ def _a_rms(xi: dict) -> float:
     return next((float(e["a_rms"]) for e in xi.values() if "a_rms" in e), 1.0)
 
 
+def _no_shift(pc: np.ndarray, pe: np.ndarray) -> dict:
+    """φ_c(N) = const: the weighted mean, its error (× √(χ²/dof) when that exceeds 1), χ²/dof and the
+    probability of a χ² at least as large if φ_c did not move with N — the model that the shift's fits
+    (φ_c∞ + A L^(−1/ν)) must beat."""
+    from scipy.stats import chi2 as chi2_dist
+
+    w = 1.0 / pe**2
+    mean = float(np.sum(w * pc) / np.sum(w))
+    dof = pc.shape[0] - 1
+    c2 = float(np.sum(w * (pc - mean) ** 2))
+    err = math.sqrt(1.0 / np.sum(w)) * max(1.0, math.sqrt(c2 / dof))
+    return {"status": "ok", "phi_c": mean, "phi_c_err": err, "chi2": c2, "dof": dof, "chi2_red": c2 / dof,
+            "p": float(chi2_dist.sf(c2, dof))}
+
+
 def extrapolations(sizes: dict) -> dict:
+    """φ_c∞ from the sizes' φ_c(N): φ_c(L) = φ_c∞ + A L^(−1/ν) with ν free (≥ 4 sizes) and held at 4/3 and 1,
+    for L = √N and the box side, and the no-shift model φ_c(N) = const (``constant``) beside them."""
     ok = [(n, f) for n, (_, f, _) in sizes.items() if f.get("status") == "ok"]
     out = {"phi_c_N": {str(n): {"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"], "window": f["window"],
                                 "n_seeds": f.get("seeds_in_window"), "window_scan": f.get("window_scan")}
@@ -126,6 +143,7 @@ def extrapolations(sizes: dict) -> dict:
     n = np.array([k for k, _ in ok], float)
     pc = np.array([f["phi_c"] for _, f in ok])
     pe = np.array([f["phi_c_err"] for _, f in ok])
+    out["constant"] = _no_shift(pc, pe)
     a2 = np.array([_a_rms(sizes[int(k)][2]) ** 2 for k in n])  # ⟨a²⟩ in the positions' unit (1 for a = rms radius)
     lengths = {"sqrt_N": np.sqrt(n), "box_side": np.sqrt(np.pi * n * a2 / pc)}
     for name, L in lengths.items():

@@ -60,7 +60,15 @@ def lfdem_label_table(sizes_lf: dict, ext_lf: dict) -> list[str]:
                              f"χ²/dof {e['chi2_red']:.2f} | | amplitude {e['amplitude']:.3g} ± {e['amplitude_err']:.2g} | |")
     if ext_lf.get("status") != "ok":
         lines.append(f"| ∞ | – | | | {ext_lf.get('status')} | |")
+    else:
+        lines.append(no_shift_row(ext_lf["constant"], 6))
     return lines
+
+
+def no_shift_row(c: dict, columns: int) -> str:
+    """The no-shift model's row (φ_c(N) = const): its value, χ²/dof and p."""
+    return (f"| no shift (φ_c(N) = const) | {c['phi_c']:.4f} ± {c['phi_c_err']:.4f} | χ²/dof {c['chi2']:.1f}/{c['dof']} "
+            f"(p = {c['p']:.2f}) |" + " |" * (columns - 3))
 
 
 def write_table(out: Path, ext: dict, col: dict) -> str:
@@ -82,6 +90,9 @@ def write_table(out: Path, ext: dict, col: dict) -> str:
                                  f"{e['nu']:.2f} ± {e['nu_err']:.2f} | {e['chi2_red']:.2f} |")
                 else:
                     lines.append(f"| {name} | {label} | {e.get('status')} | | |")
+        c = ext["constant"]
+        lines.append(f"| – | no shift (φ_c(N) = const) | {c['phi_c']:.4f} ± {c['phi_c_err']:.4f} | | "
+                     f"{c['chi2_red']:.2f} (p = {c['p']:.2f}) |")
     lines += ["", f"(paper: φ_c∞ ≈ {PAPER['phi_c_inf']}, ν ≈ {PAPER['nu']}, β/ν ≈ {PAPER['beta_over_nu']:.3f}, "
               f"γ/ν ≈ {PAPER['gamma_over_nu']:.3f}, chosen by eye)", "",
               "| collapse | exponents | φ_c∞ | ν | ratio (β/ν, γ/ν, or 1) | S (𝒩 terms) |", "|---|---|---|---|---|---|"]

@@ -153,7 +153,15 @@ def test_a_flat_phi_c_of_L_leaves_nu_undetermined_and_says_so():
     flat = fss_report.extrapolations(sizes({500: 0.8044, 1000: 0.8047, 2000: 0.8040, 4000: 0.8046}))
     assert flat["sqrt_N"]["free"]["status"].startswith("not determined: no shift of phi_c with L is resolved")
     assert flat["sqrt_N"]["nu=4/3"]["status"] == "ok"
+    # the no-shift model: the weighted mean of the four, χ² of their scatter about it (exact here)
+    c, vals = flat["constant"], np.array([0.8044, 0.8047, 0.8040, 0.8046])
+    assert abs(c["phi_c"] - vals.mean()) < 1e-12 and c["dof"] == 3
+    assert abs(c["chi2"] - np.sum((vals - vals.mean()) ** 2) / 0.0008**2) < 1e-9 and c["p"] > 0.5
+    assert abs(c["phi_c_err"] - 0.0008 / 2) < 1e-12  # χ²/dof < 1: not shrunk
     ns = (500, 1000, 2000, 4000, 8000)
     shift = fss_report.extrapolations(sizes({n: PHI_C + X0 * math.sqrt(n) ** (-1 / NU) for n in ns}))
     e = shift["sqrt_N"]["free"]
     assert e["status"] == "ok" and abs(e["nu"] - NU) < 0.3 and abs(e["phi_c_inf"] - PHI_C) < 0.003
+    # a shift of 0.004-0.02 over 0.0008 errors rejects the no-shift model, and its error grows with √(χ²/dof)
+    c = shift["constant"]
+    assert c["p"] < 1e-6 and c["phi_c_err"] > 0.0008 / math.sqrt(5) * 3
