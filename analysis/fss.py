@@ -18,10 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from . import campaign as rr
+from .points import LFDEM_RELABEL
 from .scaling import extrapolate_phi_c, fit_collapse
 
 __all__ = ["FAMILY", "CLASSES", "PAPER", "COLLAPSES", "PHI_AT_PEAK", "family_of", "sizes_of", "lfdem_label_sizes",
-           "collapse_data", "collapses", "extrapolations", "cluster_exponents"]
+           "LABEL_RATES", "rate_for_target", "rate_response", "collapse_data", "collapses", "extrapolations", "cluster_exponents"]
 
 FAMILY = "normal-0.2|sigma=100|kn=2000|rs=0.6608"
 CLASSES = {
@@ -58,6 +59,66 @@ def lfdem_label_sizes(sizes: dict) -> dict:
     """The same sizes with φ_c(N) from the LF-DEM-style labels (f_rig_lfdem: sliding contacts relabelled
     non-sliding at LF-DEM's measured rate), for the written-label transition's own extrapolation."""
     return {n: (pts, rr.fit_curve_phi_c(pts, "f_rig_lfdem", n), xi) for n, (pts, _, xi) in sizes.items()}
+
+
+#: the relabelling rates with a column in points.csv: the correct labels, LF-DEM's measured rate, and every
+#: sliding contact relabelled (the artefact's bound)
+LABEL_RATES = ((0.0, "f_rig"), (LFDEM_RELABEL, "f_rig_lfdem"), (1.0, "f_rig_nosliding"))
+#: the measured rate's error (0.646 ± 0.006 and 0.654 ± 0.006 on LF-DEM's φ = 0.78 and 0.80 files; RESULTS.md,
+#: "The relabelling emulation")
+LFDEM_RELABEL_ERR = 0.006
+
+
+def rate_for_target(points, target: float) -> dict:
+    """The relabelling rate at which φ_c would equal ``target``: piecewise-linear interpolation of φ_c(rate) between
+    the two measured rates that bracket it, the error propagated from theirs (``points``: (rate, φ_c, error))."""
+    pts = sorted(points)
+    for (r1, p1, e1), (r2, p2, e2) in zip(pts, pts[1:]):
+        if min(p1, p2) <= target <= max(p1, p2) and p1 != p2:
+            s = (r2 - r1) / (p2 - p1)
+            rate = r1 + (target - p1) * s
+            err = math.hypot(s * (target - p2) / (p2 - p1) * e1, s * (target - p1) / (p2 - p1) * e2)
+            return {"status": "ok", "rate": rate, "rate_err": err, "between": [r1, r2]}
+    span = f"{min(p for _, p, _ in pts):.4f}-{max(p for _, p, _ in pts):.4f}" if pts else "none"
+    return {"status": f"target {target:.4f} outside the measured phi_c range ({span})"}
+
+
+def rate_response(sizes: dict, target: float = PAPER["phi_c_inf"]) -> dict:
+    """φ_c against the rate at which sliding contacts are relabelled non-sliding (``LABEL_RATES``), per size and
+    pooled over sizes (the weighted mean where φ_c does not move with N), and the rate that would put φ_c at
+    ``target`` (default: the paper's φ_c∞), compared with LF-DEM's measured 0.65 ± 0.006. Whether the label
+    artefact, at some rate, accounts for all of the paper's value."""
+    out, by_rate = {"sizes": {}}, {}
+    for n, (pts, _, _) in sizes.items():
+        row = {}
+        for rate, col in LABEL_RATES:
+            try:
+                f = rr.fit_curve_phi_c(pts, col, n)
+            except KeyError:  # series written before the column existed
+                f = {"status": f"no {col} column in the series"}
+            row[f"{rate:.3f}"] = ({"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"],
+                                   "error_level": f.get("error_level")}
+                                  if f.get("status") == "ok" else {"status": f.get("status")})
+            if f.get("status") == "ok":
+                by_rate.setdefault(rate, []).append((f["phi_c"], f["phi_c_err"]))
+        out["sizes"][str(n)] = row
+    pooled = {}
+    for rate, v in sorted(by_rate.items()):
+        pc, pe = np.array([a for a, _ in v]), np.array([b for _, b in v])
+        pooled[rate] = _no_shift(pc, pe) if len(v) > 1 else {"status": "ok", "phi_c": pc[0], "phi_c_err": pe[0]}
+        pooled[rate]["n_sizes"] = len(v)
+    out["pooled"] = {f"{r:.3f}": p for r, p in pooled.items()}
+    hit = rate_for_target([(r, p["phi_c"], p["phi_c_err"]) for r, p in pooled.items()], target)
+    if hit["status"] == "ok":
+        hit["z_against_lfdem_rate"] = (hit["rate"] - LFDEM_RELABEL) / math.hypot(hit["rate_err"], LFDEM_RELABEL_ERR)
+        if len(pooled) == 3:  # the curvature check: the parabola through the three rates, its root in [0, 1]
+            r = np.array(sorted(pooled))
+            c = np.polyfit(r, [pooled[k]["phi_c"] for k in r], 2) - np.array([0.0, 0.0, target])
+            roots = [float(x.real) for x in np.roots(c) if abs(x.imag) < 1e-12 and 0.0 <= x.real <= 1.0]
+            hit["rate_quadratic"] = roots[0] if len(roots) == 1 else None
+    out.update({"target": target, "rate_for_target": hit, "lfdem_rate": LFDEM_RELABEL,
+                "lfdem_rate_err": LFDEM_RELABEL_ERR})
+    return out
 
 
 def collapse_data(sizes: dict, column: str, err_column: str) -> dict:

@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 # the method lives in analysis.fss (over analysis.campaign); this script writes its tables and figures
 from analysis.fss import (COLLAPSES, FAMILY, PAPER, cluster_exponents, collapse_data, collapses, extrapolations,  # noqa: E402
-                          lfdem_label_sizes, sizes_of)
+                          lfdem_label_sizes, rate_response, sizes_of)
 from analysis.campaign import update_results_md  # noqa: E402
 
 def lfdem_label_table(sizes_lf: dict, ext_lf: dict) -> list[str]:
@@ -62,6 +62,41 @@ def lfdem_label_table(sizes_lf: dict, ext_lf: dict) -> list[str]:
         lines.append(f"| ∞ | – | | | {ext_lf.get('status')} | |")
     else:
         lines.append(no_shift_row(ext_lf["constant"], 6))
+    return lines
+
+
+def rate_table(resp: dict) -> list[str]:
+    """φ_c against the relabelling rate (0: correct labels, 0.65: LF-DEM's, 1: every sliding contact), and the
+    rate the paper's φ_c∞ would need."""
+    rates = list(resp["pooled"]) or [f"{r:.3f}" for r in (0.0, resp["lfdem_rate"], 1.0)]
+
+    def cell(e: dict) -> str:
+        if "phi_c" not in e:
+            return "– (" + str(e.get("status", "")).split(" (")[0] + ")"
+        lb = " (lower bound)" if "lower bound" in str(e.get("error_level", "")) else ""
+        return f"{e['phi_c']:.4f} ± {e['phi_c_err']:.4f}{lb}"
+
+    lines = ["", "φ_c against the rate at which sliding contacts are relabelled non-sliding "
+             "(0: correct labels; LF-DEM writes 0.65 ± 0.006):", "",
+             "| N | " + " | ".join(f"rate {float(r):.2f}" for r in rates) + " |", "|---|" + "---|" * len(rates)]
+    for n, row in resp["sizes"].items():
+        lines.append(f"| {n} | " + " | ".join(cell(row.get(r, {})) for r in rates) + " |")
+    pooled = []
+    for r in rates:
+        p = resp["pooled"].get(r, {})
+        extra = f", χ²/dof {p['chi2']:.1f}/{p['dof']}" if "chi2" in p else ""
+        pooled.append(cell(p) + f" ({p.get('n_sizes', 0)} sizes{extra})")
+    lines.append("| pooled | " + " | ".join(pooled) + " |")
+    h = resp["rate_for_target"]
+    if h["status"] == "ok":
+        lines.append(f"| rate for φ_c = {resp['target']:.4f} (the paper's) | {h['rate']:.3f} ± {h['rate_err']:.3f} "
+                     f"(linear between rates {h['between'][0]:.2f} and {h['between'][1]:.2f}"
+                     + (f"; {h['rate_quadratic']:.3f} through all three" if h.get("rate_quadratic") is not None else "")
+                     + "); LF-DEM's "
+                     f"{resp['lfdem_rate']:.3f} ± {resp['lfdem_rate_err']:.3f} is {abs(h['z_against_lfdem_rate']):.1f} σ "
+                     f"{'above' if h['z_against_lfdem_rate'] < 0 else 'below'} it |" + " |" * (len(rates) - 1))
+    else:
+        lines.append(f"| rate for φ_c = {resp['target']:.4f} | {h['status']} |" + " |" * (len(rates) - 1))
     return lines
 
 
@@ -226,12 +261,14 @@ def main(argv=None):
     sizes_lf = lfdem_label_sizes(sizes)
     ext_lf = extrapolations(sizes_lf)
     ce = cluster_exponents(Path(args.results), sizes)
+    resp = rate_response(sizes)
     (out / "fits.json").write_text(json.dumps({"family": args.family, "sizes": sorted(sizes),
                                                "extrapolation": ext, "extrapolation_lfdem_labels": ext_lf,
-                                               "collapses": col, "cluster_exponents": ce, "paper": PAPER},
+                                               "collapses": col, "cluster_exponents": ce, "label_rate_response": resp,
+                                               "paper": PAPER},
                                               indent=1, default=float))
     text = write_table(out, ext, col)
-    text += "\n".join(lfdem_label_table(sizes_lf, ext_lf) + cluster_table(ce)) + "\n"
+    text += "\n".join(lfdem_label_table(sizes_lf, ext_lf) + rate_table(resp) + cluster_table(ce)) + "\n"
     (out / "table.md").write_text(text + "\n(end of table)\n")
     print(text)
     figures(out, sizes, ext, col, ext_lf)

@@ -165,3 +165,47 @@ def test_a_flat_phi_c_of_L_leaves_nu_undetermined_and_says_so():
     # a shift of 0.004-0.02 over 0.0008 errors rejects the no-shift model, and its error grows with √(χ²/dof)
     c = shift["constant"]
     assert c["p"] < 1e-6 and c["phi_c_err"] > 0.0008 / math.sqrt(5) * 3
+
+
+def test_the_rate_that_would_reach_a_target_phi_c_interpolates_and_propagates_errors():
+    from analysis.fss import rate_for_target
+
+    # φ_c linear in the rate: the interpolation is exact, whichever pair brackets the target
+    pts = [(0.0, 0.804, 0.0004), (0.65, 0.793, 0.0003), (1.0, 0.786, 0.0008)]
+    h = rate_for_target(pts, 0.7946)
+    assert h["status"] == "ok" and h["between"] == [0.0, 0.65]
+    assert abs(h["rate"] - 0.65 * (0.804 - 0.7946) / 0.011) < 1e-12
+    assert rate_for_target(pts, 0.790)["between"] == [0.65, 1.0]
+    # the propagated error against the scatter of the interpolated rate over resampled φ_c
+    rng = np.random.default_rng(3)
+    draws = []
+    for _ in range(4000):
+        p = [(r, v + e * rng.normal(), e) for r, v, e in pts]
+        draws.append(rate_for_target(p, 0.7946)["rate"])
+    assert abs(np.std(draws) / h["rate_err"] - 1.0) < 0.05
+    # a target outside the measured φ_c says so instead of extrapolating
+    assert rate_for_target(pts, 0.81)["status"].startswith("target 0.8100 outside")
+
+
+def test_rate_response_pools_sizes_per_rate_and_finds_the_rate_of_the_target(monkeypatch):
+    from analysis import fss
+
+    # φ_c(rate) = 0.804 − 0.017 rate − 0.004 rate² at every N, with the rate-1 peak unbracketed at the largest N
+    truth = {"f_rig": 0.0, "f_rig_lfdem": fss.LFDEM_RELABEL, "f_rig_nosliding": 1.0}
+
+    def fit(pts, col, n):
+        if col == "f_rig_nosliding" and n == 4000:
+            return {"status": "peak not bracketed (chi maximum at phi = 0.7850, the edge of the range)"}
+        r = truth[col]
+        return {"status": "ok", "phi_c": 0.804 - 0.017 * r - 0.004 * r**2, "phi_c_err": 0.0005}
+
+    monkeypatch.setattr(fss.rr, "fit_curve_phi_c", fit)
+    resp = fss.rate_response({n: (None, None, None) for n in (1000, 2000, 4000)}, target=0.7946)
+    assert resp["pooled"]["0.000"]["n_sizes"] == 3 and resp["pooled"]["1.000"]["n_sizes"] == 2
+    assert abs(resp["pooled"]["0.000"]["phi_c_err"] - 0.0005 / math.sqrt(3)) < 1e-12
+    assert "status" in resp["sizes"]["4000"]["1.000"]
+    h = resp["rate_for_target"]
+    exact = (-0.017 + math.sqrt(0.017**2 + 4 * 0.004 * (0.804 - 0.7946))) / (2 * 0.004)
+    assert abs(h["rate_quadratic"] - exact) < 1e-9  # the parabola through three rates is the truth here
+    assert h["rate"] < exact  # the chord under-reads a concave φ_c(rate)
+    assert h["z_against_lfdem_rate"] < -5
