@@ -108,7 +108,8 @@ def completeness(points_csv: Path, row: dict) -> dict:
         pts = [r for r in csv.DictReader(f) if curve_key(r) == row["key"]]
     flowing = [r for r in pts if r.get("outcome", "done") == "done"]
     if not flowing:
-        return dict(n_points=len(pts), near=0, seeds_near=0, far_points=0, complete=False, complete_phi_j=False)
+        return dict(n_points=len(pts), near=0, seeds_near=0, far_points=0, complete=False, complete_phi_j=False,
+                    edge_chi=[])
     centre = row.get("phi_max")
     if centre is None or not math.isfinite(centre):
         centre = float(max(flowing, key=lambda r: float(r["chi"]))["phi"])
@@ -117,8 +118,12 @@ def completeness(points_csv: Path, row: dict) -> dict:
     nearest = sorted(phis, key=lambda p: abs(p - centre))[:3]
     seeds = [len({r["seed"] for r in flowing if round(float(r["phi"]), 5) == p}) for p in nearest]
     far = sum(1 for p in phis if math.isfinite(row["phi_j"]) and row["phi_j"] - p >= 0.02)
+    edge = row.get("edge_phi")  # an unbracketed curve: χ of each flowing seed at its edge (the record)
+    edge_chi = ([float(r["chi"]) for r in flowing if abs(float(r["phi"]) - edge) < 1e-9]
+                if edge is not None else [])
     return dict(n_points=len(pts), near=len(near), seeds_near=min(seeds) if seeds else 0, far_points=far,
-                complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2, complete_phi_j=far >= MIN_FAR)
+                complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2, complete_phi_j=far >= MIN_FAR,
+                edge_chi=edge_chi)
 
 
 def _incomplete(rows, q: str = "phi_c") -> list[str]:

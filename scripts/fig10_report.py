@@ -31,10 +31,12 @@ def _phi_c_cell(r) -> str:
     if math.isfinite(r["phi_c"]):
         low = " (single-seed error: a lower bound)" if "lower bound" in r["phi_c_error_level"] else ""
         return _pm(r["phi_c"], r["phi_c_err"]) + low
+    chi = r.get("edge_chi") or []
+    at = f" (χ = {', '.join(f'{c:.0f}' for c in chi)}{' by seed' if len(chi) > 1 else ''})" if chi else ""
     if r.get("jammed_next") is not None:
-        return f"not bracketed: χ largest at {r['edge_phi']:.4f}, the last flowing φ ({r['jammed_next']:.4f} jams)"
+        return f"not bracketed: χ largest at {r['edge_phi']:.4f}{at}, the last flowing φ ({r['jammed_next']:.4f} jams)"
     if r.get("edge_phi") is not None:
-        return f"not bracketed: χ largest at {r['edge_phi']:.4f}, an edge of the grid"
+        return f"not bracketed: χ largest at {r['edge_phi']:.4f}{at}, an edge of the grid"
     return r["phi_c_status"]
 
 

@@ -173,3 +173,12 @@ def test_completeness_counts_seeds_at_the_chi_maximum_and_its_neighbours(tmp_pat
     assert got["seeds_near"] == 3 and got["near"] == 6 and got["complete"]
     got = fig10.completeness(tmp_path / "points.csv", dict(row, phi_max=None))  # no centre given: the largest χ
     assert got["seeds_near"] == 3
+    # an unbracketed curve records χ at its last flowing φ, seed by seed (the "last flowing φ and χ there")
+    got = fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=0.8075))
+    assert got["edge_chi"] == [88.0, 88.0, 88.0]
+    assert fig10.completeness(tmp_path / "points.csv", row)["edge_chi"] == []
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import fig10_report
+
+    cell = fig10_report._phi_c_cell(dict(phi_c=math.nan, jammed_next=0.81, edge_phi=0.8075, edge_chi=[88.0, 61.0]))
+    assert cell == "not bracketed: χ largest at 0.8075 (χ = 88, 61 by seed), the last flowing φ (0.8100 jams)"
