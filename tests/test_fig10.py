@@ -125,7 +125,9 @@ def test_small_differences_are_not_resolved_and_missing_curves_not_testable():
 
 
 def test_report_from_committed_style_files(tmp_path):
-    fits = _fits(_paper_like())
+    v = _paper_like()
+    v[("normal-0.2", 25.0, 2000.0)] = (None, v[("normal-0.2", 25.0, 2000.0)][1])  # cut by jamming at 0.8025
+    fits = _fits(v)
     (tmp_path / "fits.json").write_text(json.dumps(fits))
     cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "disp_max", "cg_rtol"]
     with open(tmp_path / "points.csv", "w", newline="") as f:
@@ -136,6 +138,10 @@ def test_report_from_committed_style_files(tmp_path):
                 w.writerow(dict(sizes="normal-0.2", sigma=100, kn=2000, n=1000, phi=phi, seed=seed,
                                 radius_scale=f"{_rms_scale('normal-0.2'):.6f}", outcome="done",
                                 chi=100 - 1e4 * (phi - 0.8) ** 2, disp_max="", cg_rtol=""))
+        for phi, seed, outcome, chi in ((0.80, 0, "done", 70.4), (0.80, 1, "done", 55.0), (0.8025, 0, "jammed", "")):
+            w.writerow(dict(sizes="normal-0.2", sigma=25, kn=2000, n=1000, phi=phi, seed=seed,
+                            radius_scale=f"{_rms_scale('normal-0.2'):.6f}", outcome=outcome, chi=chi,
+                            disp_max="", cg_rtol=""))
     root = Path(__file__).resolve().parents[1]
     out = subprocess.run([sys.executable, str(root / "scripts" / "fig10_report.py"), str(tmp_path), "--out",
                           str(tmp_path / "fig10")], capture_output=True, text=True)
@@ -150,6 +156,8 @@ def test_report_from_committed_style_files(tmp_path):
     # verdict that rests on curves says so, by name
     assert "**supported** (provisional:" in text and "normal-0.2 σ = 100 k_n = 2000" in text
     assert "**not testable yet** (provisional" not in text
+    # the unbracketed curve: its last flowing φ and χ there, seed by seed (the record)
+    assert "| not bracketed: χ largest at 0.8000 (χ = 70, 55 by seed), the last flowing φ (0.8025 jams) |" in text
     assert (tmp_path / "fig10" / "fig10.png").exists()
 
 
@@ -177,8 +185,3 @@ def test_completeness_counts_seeds_at_the_chi_maximum_and_its_neighbours(tmp_pat
     got = fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=0.8075))
     assert got["edge_chi"] == [88.0, 88.0, 88.0]
     assert fig10.completeness(tmp_path / "points.csv", row)["edge_chi"] == []
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-    import fig10_report
-
-    cell = fig10_report._phi_c_cell(dict(phi_c=math.nan, jammed_next=0.81, edge_phi=0.8075, edge_chi=[88.0, 61.0]))
-    assert cell == "not bracketed: χ largest at 0.8075 (χ = 88, 61 by seed), the last flowing φ (0.8100 jams)"
