@@ -83,17 +83,18 @@ def rate_for_target(points, target: float) -> dict:
     return {"status": f"target {target:.4f} outside the measured phi_c range ({span})"}
 
 
-def rate_response(sizes: dict, target: float = PAPER["phi_c_inf"]) -> dict:
+def rate_response(sizes: dict, target: float = PAPER["phi_c_inf"], fits: dict | None = None) -> dict:
     """φ_c against the rate at which sliding contacts are relabelled non-sliding (``LABEL_RATES``), per size and
     pooled over sizes (the weighted mean where φ_c does not move with N), and the rate that would put φ_c at
     ``target`` (default: the paper's φ_c∞), compared with LF-DEM's measured 0.65 ± 0.006. Whether the label
-    artefact, at some rate, accounts for all of the paper's value."""
-    out, by_rate = {"sizes": {}}, {}
+    artefact, at some rate, accounts for all of the paper's value. ``fits`` ({column: {N: fit}}, e.g. from
+    :func:`sizes_of` and :func:`lfdem_label_sizes`) supplies fits already made, which are then not redone."""
+    out, by_rate, fits = {"sizes": {}}, {}, fits or {}
     for n, (pts, _, _) in sizes.items():
         row = {}
         for rate, col in LABEL_RATES:
             try:
-                f = rr.fit_curve_phi_c(pts, col, n)
+                f = fits[col][n] if n in fits.get(col, {}) else rr.fit_curve_phi_c(pts, col, n)
             except KeyError:  # series written before the column existed
                 f = {"status": f"no {col} column in the series"}
             row[f"{rate:.3f}"] = ({"phi_c": f["phi_c"], "phi_c_err": f["phi_c_err"],

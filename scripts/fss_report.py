@@ -261,7 +261,8 @@ def main(argv=None):
     sizes_lf = lfdem_label_sizes(sizes)
     ext_lf = extrapolations(sizes_lf)
     ce = cluster_exponents(Path(args.results), sizes)
-    resp = rate_response(sizes)
+    resp = rate_response(sizes, fits={"f_rig": {n: f for n, (_, f, _) in sizes.items()},
+                                      "f_rig_lfdem": {n: f for n, (_, f, _) in sizes_lf.items()}})
     (out / "fits.json").write_text(json.dumps({"family": args.family, "sizes": sorted(sizes),
                                                "extrapolation": ext, "extrapolation_lfdem_labels": ext_lf,
                                                "collapses": col, "cluster_exponents": ce, "label_rate_response": resp,

@@ -209,3 +209,15 @@ def test_rate_response_pools_sizes_per_rate_and_finds_the_rate_of_the_target(mon
     assert abs(h["rate_quadratic"] - exact) < 1e-9  # the parabola through three rates is the truth here
     assert h["rate"] < exact  # the chord under-reads a concave φ_c(rate)
     assert h["z_against_lfdem_rate"] < -5
+    # fits already made (sizes_of, lfdem_label_sizes) are used as given, not redone, with the same answer
+    calls = []
+
+    def counting(pts, col, n):
+        calls.append(col)
+        return fit(pts, col, n)
+
+    monkeypatch.setattr(fss.rr, "fit_curve_phi_c", counting)
+    made = {c: {n: fit(None, c, n) for n in (1000, 2000, 4000)} for c in ("f_rig", "f_rig_lfdem")}
+    again = fss.rate_response({n: (None, None, None) for n in (1000, 2000, 4000)}, target=0.7946, fits=made)
+    assert calls == ["f_rig_nosliding"] * 3
+    assert again["rate_for_target"] == h and again["pooled"] == resp["pooled"]
