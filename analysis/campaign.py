@@ -90,10 +90,15 @@ def pool(entries):
     included); each value with an error becomes the snapshot-weighted mean, its error the larger of the
     runs' errors combined as independent and the between-run scatter s/√k (unweighted; with k = 2 it has
     one degree of freedom, so the max() errs on the large side — deliberately, near φ_c), and χ is
-    recomputed from the pooled series (its error the same rule)."""
+    recomputed from the pooled series (its error the same rule). The runs of that φ which did not flow (jammed,
+    failed) while others did, or beyond the first where none did, stay with the row as ``_others`` (their CPU
+    counts; the reports name the φ where seeds disagree)."""
     done = [(r, s) for r, s in entries if s is not None]
-    if len(entries) == 1 or len(done) < 2:
-        return done[0] if done else entries[0]
+    if len(entries) == 1:
+        return entries[0]
+    if len(done) < 2:
+        r, s = done[0] if done else entries[0]
+        return dict(r, _others=[e for e, _ in entries if e is not r]), s
     rows = [r for r, _ in done]
     w = np.array([to_float(r["n_snapshots"]) for r in rows])
     w = w / w.sum()
@@ -117,6 +122,7 @@ def pool(entries):
     row["pooled_seeds"] = str(len(rows))
     row["_rows"] = rows
     row["_series_list"] = [s for _, s in done]  # each run's own series (the transient check splits each one)
+    row["_others"] = [r for r, s in entries if s is None]
     return row, ser
 
 
@@ -469,7 +475,7 @@ def fit_curves(results: Path) -> tuple[dict, dict, dict]:
             "outcomes": [r.get("outcome", "done") for r, _ in pts],
             "phi_c": fit, "phi_c_lfdem_labels": fit_lf, "beta": fit_curve_beta(pts, fit),
             "gamma_below": fit_curve_gamma(pts, fit),
-            "cpu_hours": sum(to_float(r["cpu_seconds"]) for r, _ in pts) / 3600.0,
+            "cpu_hours": sum(to_float(q["cpu_seconds"]) for r, _ in pts for q in [r, *r.get("_others", [])]) / 3600.0,
             "xi": curve_xi(results, pts),
             "maron_pierce": curve_maron_pierce(pts),
             "chi_max_rel_err": max((to_float(r["chi_err"]) / to_float(r["chi"]) for r, s in pts if s is not None and to_float(r["chi"]) > 0),

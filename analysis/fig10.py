@@ -101,15 +101,21 @@ def completeness(points_csv: Path, row: dict) -> dict:
     """The issue's per-curve requirements: ≥ 5 flowing points within ±0.01 of the χ maximum and ≥ 2 seeds at
     the three points nearest it (the maximum's grid point and its two nearest, as φ_c's error level and
     ``n_seeds`` count them: ``phi_max``, else the largest χ of the rows); Maron-Pierce points with
-    φ_J − φ ≥ 0.02."""
+    φ_J − φ ≥ 0.02; and ``mixed``, the (φ, runs that jammed or failed, runs) where seeds disagree."""
     from .campaign import curve_key
 
     with open(points_csv, newline="") as f:
         pts = [r for r in csv.DictReader(f) if curve_key(r) == row["key"]]
     flowing = [r for r in pts if r.get("outcome", "done") == "done"]
+    # φ where seeds disagree: some flowed, some jammed or failed (χ there pools the flowing seeds only)
+    by_phi: dict = {}
+    for r in pts:
+        by_phi.setdefault(round(float(r["phi"]), 5), []).append(r.get("outcome", "done"))
+    mixed = [(p, sum(o != "done" for o in v), len(v)) for p, v in sorted(by_phi.items())
+             if "done" in v and any(o != "done" for o in v)]
     if not flowing:
         return dict(n_points=len(pts), near=0, seeds_near=0, far_points=0, complete=False, complete_phi_j=False,
-                    edge_chi=[])
+                    edge_chi=[], mixed=mixed)
     centre = row.get("phi_max")
     if centre is None or not math.isfinite(centre):
         centre = float(max(flowing, key=lambda r: float(r["chi"]))["phi"])
@@ -123,7 +129,7 @@ def completeness(points_csv: Path, row: dict) -> dict:
                 if edge is not None else [])
     return dict(n_points=len(pts), near=len(near), seeds_near=min(seeds) if seeds else 0, far_points=far,
                 complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2, complete_phi_j=far >= MIN_FAR,
-                edge_chi=edge_chi)
+                edge_chi=edge_chi, mixed=mixed)
 
 
 def _incomplete(rows, q: str = "phi_c") -> list[str]:

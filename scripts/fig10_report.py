@@ -57,7 +57,11 @@ def table(rows, cl) -> str:
     missing = [f"{s} at σ = {sg:g}, k_n = {k:g}" for sg, k in fig10.CONDITIONS for s in
                ("normal-0.108", "normal-0.2", "normal-0.28", "normal-0.4", "normal-0.48", "lognormal-0.448")
                if (sg, k, s) not in have]
+    mixed = [f"{r['sizes']} at σ = {r['sigma']:g}, k_n = {r['kn']:g}, φ = {p:.4f}: {k} of {m}"
+             for r in rows for p, k, m in r.get("mixed") or []]
     out += ["", f"Not run yet ({len(missing)} of 18 curves): " + ("; ".join(missing) if missing else "none") + ".",
+            "", "Points where seeds disagree (runs that jammed or failed, of the runs there; χ and the fits use the "
+            "flowing seeds only): " + ("; ".join(mixed) if mixed else "none") + ".",
             "", "| claim | the paper | verdict | the numbers |", "|---|---|---|---|"]
     for name, entry in (("a", None), ("b", None), ("c", None), ("d", None)):
         parts = cl[name] if name != "d" else {"φ_J^μ − φ_c at σ = 100": cl["d"]}

@@ -276,6 +276,9 @@ def test_report_from_committed_style_files(tmp_path):
     rows.append(dict(rows[2], sizes="bidisperse-normal-0.2"))
     rows.append({k: "" for k in rows[0]} | dict(sizes="bidisperse-normal-0.2", sigma=100, kn=2000, n=n, phi=0.82,
                                                  seed=0, radius_scale=0.6608, outcome="jammed", cpu_seconds=60))
+    # a second poly seed that jammed at a φ where seed 0 flowed: its CPU still counts
+    rows.append({k: "" for k in rows[0]} | dict(sizes="normal-0.2", sigma=100, kn=2000, n=n, phi=rows[2]["phi"],
+                                                 seed=1, radius_scale=0.6608, outcome="jammed", cpu_seconds=1800))
     with open(tmp_path / "points.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -306,7 +309,7 @@ def test_report_from_committed_style_files(tmp_path):
     mp = f["maron_pierce"]  # the rheology of the same points: η_r = (1 − φ/0.83)^−2 exactly
     assert mp["status"] == "ok" and mp["phi_J"] == pytest.approx(0.83, abs=1e-4) and mp["b"] == pytest.approx(2.0, abs=1e-2)
     assert f["phi_c"]["status"] == "ok" and abs(f["phi_c"]["phi_c"] - 0.80) < 0.004
-    assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.0)
+    assert f["phi_c"]["phi_c_err"] > 0 and f["cpu_hours"] == pytest.approx(5.5)
     assert json.loads((tmp_path / "fits.json").read_text()) and (tmp_path / "f_rig_chi.png").exists()
     th = json.loads((tmp_path / "fits.json").read_text())["thirds_check"]  # stationary series: no drift flagged
     assert th["n_runs"] == 6 and len(th["flagged"]) <= 1 and "Thirds check" in (tmp_path / "table.md").read_text()
@@ -370,6 +373,14 @@ def test_runs_of_other_seeds_at_one_phi_are_pooled():
     assert ser["f_rig"].size == 400 and float(row["chi"]) == pytest.approx(1000 * np.var(pooled))
     assert float(row["chi"]) > 1000 * max(np.var(a), np.var(b))  # the between-seed spread is part of χ
     assert rigidity_report.pool([(ra, {"f_rig": a})])[0] is ra
+    # a seed that jammed where others flowed: the flowing seeds make the point, the jammed run stays with it
+    rj = dict(base, seed="2", outcome="jammed", cpu_seconds="50")
+    row, ser = rigidity_report.pool([(ra, {"f_rig": a}), (rj, None)])
+    assert row["f_rig"] == ra["f_rig"] and ser["f_rig"] is a and row["_others"] == [rj] and "_others" not in ra
+    row, _ = rigidity_report.pool([(ra, {"f_rig": a}), (rj, None), (rb, {"f_rig": b})])
+    assert row["seed"] == "0+1" and row["_others"] == [rj]
+    row, ser = rigidity_report.pool([(rj, None), (dict(rj, seed="3"), None)])  # none flowed: one row, both kept
+    assert ser is None and row["seed"] == "2" and [r["seed"] for r in row["_others"]] == ["3"]
 
 
 def test_another_step_setting_is_another_curve_and_the_settings_table_compares_to_the_finest(tmp_path):

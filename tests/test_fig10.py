@@ -138,7 +138,8 @@ def test_report_from_committed_style_files(tmp_path):
                 w.writerow(dict(sizes="normal-0.2", sigma=100, kn=2000, n=1000, phi=phi, seed=seed,
                                 radius_scale=f"{_rms_scale('normal-0.2'):.6f}", outcome="done",
                                 chi=100 - 1e4 * (phi - 0.8) ** 2, disp_max="", cg_rtol=""))
-        for phi, seed, outcome, chi in ((0.80, 0, "done", 70.4), (0.80, 1, "done", 55.0), (0.8025, 0, "jammed", "")):
+        for phi, seed, outcome, chi in ((0.80, 0, "done", 70.4), (0.80, 1, "done", 55.0), (0.8025, 0, "jammed", ""),
+                                        (0.795, 0, "done", 40.0), (0.795, 1, "jammed", ""), (0.795, 2, "failed", "")):
             w.writerow(dict(sizes="normal-0.2", sigma=25, kn=2000, n=1000, phi=phi, seed=seed,
                             radius_scale=f"{_rms_scale('normal-0.2'):.6f}", outcome=outcome, chi=chi,
                             disp_max="", cg_rtol=""))
@@ -158,6 +159,9 @@ def test_report_from_committed_style_files(tmp_path):
     assert "**not testable yet** (provisional" not in text
     # the unbracketed curve: its last flowing φ and χ there, seed by seed (the record)
     assert "| not bracketed: χ largest at 0.8000 (χ = 70, 55 by seed), the last flowing φ (0.8025 jams) |" in text
+    # a φ where seeds disagree is listed, not silently reduced to its flowing seed; one that all jam is not mixed
+    assert ("seeds disagree (runs that jammed or failed, of the runs there; χ and the fits use the flowing seeds "
+            "only): normal-0.2 at σ = 25, k_n = 2000, φ = 0.7950: 2 of 3.") in text
     assert (tmp_path / "fig10" / "fig10.png").exists()
 
 
@@ -185,3 +189,4 @@ def test_completeness_counts_seeds_at_the_chi_maximum_and_its_neighbours(tmp_pat
     got = fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=0.8075))
     assert got["edge_chi"] == [88.0, 88.0, 88.0]
     assert fig10.completeness(tmp_path / "points.csv", row)["edge_chi"] == []
+    assert got["mixed"] == []  # every run here flowed
