@@ -10,7 +10,8 @@ bidisperse twin) at N = 1000 in the campaign's length reading (a = the rms radiu
 The claims (Sec. IV C, quoted in :data:`CLAIMS`): (a) φ_c and φ_J^μ non-monotonic in α with a minimum; (b) at
 k_n = 2000, φ_c(σ = 100) < φ_c(σ = 25) at every α while φ_J^μ is the other way round; (c) at σ = 25, k_n = 500
 both are higher than at σ = 100 (k_n = 2000) at every α except the smallest; (d) φ_J^μ − φ_c varies little
-with α at large stress. Each verdict is ``"supported"`` (at ≥ 3 α), ``"consistent at k α"`` (fewer),
+with α at large stress; and (e), the section's conclusion, with decreasing stiffness both increase at any
+given stress (tested at σ = 25, the one stress with two k_n: k_n = 500 against 2000). Each verdict is ``"supported"`` (at ≥ 3 α), ``"consistent at k α"`` (fewer),
 ``"contradicted"`` (one significant counterexample suffices), ``"not resolved"`` (the data exist but the
 differences are within 2 combined errors) or ``"not testable yet"`` (curves missing), with the numbers it
 rests on and ``incomplete``: the curves behind it that do not yet meet the issue's requirements
@@ -48,6 +49,9 @@ CLAIMS = {
          "σ = 25” (Sec. IV C)",
     "c": "“by proportionally lowering the value of k_n to 500 for σ = 25, both φ_J^μ and φ_c are found to be higher "
          "for σ = 25 as compared to σ = 100 at all values of α (except for very small α)” (Sec. IV C)",
+    "e": "“Thus with decreasing spring stiffness, both φ_J^μ and φ_c increases at any given stress suggesting the "
+         "suspensions to become more flowable with softer particle contacts” (Sec. IV C; tested at σ = 25, k_n = 500 "
+         "against 2000, the one stress of Fig. 10 with two k_n)",
     "d": "“the similar variation of φ_J^μ and φ_c with α at large stresses suggests that the critical rigidity "
          "transition … is simply a pre-cursor to the shear jamming transition” (Sec. IV C)",
 }
@@ -203,7 +207,7 @@ def _diffs(rows_a: dict, rows_b: dict, q: str) -> tuple[list[tuple], list[dict]]
 
 
 def claims(rows: list[dict]) -> dict:
-    """The verdicts on the paper's claims (a)-(d), each with the numbers behind it."""
+    """The verdicts on the paper's claims (a)-(e), each with the numbers behind it."""
     c25, c100, c500 = (_by_condition(rows, s, k) for s, k in CONDITIONS)
     out = {"a": {}}
     for (s, k), cond in zip(CONDITIONS, (c25, c100, c500)):
@@ -217,6 +221,7 @@ def claims(rows: list[dict]) -> dict:
 
     out["b"] = {"phi_c": signs(c100, c25, "phi_c", -1), "phi_j": signs(c100, c25, "phi_j", +1)}
     out["c"] = {q: signs(c500, c100, q, +1, skip_small=True) for q in ("phi_c", "phi_j")}
+    out["e"] = {q: signs(c500, c25, q, +1) for q in ("phi_c", "phi_j")}  # softer contacts, the same stress
     gaps = sorted((r["alpha"], r["gap"], r["gap_err"]) for r in c100.values() if math.isfinite(r["gap"]))
     if len(gaps) < 2:
         out["d"] = dict(verdict="not testable yet", why=f"{len(gaps)} α with both φ_c and φ_J^μ at σ = 100")

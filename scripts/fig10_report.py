@@ -1,5 +1,5 @@
 """The paper's Fig. 10 from the committed rigidity results alone (no simulation): φ_c(α) and φ_J^μ(α) per
-condition, every curve's numbers, and the verdicts on the paper's claims (a)-(d) (:mod:`analysis.fig10`).
+condition, every curve's numbers, and the verdicts on the paper's claims (a)-(e) (:mod:`analysis.fig10`).
 
     python scripts/fig10_report.py [results/rigidity] [--out results/fig10]
 
@@ -63,7 +63,7 @@ def table(rows, cl) -> str:
             "", "Points where seeds disagree (runs that jammed or failed, of the runs there; χ and the fits use the "
             "flowing seeds only): " + ("; ".join(mixed) if mixed else "none") + ".",
             "", "| claim | the paper | verdict | the numbers |", "|---|---|---|---|"]
-    for name, entry in (("a", None), ("b", None), ("c", None), ("d", None)):
+    for name in ("a", "b", "c", "d", "e"):
         parts = cl[name] if name != "d" else {"φ_J^μ − φ_c at σ = 100": cl["d"]}
         for sub, v in parts.items():
             label = sub.replace("phi_c", "φ_c").replace("phi_j", "φ_J^μ").replace("|", ", ")

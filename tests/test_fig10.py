@@ -39,13 +39,13 @@ def _fits(values: dict) -> dict:
 
 def _paper_like():
     """σ = 100 a minimum at α = 0.133 in both; σ = 25 φ_c higher and φ_J lower; k_n = 500 both higher except
-    at the smallest α; the gap φ_J − φ_c constant at σ = 100."""
+    at the smallest α; the gap φ_J − φ_c constant at σ = 100; at σ = 25 both higher at k_n = 500 than 2000."""
     v = {}
     for sizes, base in zip(ROWS, (0.806, 0.800, 0.803, 0.810)):
         v[(sizes, 100.0, 2000.0)] = (base, base + 0.025)
         v[(sizes, 25.0, 2000.0)] = (base + 0.006, base + 0.015)
-        v[(sizes, 25.0, 500.0)] = ((base + 0.010, base + 0.035) if sizes == "normal-0.108" else
-                                   (base + 0.008, base + 0.033))
+        v[(sizes, 25.0, 500.0)] = ((base + 0.012, base + 0.035) if sizes == "normal-0.108" else
+                                   (base + 0.010, base + 0.033))
     return v
 
 
@@ -64,6 +64,9 @@ def test_the_paper_like_truth_is_supported_claim_by_claim():
     rows2 = [r for r in rows if r["sizes"] != "normal-0.108"]
     assert len(fig10.claims(rows2)["c"]["phi_c"]["differences"]) == 3
     assert cl["d"]["verdict"] == "supported" and cl["d"]["mean_gap"] == pytest.approx(0.025)
+    # (e): softer contacts at the same stress, every α (no exception for the smallest)
+    assert cl["e"]["phi_c"]["verdict"] == "supported" and len(cl["e"]["phi_c"]["differences"]) == 4
+    assert cl["e"]["phi_j"]["differences"][0]["diff"] == pytest.approx(0.020)
 
 
 def test_a_verdict_resting_on_an_incomplete_curve_names_it():
@@ -97,10 +100,12 @@ def test_a_monotonic_trend_and_one_counterexample_contradict():
     for sizes, base in zip(ROWS, (0.800, 0.802, 0.805, 0.810)):  # σ = 100: φ_c rising with α, no minimum
         v[(sizes, 100.0, 2000.0)] = (base, base + 0.025 + (0.01 if sizes == "lognormal-0.448" else 0.0))
     v[("normal-0.28", 25.0, 2000.0)] = (0.795, 0.83)  # one α where σ = 25's φ_c is the lower, by 5 σ
+    v[("normal-0.2", 25.0, 500.0)] = (0.810, 0.810)  # one α where the softer contacts jam earlier, by 3.5 σ
     cl = fig10.claims(fig10.curve_rows(_fits(v)))
     assert cl["a"]["phi_c|sigma=100|kn=2000"]["verdict"] == "contradicted"
     assert cl["b"]["phi_c"]["verdict"] == "contradicted"
     assert cl["d"]["verdict"] == "contradicted" and cl["d"]["p_value"] < 1e-6
+    assert cl["e"]["phi_j"]["verdict"] == "contradicted" and cl["e"]["phi_c"]["verdict"] == "supported"
 
 
 def test_phi_j_errors_are_scaled_by_the_fit_quality():
@@ -122,6 +127,7 @@ def test_small_differences_are_not_resolved_and_missing_curves_not_testable():
     assert cl["b"]["phi_c"]["verdict"] == "not testable yet"  # the one σ = 25 curve is not bracketed
     assert cl["b"]["phi_j"]["verdict"] == "consistent at 1 α (3 needed)"
     assert cl["c"]["phi_j"]["verdict"] == "not testable yet"
+    assert cl["e"]["phi_c"]["verdict"] == "not testable yet" and cl["e"]["phi_j"]["verdict"] == "not testable yet"
 
 
 def test_report_from_committed_style_files(tmp_path):
