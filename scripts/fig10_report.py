@@ -96,9 +96,10 @@ def figure(rows, path: Path) -> None:
             if q == "phi_c":  # not bracketed: the last flowing φ as an open marker (a lower bound on nothing; shown)
                 cut = [r for r in rows if r["sigma"] == sigma and r["kn"] == kn and not math.isfinite(r[q])
                        and r.get("edge_phi") is not None]
-                for r in cut:
+                for i, r in enumerate(cut):  # one legend entry per condition, not per curve
                     ax.plot(r["alpha"], r["edge_phi"], marker="os^"[k], mfc="none", color=f"C{k}", ls="none",
-                            label=f"σ = {sigma:g}, k_n = {kn:g}: χ max at the last flowing φ (not bracketed)")
+                            label=(f"σ = {sigma:g}, k_n = {kn:g}: χ largest at the top flowing φ (not bracketed)"
+                                   if i == 0 else None))
         ax.set(xlabel="polydispersity index α = s.d. / ⟨a⟩", ylabel=lab, xlim=(0.03, 0.42))
         ax.margins(y=0.12)
         # below the axes, not over the points (an unbracketed marker sits at the top edge)
