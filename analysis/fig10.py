@@ -131,9 +131,13 @@ def completeness(points_csv: Path, row: dict) -> dict:
     edge = row.get("edge_phi")  # an unbracketed curve: χ of each flowing seed at its edge (the issue's record)
     edge_chi = ([float(r["chi"]) for r in flowing if abs(float(r["phi"]) - edge) < 1e-9]
                 if edge is not None else [])
+    # φ_c's lower bound (:func:`claims`): χ largest at the highest flowing φ, so a unimodal χ peaks above the
+    # flowing φ below it
+    below = [p for p in phis if edge is not None and p < edge - 1e-9]
+    low = below[-1] if below and edge is not None and abs(edge - phis[-1]) < 1e-9 else None
     return dict(n_points=len(pts), near=len(near), seeds_near=min(seeds) if seeds else 0, far_points=far,
                 complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2, complete_phi_j=far >= MIN_FAR,
-                edge_chi=edge_chi, mixed=mixed)
+                edge_chi=edge_chi, mixed=mixed, phi_c_low=low)
 
 
 def _incomplete(rows, q: str = "phi_c") -> list[str]:
@@ -155,8 +159,13 @@ def _trend(rows: list[dict], q: str) -> dict:
     highest-α values by more than SIGNIFICANT combined errors each."""
     pts = sorted((r for r in rows if math.isfinite(r[q])), key=lambda r: r["alpha"])
     if len(pts) < 3:
-        return dict(verdict="not testable yet", n_alpha=len(pts),
-                    why=f"{len(pts)} α with {q} (3 needed for a minimum)")
+        cut = [r for r in rows if not math.isfinite(r[q]) and r.get("jammed_next") is not None]
+        why = f"{len(pts)} α with {q} (3 needed for a minimum)"
+        open_ = [r for r in rows if not math.isfinite(r[q]) and r.get("jammed_next") is None]
+        if q == "phi_c" and cut and not open_ and len(rows) >= 3:  # no more points can bracket the rest
+            return dict(verdict="not testable: shear jamming cuts the χ rise", n_alpha=len(pts),
+                        why=why + f"; the rise is cut by jamming at {len(cut)} of {len(rows)} α")
+        return dict(verdict="not testable yet", n_alpha=len(pts), why=why)
     k = int(np.argmin([r[q] for r in pts]))
     z_lo = (pts[0][q] - pts[k][q]) / math.hypot(pts[0][q + "_err"], pts[k][q + "_err"]) if k > 0 else 0.0
     z_hi = (pts[-1][q] - pts[k][q]) / math.hypot(pts[-1][q + "_err"], pts[k][q + "_err"]) if k < len(pts) - 1 else 0.0
@@ -206,8 +215,36 @@ def _diffs(rows_a: dict, rows_b: dict, q: str) -> tuple[list[tuple], list[dict]]
     return out, used
 
 
+def _bounds(rows_a: dict, rows_b: dict, want: int) -> list[dict]:
+    """φ_c of a curve that is not bracketed but has a lower bound (``phi_c_low``: its largest χ at its highest
+    flowing φ, the σ = 25 / k_n = 2000 rows that shear jamming cuts) against the other condition's φ_c at the
+    same α: a − b > 0 is shown when bound_a − φ_c,b > SIGNIFICANT × err_b, a − b < 0 when φ_c,a + SIGNIFICANT
+    × err_a < bound_b; otherwise the bound decides nothing (``z`` = (bound − the other φ_c) / the other's
+    error). A one-sided statement: it can only support a claim that wants the bounded side higher
+    and only contradict one that wants it lower. The assumption: χ is unimodal in φ on the flowing branch."""
+    out = []
+    for sizes in sorted(set(rows_a) & set(rows_b)):
+        a, b = rows_a[sizes], rows_b[sizes]
+        la, lb = a.get("phi_c_low"), b.get("phi_c_low")
+        if not math.isfinite(a["phi_c"]) and la is not None and math.isfinite(b["phi_c"]):
+            z, side = (la - b["phi_c"]) / b["phi_c_err"], +1  # a > la: shows a − b > 0 when z > SIGNIFICANT
+        elif not math.isfinite(b["phi_c"]) and lb is not None and math.isfinite(a["phi_c"]):
+            z, side = (lb - a["phi_c"]) / a["phi_c_err"], -1  # b > lb: shows a − b < 0 when z > SIGNIFICANT
+        else:
+            continue
+        shown = side if z > SIGNIFICANT else 0
+        r = a if side > 0 else b
+        out.append(dict(alpha=a["alpha"], bounded=f"σ = {r['sigma']:g}, k_n = {r['kn']:g}", bound=r["phi_c_low"],
+                        other=b["phi_c"] if side > 0 else a["phi_c"],
+                        other_err=b["phi_c_err"] if side > 0 else a["phi_c_err"], z=z,
+                        decides="for" if shown == want else ("against" if shown else None)))
+    return sorted(out, key=lambda d: d["alpha"])
+
+
 def claims(rows: list[dict]) -> dict:
-    """The verdicts on the paper's claims (a)-(e), each with the numbers behind it."""
+    """The verdicts on the paper's claims (a)-(e), each with the numbers behind it. Where a curve's φ_c is
+    not bracketed but bounded below (:func:`_bounds`), (b) and (e) for φ_c use the bound at its α: one
+    against the claim contradicts it, one for it counts as a supported α."""
     c25, c100, c500 = (_by_condition(rows, s, k) for s, k in CONDITIONS)
     out = {"a": {}}
     for (s, k), cond in zip(CONDITIONS, (c25, c100, c500)):
@@ -219,9 +256,35 @@ def claims(rows: list[dict]) -> dict:
             used = [r for r in used if r["alpha"] >= SMALL_ALPHA]
         return {**_signs(pairs, want, skip_small), "incomplete": _incomplete(used, q)}
 
-    out["b"] = {"phi_c": signs(c100, c25, "phi_c", -1), "phi_j": signs(c100, c25, "phi_j", +1)}
+    def with_bounds(v, a, b, want):
+        bd = _bounds(a, b, want)
+        if not bd:
+            return v
+        diffs = v.get("differences", [])
+        n_alpha = len(diffs) + len(bd)
+        n_for = sum(want * d["z"] > SIGNIFICANT for d in diffs) + sum(d["decides"] == "for" for d in bd)
+        if v["verdict"] == "contradicted" or any(d["decides"] == "against" for d in bd):
+            verdict = "contradicted"
+        elif n_for == n_alpha:
+            verdict = "supported" if n_alpha >= MIN_ALPHA else f"consistent at {n_alpha} α ({MIN_ALPHA} needed)"
+        elif diffs or n_for:
+            verdict = "not resolved"
+        else:  # only bounds, none decisive: say why more points there will not help where jamming cuts the rise
+            cut = all(r.get("jammed_next") is not None for r in (*a.values(), *b.values())
+                      if not math.isfinite(r["phi_c"]) and r.get("phi_c_low") is not None)
+            verdict = ("not testable: " + ("shear jamming cuts the χ rise" if cut else "the χ rise is not bracketed")
+                       + ", and no bound decides")
+        why = ("bounds where the χ rise is not bracketed (φ_c above the flowing φ below the largest χ, if χ is "
+               "unimodal): " + "; ".join(f"α = {d['alpha']:.3f}: φ_c({d['bounded']}) > {d['bound']:.4f} against {d['other']:.4f} "
+                                         f"± {d['other_err']:.4f} ({d['z']:+.1f} σ, {d['decides'] or 'undecided'})"
+                                         for d in bd))
+        return {**v, "verdict": verdict, "bounds": bd, "why": (v["why"] + "; " if diffs else "") + why}
+
+    out["b"] = {"phi_c": with_bounds(signs(c100, c25, "phi_c", -1), c100, c25, -1),
+                "phi_j": signs(c100, c25, "phi_j", +1)}
     out["c"] = {q: signs(c500, c100, q, +1, skip_small=True) for q in ("phi_c", "phi_j")}
-    out["e"] = {q: signs(c500, c25, q, +1) for q in ("phi_c", "phi_j")}  # softer contacts, the same stress
+    out["e"] = {"phi_c": with_bounds(signs(c500, c25, "phi_c", +1), c500, c25, +1),  # softer contacts, one stress
+                "phi_j": signs(c500, c25, "phi_j", +1)}
     gaps = sorted((r["alpha"], r["gap"], r["gap_err"]) for r in c100.values() if math.isfinite(r["gap"]))
     if len(gaps) < 2:
         out["d"] = dict(verdict="not testable yet", why=f"{len(gaps)} α with both φ_c and φ_J^μ at σ = 100")

@@ -196,3 +196,64 @@ def test_completeness_counts_seeds_at_the_chi_maximum_and_its_neighbours(tmp_pat
     assert got["edge_chi"] == [88.0, 88.0, 88.0]
     assert fig10.completeness(tmp_path / "points.csv", row)["edge_chi"] == []
     assert got["mixed"] == []  # every run here flowed
+
+
+def _cut(v: dict, bounds: dict) -> list[dict]:
+    """Rows of ``v`` with the σ = 25 / k_n = 2000 curves made unbracketed (their rise cut by jamming: the
+    fixture's ``jammed_next``) and given the lower bounds ``bounds`` (sizes → φ)."""
+    v = dict(v)
+    for sizes in bounds:
+        v[(sizes, 25.0, 2000.0)] = (None, v[(sizes, 25.0, 2000.0)][1])
+    rows = fig10.curve_rows(_fits(v))
+    for r in rows:
+        if r["sigma"] == 25.0 and r["kn"] == 2000.0 and r["sizes"] in bounds:
+            r["phi_c_low"] = bounds[r["sizes"]]
+    return rows
+
+
+def test_a_lower_bound_can_support_b_and_contradict_e_but_not_the_other_way():
+    """Where jamming cuts the σ = 25 / k_n = 2000 rise, φ_c there is only bounded below. (b) wants it above
+    σ = 100's φ_c: a bound 4 errors above σ = 100's supports it at that α; (e) wants it below k_n = 500's: a
+    bound cannot show that, only its opposite."""
+    v = _paper_like()
+    base = dict(zip(ROWS, (0.806, 0.800, 0.803, 0.810), strict=True))
+    cl = fig10.claims(_cut(v, {s: b + 0.004 for s, b in base.items()}))
+    assert cl["b"]["phi_c"]["verdict"] == "supported", cl["b"]["phi_c"]
+    assert [d["decides"] for d in cl["b"]["phi_c"]["bounds"]] == ["for"] * 4
+    assert cl["b"]["phi_c"]["bounds"][0]["z"] == pytest.approx(4.0)
+    e = cl["e"]["phi_c"]  # k_n = 500's φ_c is base + 0.010 (base + 0.012 at α = 0.072): the bound lies below it
+    assert e["verdict"] == "not testable: shear jamming cuts the χ rise, and no bound decides", e
+    assert "φ_c(σ = 25, k_n = 2000) > 0.8100 against 0.8180 ± 0.0010" in e["why"]
+    assert cl["a"]["phi_c|sigma=25|kn=2000"]["verdict"] == "not testable: shear jamming cuts the χ rise"
+    # one bound 3 errors above k_n = 500's φ_c contradicts (e): a softer packing that jams below the stiffer's bound
+    cl = fig10.claims(_cut(v, {**{s: b + 0.004 for s, b in base.items()}, "normal-0.28": 0.803 + 0.013}))
+    assert cl["e"]["phi_c"]["verdict"] == "contradicted"
+    assert [d["decides"] for d in cl["e"]["phi_c"]["bounds"]] == [None, None, "against", None]
+    # bounds below σ = 100's φ_c (jamming cuts the rise early) decide nothing
+    cl = fig10.claims(_cut(v, {s: b - 0.002 for s, b in base.items()}))
+    assert cl["b"]["phi_c"]["verdict"] == "not testable: shear jamming cuts the χ rise, and no bound decides"
+    # a bracketed row's difference and an undecided bound together: not resolved; a decisive one: supported
+    cl = fig10.claims(_cut(v, {"normal-0.2": 0.800 - 0.002}))
+    assert cl["b"]["phi_c"]["verdict"] == "not resolved" and len(cl["b"]["phi_c"]["differences"]) == 3
+    cl = fig10.claims(_cut(v, {"normal-0.2": 0.800 + 0.004}))
+    assert cl["b"]["phi_c"]["verdict"] == "supported" and cl["b"]["phi_c"]["why"].count("α = ") == 4
+    # without a bound (an unbracketed curve with no flowing φ below its edge) nothing changes
+    assert fig10.claims(_cut(v, {"normal-0.2": None}))["b"]["phi_c"] == fig10.claims(
+        [r for r in fig10.curve_rows(_fits(v)) if not (r["sizes"] == "normal-0.2" and r["sigma"] == 25)])["b"]["phi_c"]
+
+
+def test_completeness_gives_the_bound_only_at_the_upper_edge(tmp_path):
+    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "disp_max", "cg_rtol"]
+    rs = f"{_rms_scale('normal-0.28'):.6f}"
+    with open(tmp_path / "points.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for phi, outcome, chi in ((0.79, "done", 10), (0.80, "done", 41), (0.8025, "done", 100), (0.805, "done", 128),
+                                  (0.8075, "jammed", "")):
+            w.writerow(dict(sizes="normal-0.28", sigma=25, kn=2000, n=1000, phi=phi, seed=0, radius_scale=rs,
+                            outcome=outcome, chi=chi, disp_max="", cg_rtol=""))
+    row = dict(key=f"normal-0.28|sigma=25|kn=2000|n=1000|rs={float(rs):.4f}", phi_c=math.nan, phi_j=0.82,
+               edge_phi=0.805, phi_max=0.805)
+    assert fig10.completeness(tmp_path / "points.csv", row)["phi_c_low"] == 0.8025
+    assert fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=0.79))["phi_c_low"] is None  # lower edge
+    assert fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=None))["phi_c_low"] is None
