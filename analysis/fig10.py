@@ -131,10 +131,19 @@ def completeness(points_csv: Path, row: dict) -> dict:
     edge = row.get("edge_phi")  # an unbracketed curve: χ of each flowing seed at its edge (the issue's record)
     edge_chi = ([float(r["chi"]) for r in flowing if abs(float(r["phi"]) - edge) < 1e-9]
                 if edge is not None else [])
-    # φ_c's lower bound (:func:`claims`): χ largest at the highest flowing φ, so a unimodal χ peaks above the
-    # flowing φ below it
-    below = [p for p in phis if edge is not None and p < edge - 1e-9]
-    low = below[-1] if below and edge is not None and abs(edge - phis[-1]) < 1e-9 else None
+    # φ_c's lower bound (:func:`claims`): χ largest at the highest flowing φ, so a unimodal χ peaks above every
+    # flowing φ whose χ lies below the edge's by more than SIGNIFICANT combined errors: the highest such φ
+    low = None
+    if edge is not None and abs(edge - phis[-1]) < 1e-9:
+        def chi_at(p):  # the seed mean and its error
+            c = [(float(r["chi"]), float(r.get("chi_err") or 0.0)) for r in flowing if round(float(r["phi"]), 5) == p]
+            return sum(x for x, _ in c) / len(c), math.sqrt(sum(e * e for _, e in c)) / len(c)
+        top, top_err = chi_at(phis[-1])
+        for p in reversed(phis[:-1]):
+            c, e = chi_at(p)
+            if top - c > SIGNIFICANT * math.hypot(top_err, e):
+                low = p
+                break
     return dict(n_points=len(pts), near=len(near), seeds_near=min(seeds) if seeds else 0, far_points=far,
                 complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2, complete_phi_j=far >= MIN_FAR,
                 edge_chi=edge_chi, mixed=mixed, phi_c_low=low)
@@ -216,8 +225,8 @@ def _diffs(rows_a: dict, rows_b: dict, q: str) -> tuple[list[tuple], list[dict]]
 
 
 def _bounds(rows_a: dict, rows_b: dict, want: int) -> list[dict]:
-    """φ_c of a curve that is not bracketed but has a lower bound (``phi_c_low``: its largest χ at its highest
-    flowing φ, the σ = 25 / k_n = 2000 rows that shear jamming cuts) against the other condition's φ_c at the
+    """φ_c of a curve that is not bracketed but has a lower bound (``phi_c_low`` from :func:`completeness`:
+    its largest χ at its highest flowing φ, as in the σ = 25 / k_n = 2000 rows that shear jamming cuts) against the other condition's φ_c at the
     same α: a − b > 0 is shown when bound_a − φ_c,b > SIGNIFICANT × err_b, a − b < 0 when φ_c,a + SIGNIFICANT
     × err_a < bound_b; otherwise the bound decides nothing (``z`` = (bound − the other φ_c) / the other's
     error). A one-sided statement: it can only support a claim that wants the bounded side higher
@@ -274,8 +283,8 @@ def claims(rows: list[dict]) -> dict:
                       if not math.isfinite(r["phi_c"]) and r.get("phi_c_low") is not None)
             verdict = ("not testable: " + ("shear jamming cuts the χ rise" if cut else "the χ rise is not bracketed")
                        + ", and no bound decides")
-        why = ("bounds where the χ rise is not bracketed (φ_c above the flowing φ below the largest χ, if χ is "
-               "unimodal): " + "; ".join(f"α = {d['alpha']:.3f}: φ_c({d['bounded']}) > {d['bound']:.4f} against {d['other']:.4f} "
+        why = ("bounds where the χ rise is not bracketed (φ_c above the highest flowing φ whose χ lies 2 errors "
+               "below the largest, if χ is unimodal): " + "; ".join(f"α = {d['alpha']:.3f}: φ_c({d['bounded']}) > {d['bound']:.4f} against {d['other']:.4f} "
                                          f"± {d['other_err']:.4f} ({d['z']:+.1f} σ, {d['decides'] or 'undecided'})"
                                          for d in bd))
         return {**v, "verdict": verdict, "bounds": bd, "why": (v["why"] + "; " if diffs else "") + why}

@@ -243,17 +243,21 @@ def test_a_lower_bound_can_support_b_and_contradict_e_but_not_the_other_way():
 
 
 def test_completeness_gives_the_bound_only_at_the_upper_edge(tmp_path):
-    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "disp_max", "cg_rtol"]
+    """The bound is the highest flowing φ whose χ lies significantly (2 combined errors) below the edge's:
+    0.8025's χ (105 ± 10) is within 2 errors of 0.805's (128 ± 8, the mean of two seeds), 0.80's is not."""
+    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "chi_err", "disp_max",
+            "cg_rtol"]
     rs = f"{_rms_scale('normal-0.28'):.6f}"
     with open(tmp_path / "points.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols)
         w.writeheader()
-        for phi, outcome, chi in ((0.79, "done", 10), (0.80, "done", 41), (0.8025, "done", 100), (0.805, "done", 128),
-                                  (0.8075, "jammed", "")):
-            w.writerow(dict(sizes="normal-0.28", sigma=25, kn=2000, n=1000, phi=phi, seed=0, radius_scale=rs,
-                            outcome=outcome, chi=chi, disp_max="", cg_rtol=""))
+        for phi, seed, outcome, chi, err in ((0.79, 0, "done", 10, 2), (0.80, 0, "done", 41, 5),
+                                             (0.8025, 0, "done", 105, 10), (0.805, 0, "done", 120, 8),
+                                             (0.805, 1, "done", 136, 14), (0.8075, 0, "jammed", "", "")):
+            w.writerow(dict(sizes="normal-0.28", sigma=25, kn=2000, n=1000, phi=phi, seed=seed, radius_scale=rs,
+                            outcome=outcome, chi=chi, chi_err=err, disp_max="", cg_rtol=""))
     row = dict(key=f"normal-0.28|sigma=25|kn=2000|n=1000|rs={float(rs):.4f}", phi_c=math.nan, phi_j=0.82,
                edge_phi=0.805, phi_max=0.805)
-    assert fig10.completeness(tmp_path / "points.csv", row)["phi_c_low"] == 0.8025
+    assert fig10.completeness(tmp_path / "points.csv", row)["phi_c_low"] == 0.80
     assert fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=0.79))["phi_c_low"] is None  # lower edge
     assert fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=None))["phi_c_low"] is None
