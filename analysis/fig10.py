@@ -19,7 +19,8 @@ rests on and ``incomplete``: the curves behind it that do not yet meet the issue
 ≥ MIN_FAR points with φ_J − φ ≥ 0.02) — a verdict resting on any is provisional (a coarse grid can lock φ_c, a single seed understates its error). The errors of φ_c and φ_J^μ are combined in quadrature (their covariance, through
 shared runs, is neglected: the two come from different observables of the same points); φ_J^μ's fit error is
 scaled by √(χ²/dof) where the Maron-Pierce fit's χ²/dof exceeds 1 (the single-run η_r errors understate the
-scatter; ``phi_j_err_fit`` keeps the unscaled one).
+scatter; ``phi_j_err_fit`` keeps the unscaled one). A curve whose χ is largest at its highest flowing φ (shear
+jamming cuts the rise) has no φ_c but a lower bound, which (b) and (e) use one-sidedly (:func:`_bounds`).
 """
 
 from __future__ import annotations
@@ -226,8 +227,8 @@ def _diffs(rows_a: dict, rows_b: dict, q: str) -> tuple[list[tuple], list[dict]]
 
 def _bounds(rows_a: dict, rows_b: dict, want: int) -> list[dict]:
     """φ_c of a curve that is not bracketed but has a lower bound (``phi_c_low`` from :func:`completeness`:
-    its largest χ at its highest flowing φ, as in the σ = 25 / k_n = 2000 rows that shear jamming cuts) against the other condition's φ_c at the
-    same α: a − b > 0 is shown when bound_a − φ_c,b > SIGNIFICANT × err_b, a − b < 0 when φ_c,a + SIGNIFICANT
+    its largest χ at its highest flowing φ, as in the σ = 25 / k_n = 2000 rows that shear jamming cuts)
+    against the other condition's φ_c at the same α: a − b > 0 is shown when bound_a − φ_c,b > SIGNIFICANT × err_b, a − b < 0 when φ_c,a + SIGNIFICANT
     × err_a < bound_b; otherwise the bound decides nothing (``z`` = (bound − the other φ_c) / the other's
     error). A one-sided statement: it can only support a claim that wants the bounded side higher
     and only contradict one that wants it lower. The assumption: χ is unimodal in φ on the flowing branch."""
