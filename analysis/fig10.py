@@ -251,6 +251,33 @@ def _bounds(rows_a: dict, rows_b: dict, want: int) -> list[dict]:
     return sorted(out, key=lambda d: d["alpha"])
 
 
+def _with_bounds(v: dict, a: dict, b: dict, want: int) -> dict:
+    """A φ_c verdict of :func:`_signs` with the bounds of :func:`_bounds` joined in (one against the claim
+    contradicts it, one for it counts as a supported α; undecided bounds alone leave it not testable)."""
+    bd = _bounds(a, b, want)
+    if not bd:
+        return v
+    diffs = v.get("differences", [])
+    n_alpha = len(diffs) + len(bd)
+    n_for = sum(want * d["z"] > SIGNIFICANT for d in diffs) + sum(d["decides"] == "for" for d in bd)
+    if v["verdict"] == "contradicted" or any(d["decides"] == "against" for d in bd):
+        verdict = "contradicted"
+    elif n_for == n_alpha:
+        verdict = "supported" if n_alpha >= MIN_ALPHA else f"consistent at {n_alpha} α ({MIN_ALPHA} needed)"
+    elif diffs or n_for:
+        verdict = "not resolved"
+    else:  # only bounds, none decisive: say why more points there will not help where jamming cuts the rise
+        cut = all(r.get("jammed_next") is not None for r in (*a.values(), *b.values())
+                  if not math.isfinite(r["phi_c"]) and r.get("phi_c_low") is not None)
+        verdict = ("not testable: " + ("shear jamming cuts the χ rise" if cut else "the χ rise is not bracketed")
+                   + ", and no bound decides")
+    why = ("bounds where the χ rise is not bracketed (φ_c above the highest flowing φ whose χ lies 2 errors "
+           "below the largest, if χ is unimodal): " + "; ".join(f"α = {d['alpha']:.3f}: φ_c({d['bounded']}) > {d['bound']:.4f} against {d['other']:.4f} "
+                                     f"± {d['other_err']:.4f} ({d['z']:+.1f} σ, {d['decides'] or 'undecided'})"
+                                     for d in bd))
+    return {**v, "verdict": verdict, "bounds": bd, "why": (v["why"] + "; " if diffs else "") + why}
+
+
 def claims(rows: list[dict]) -> dict:
     """The verdicts on the paper's claims (a)-(e), each with the numbers behind it. Where a curve's φ_c is
     not bracketed but bounded below (:func:`_bounds`), (b) and (e) for φ_c use the bound at its α: one
@@ -266,34 +293,10 @@ def claims(rows: list[dict]) -> dict:
             used = [r for r in used if r["alpha"] >= SMALL_ALPHA]
         return {**_signs(pairs, want, skip_small), "incomplete": _incomplete(used, q)}
 
-    def with_bounds(v, a, b, want):
-        bd = _bounds(a, b, want)
-        if not bd:
-            return v
-        diffs = v.get("differences", [])
-        n_alpha = len(diffs) + len(bd)
-        n_for = sum(want * d["z"] > SIGNIFICANT for d in diffs) + sum(d["decides"] == "for" for d in bd)
-        if v["verdict"] == "contradicted" or any(d["decides"] == "against" for d in bd):
-            verdict = "contradicted"
-        elif n_for == n_alpha:
-            verdict = "supported" if n_alpha >= MIN_ALPHA else f"consistent at {n_alpha} α ({MIN_ALPHA} needed)"
-        elif diffs or n_for:
-            verdict = "not resolved"
-        else:  # only bounds, none decisive: say why more points there will not help where jamming cuts the rise
-            cut = all(r.get("jammed_next") is not None for r in (*a.values(), *b.values())
-                      if not math.isfinite(r["phi_c"]) and r.get("phi_c_low") is not None)
-            verdict = ("not testable: " + ("shear jamming cuts the χ rise" if cut else "the χ rise is not bracketed")
-                       + ", and no bound decides")
-        why = ("bounds where the χ rise is not bracketed (φ_c above the highest flowing φ whose χ lies 2 errors "
-               "below the largest, if χ is unimodal): " + "; ".join(f"α = {d['alpha']:.3f}: φ_c({d['bounded']}) > {d['bound']:.4f} against {d['other']:.4f} "
-                                         f"± {d['other_err']:.4f} ({d['z']:+.1f} σ, {d['decides'] or 'undecided'})"
-                                         for d in bd))
-        return {**v, "verdict": verdict, "bounds": bd, "why": (v["why"] + "; " if diffs else "") + why}
-
-    out["b"] = {"phi_c": with_bounds(signs(c100, c25, "phi_c", -1), c100, c25, -1),
+    out["b"] = {"phi_c": _with_bounds(signs(c100, c25, "phi_c", -1), c100, c25, -1),
                 "phi_j": signs(c100, c25, "phi_j", +1)}
     out["c"] = {q: signs(c500, c100, q, +1, skip_small=True) for q in ("phi_c", "phi_j")}
-    out["e"] = {"phi_c": with_bounds(signs(c500, c25, "phi_c", +1), c500, c25, +1),  # softer contacts, one stress
+    out["e"] = {"phi_c": _with_bounds(signs(c500, c25, "phi_c", +1), c500, c25, +1),  # softer contacts, one stress
                 "phi_j": signs(c500, c25, "phi_j", +1)}
     gaps = sorted((r["alpha"], r["gap"], r["gap_err"]) for r in c100.values() if math.isfinite(r["gap"]))
     if len(gaps) < 2:
