@@ -9,8 +9,8 @@ bidisperse twin) at N = 1000 in the campaign's length reading (a = the rms radiu
 
 The claims (Sec. IV C, quoted in :data:`CLAIMS`): (a) φ_c and φ_J^μ non-monotonic in α with a minimum; (b) at
 k_n = 2000, φ_c(σ = 100) < φ_c(σ = 25) at every α while φ_J^μ is the other way round; (c) at σ = 25, k_n = 500
-both are higher than at σ = 100 (k_n = 2000) at every α except the smallest; (d) φ_J^μ − φ_c varies little
-with α at large stress; and (e), the section's conclusion, with decreasing stiffness both increase at any
+both are higher than at σ = 100 (k_n = 2000) at every α except the smallest (our reading of "except for very
+small α"); (d) φ_J^μ − φ_c varies little with α at large stress; and (e), the section's conclusion, with decreasing stiffness both increase at any
 given stress (tested at σ = 25, the one stress with two k_n: k_n = 500 against 2000). Each verdict is ``"supported"`` (at ≥ 3 α), ``"consistent at k α"`` (fewer),
 ``"contradicted"`` (one significant counterexample suffices), ``"not resolved"`` (the data exist but the
 differences are within 2 combined errors) or ``"not testable yet"`` (curves missing), with the numbers it
@@ -52,7 +52,7 @@ CLAIMS = {
          "for σ = 25 as compared to σ = 100 at all values of α (except for very small α)” (Sec. IV C)",
     "e": "“Thus with decreasing spring stiffness, both φ_J^μ and φ_c increases at any given stress suggesting the "
          "suspensions to become more flowable with softer particle contacts” (Sec. IV C; tested at σ = 25, k_n = 500 "
-         "against 2000, the one stress of Fig. 10 with two k_n)",
+         "against 2000: by the Sec. IV C sentences the one stress with two k_n, our reading)",
     "d": "“the similar variation of φ_J^μ and φ_c with α at large stresses suggests that the critical rigidity "
          "transition … is simply a pre-cursor to the shear jamming transition” (Sec. IV C)",
 }
@@ -192,7 +192,7 @@ def _trend(rows: list[dict], q: str) -> dict:
                     f"ends above it by {z_lo:.1f} σ (left) and {z_hi:.1f} σ (right)")
 
 
-SMALL_ALPHA = 0.1  # claim (c)'s "except for very small α": the normal-0.108 row (α = 0.072) alone
+SMALL_ALPHA = 0.1  # claim (c)'s "except for very small α", our reading: the normal-0.108 row (α = 0.072) alone
 
 
 def _signs(pairs: list[tuple], want: int, skip_small: bool = False) -> dict:
