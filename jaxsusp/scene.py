@@ -79,7 +79,8 @@ class Scene:
 
     Give exactly one of ``sigma`` (stress control, the paper's mode) and
     ``shear_rate`` (rate control), and one of ``sizes`` (a preset name
-    of :data:`jaxsusp.sizes.PRESETS`) and ``radii`` (explicit radii, any array-like: stored as a
+    of :data:`jaxsusp.sizes.PRESETS`, or target moments as ``"normal-m1.5-sd0.35"``:
+    :data:`jaxsusp.sizes.MOMENT_NAME_FORMS`) and ``radii`` (explicit radii, any array-like: stored as a
     tuple; when given they win and ``sizes`` becomes None).
     """
 
@@ -139,7 +140,7 @@ class Scene:
         if self.sizes is None and self.radii is None:
             raise ValueError("give one of sizes (a preset name) and radii (explicit radii)")
         if self.sizes is not None and self.sizes not in _sizes.PRESETS:
-            raise ValueError(f"sizes must be one of {', '.join(_sizes.PRESETS)}, got {self.sizes!r}")
+            _sizes.check_sizes(self.sizes)  # a name by moments, its moments reachable; else the error says why
         if self.radii is not None:
             r = np.asarray(self.radii, dtype=float)
             if r.shape != (self.n,):

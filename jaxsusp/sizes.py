@@ -20,6 +20,7 @@ truncated log-normal keeps its natural lower bound 0 and is cut above at b;
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -27,7 +28,7 @@ import numpy as np
 from scipy import optimize, special, stats
 
 from ._validation import check_finite, check_n, check_positive, check_positive_array
-from .presets import PRESETS, TABLE_II, PresetSpec, describe, preset_spec, preset_table  # noqa: F401  (re-exported)
+from .presets import MOMENT_NAME_FORMS, PRESETS, TABLE_II, PresetSpec, describe, preset_spec, preset_table  # noqa: F401  (re-exported)
 
 __all__ = [
     "moments",
@@ -41,7 +42,9 @@ __all__ = [
     "sample",
     "preset",
     "preset_spec",
+    "check_sizes",
     "PRESETS",
+    "MOMENT_NAME_FORMS",
     "describe",
     "preset_table",
     "TABLE_II",
@@ -339,12 +342,32 @@ def sample(dist, n: int, seed: int = 0, match_moments: bool = True) -> np.ndarra
 # Presets: Table II and the equivalent bidisperse twins
 # ---------------------------------------------------------------------------
 
-def preset(name: str, n: int, seed: int = 0) -> np.ndarray:
-    """N radii for a Table II row (e.g. ``"normal-0.2"``) or its twin (``"bidisperse-normal-0.2"``)."""
+@functools.lru_cache(maxsize=256)
+def _distribution(name: str):
     spec = preset_spec(name)
+    if spec.family == "bidisperse":
+        return spec, equivalent_bidisperse(spec.mean, spec.sd, spec.skewness)
+    if spec.family == "normal":
+        return spec, truncated_normal(spec.mean, spec.sd, spec.skewness)
+    return spec, truncated_lognormal(spec.mean, spec.sd, spec.skewness)
+
+
+def check_sizes(name: str) -> PresetSpec:
+    """The spec of a size name (a preset or a name by moments, :data:`jaxsusp.presets.MOMENT_NAME_FORMS`),
+    after checking that its moments are reachable by its family: a clear ``ValueError`` naming the sizes
+    and the limit, where sampling would fail later."""
+    try:
+        return _distribution(name)[0]
+    except ValueError as e:
+        msg = str(e)
+        raise ValueError(msg if msg.startswith(("unknown sizes", "sizes ")) else f"sizes {name!r}: {msg}") from None
+
+
+def preset(name: str, n: int, seed: int = 0) -> np.ndarray:
+    """N radii for a Table II row (e.g. ``"normal-0.2"``), its twin (``"bidisperse-normal-0.2"``) or a size
+    name by moments (``"normal-m1.5-sd0.35"``, :data:`jaxsusp.presets.MOMENT_NAME_FORMS`)."""
+    spec = check_sizes(name)
     n = check_n(n)
     if spec.family == "bidisperse":
         return bidisperse_radii(spec.mean, spec.sd, spec.skewness, n, seed)
-    if spec.family == "normal":
-        return sample(truncated_normal(spec.mean, spec.sd, spec.skewness), n, seed)
-    return sample(truncated_lognormal(spec.mean, spec.sd, spec.skewness), n, seed)
+    return sample(_distribution(name)[1], n, seed)

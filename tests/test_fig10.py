@@ -261,3 +261,16 @@ def test_completeness_gives_the_bound_only_at_the_upper_edge(tmp_path):
     assert fig10.completeness(tmp_path / "points.csv", row)["phi_c_low"] == 0.80
     assert fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=0.79))["phi_c_low"] is None  # lower edge
     assert fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=None))["phi_c_low"] is None
+
+
+def test_a_material_named_by_its_moments_enters_fig10_at_its_alpha():
+    """A new material (a size name by moments, not a Table II row) is a curve of its own at α = s.d. / mean:
+    a minimum at α = 0.2 / 1.5 is found through it as through the Table II row with the same moments."""
+    v = {(s, 100.0, 2000.0): (pc, pc + 0.025) for s, pc in
+         (("normal-m1.5-sd0.108", 0.806), ("normal-m1.5-sd0.2", 0.800), ("normal-m1.5-sd0.35", 0.804))}
+    rows = [r for r in fig10.curve_rows(_fits({**v, ("normal-0.2", 100.0, 2000.0): (0.8, 0.825)}))  # (_fits'
+            if r["sizes"] != "normal-0.2"]                                                           # fillers)
+    assert [r["sizes"] for r in rows] == ["normal-m1.5-sd0.108", "normal-m1.5-sd0.2", "normal-m1.5-sd0.35"]
+    assert [r["alpha"] for r in rows] == pytest.approx([0.108 / 1.5, 0.2 / 1.5, 0.35 / 1.5])
+    trend = fig10.claims(rows)["a"]["phi_c|sigma=100|kn=2000"]
+    assert trend["verdict"] == "supported" and trend["alpha_min"] == pytest.approx(0.2 / 1.5)

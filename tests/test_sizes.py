@@ -124,7 +124,15 @@ def test_preset_names_and_twins():
         (lambda: sizes.truncated_normal(1.5, 0.2, 3.0), "skewness"),
         (lambda: sizes.truncated_lognormal(1.197, 0.448, 1.5), "skewness"),
         (lambda: sizes.equivalent_bidisperse(1.0, 2.0, 0.0), "non-positive"),
-        (lambda: sizes.preset("nope", 10), "unknown preset"),
+        (lambda: sizes.preset("nope", 10), "unknown sizes"),
+        (lambda: sizes.preset("normal-m1.5", 10), "unknown sizes"),
+        (lambda: sizes.preset("normal-m1.5-sd0.2-k3", 10), "unknown sizes"),
+        (lambda: sizes.preset("normal-m0-sd0.2", 10), "mean"),
+        (lambda: sizes.preset("normal-m1.5-sd0", 10), "s.d."),
+        (lambda: sizes.preset("normal-m1.5-sd0.7", 10), "sizes 'normal-m1.5-sd0.7'.*non-positive"),
+        (lambda: sizes.preset("normal-m1.5-sd0.2-s3", 10), "sizes .*skewness"),
+        (lambda: sizes.preset("lognormal-m1.2-sd0.4-s3", 10), "sizes .*skewness"),
+        (lambda: sizes.preset("bidisperse-normal-m1.0-sd2.0", 10), "sizes .*non-positive"),
         (lambda: sizes.preset("normal-0.2", 1), "n must"),
         (lambda: sizes.preset("normal-0.2", 10.5), "n must"),
     ],
@@ -132,3 +140,42 @@ def test_preset_names_and_twins():
 def test_bad_input_raises_value_error_naming_the_field(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_sizes_by_moments_equal_the_table_ii_presets_they_name():
+    """A name by moments is the same distribution as the Table II row with those moments: identical radii,
+    seed for seed (the sampler is deterministic), for the normal and log-normal rows and a twin."""
+    for by_moments, row in (("normal-m1.5-sd0.2", "normal-0.2"), ("normal-m1.5-sd0.48-s0", "normal-0.48"),
+                            ("lognormal-m1.197-sd0.448-s0.694", "lognormal-0.448"),
+                            ("bidisperse-normal-m1.5-sd0.28", "bidisperse-normal-0.28")):
+        for seed in (0, 3):
+            np.testing.assert_array_equal(sizes.preset(by_moments, 500, seed=seed), sizes.preset(row, 500, seed=seed))
+        assert sizes.preset_spec(by_moments).alpha == pytest.approx(sizes.preset_spec(row).alpha, rel=1e-12)
+
+
+@pytest.mark.parametrize("name,target", [
+    ("normal-m1.0-sd0.25-s0.3", (1.0, 0.25, 0.3)),
+    ("normal-m2-sd0.1-s-0.2", (2.0, 0.1, -0.2)),
+    ("lognormal-m1.2-sd0.5-s0.9", (1.2, 0.5, 0.9)),
+    ("lognormal-m1.2-sd0.5", (1.2, 0.5, (0.5 / 1.2) ** 3 + 3 * 0.5 / 1.2)),  # the untruncated log-normal's skewness
+    ("bidisperse-lognormal-m1.2-sd0.5-s0.9", (1.2, 0.5, None)),
+])
+def test_sizes_by_moments_realise_their_targets(name, target):
+    """A material that is not a Table II row: the realised (mean, s.d., skewness) are the name's, to the
+    sampler's 1e-9 (the twin's skewness differs by the rounding of pN only: mean and s.d. checked)."""
+    r = sizes.preset(name, 1000, seed=1)
+    got = sizes.moments(r)
+    assert got[0] == pytest.approx(target[0], rel=1e-9) and got[1] == pytest.approx(target[1], rel=1e-9)
+    if target[2] is not None:
+        assert got[2] == pytest.approx(target[2], abs=1e-8)
+    assert sizes.preset_spec(name).alpha == pytest.approx(target[1] / target[0])
+
+
+def test_scene_refuses_unreachable_sizes_at_construction():
+    from jaxsusp import Scene
+
+    assert Scene(n=20, sizes="normal-m1.5-sd0.35").sizes == "normal-m1.5-sd0.35"
+    with pytest.raises(ValueError, match="sizes 'normal-m1.5-sd0.7'.*non-positive"):
+        Scene(n=20, sizes="normal-m1.5-sd0.7")
+    with pytest.raises(ValueError, match="unknown sizes 'normal-0.3'.*normal-m<mean>-sd<sd>"):
+        Scene(n=20, sizes="normal-0.3")
