@@ -627,3 +627,23 @@ def test_long_runs_are_judged_and_short_ones_left_out():
     assert len(out) == 1 and out[0]["phi"] == 0.8025 and out[0]["verdict"] == "transient"
     assert 1.0 < out[0]["start"] < 4.0 and out[0]["rest"]["f_rig"] < out[0]["first"]["f_rig"]
     assert out[0]["whole"]["chi"] == pytest.approx(1000 * np.var(f))
+
+
+def test_every_committed_campaign_config_expands_to_valid_scenes():
+    """Each examples/*.toml with [[points]] builds every point's Scene (sizes names, ranges, the rms reading)
+    and its settings — a typo in a config is found here, not hours into a campaign. Member names are unique
+    per config (one run file per point)."""
+    import tomllib
+
+    from analysis import campaign_driver as driver
+
+    root = Path(__file__).resolve().parents[1]
+    configs = [p for p in sorted((root / "examples").glob("*.toml")) if "points" in tomllib.loads(p.read_text())]
+    assert len(configs) >= 10
+    for p in configs:
+        cfg = tomllib.loads(p.read_text())
+        pts = driver.expand(cfg, with_strain=True)
+        assert pts, p.name
+        names = [driver.member_name(sc) for sc, _ in pts]
+        assert len(set(names)) == len(names), p.name
+        assert all(s > driver.settings(cfg, root)["transient"] for _, s in pts), p.name
