@@ -100,6 +100,11 @@ def figure(rows, path: Path) -> None:
                     ax.plot(r["alpha"], r["edge_phi"], marker="os^"[k], mfc="none", color=f"C{k}", ls="none",
                             label=(f"σ = {sigma:g}, k_n = {kn:g}: χ largest at the top flowing φ (not bracketed)"
                                    if i == 0 else None))
+                low = [r for r in cut if r.get("phi_c_low") is not None]
+                for i, r in enumerate(low):  # φ_c's lower bound (analysis.fig10.completeness): φ_c lies above it
+                    ax.plot(r["alpha"], r["phi_c_low"], marker=6, ms=9, color=f"C{k}", ls="none",
+                            label=(f"σ = {sigma:g}, k_n = {kn:g}: φ_c's lower bound (χ 2 errors below the top)"
+                                   if i == 0 else None))
         ax.set(xlabel="polydispersity index α = s.d. / ⟨a⟩", ylabel=lab, xlim=(0.03, 0.42))
         ax.margins(y=0.12)
         # below the axes, not over the points (an unbracketed marker sits at the top edge)
