@@ -477,9 +477,13 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
 
 def list_points(cfg: dict, root) -> list[str]:
     """One line per point: its member name, whether its run file exists here, its committed status, and for a
-    point still to run its estimated cost (:func:`estimate_cpu_hours`); a last line totals what remains."""
+    point still to run its estimated cost (:func:`estimate_cpu_hours`: from the campaign's own points, else
+    from the other ``results/*/points.csv`` under ``root``); a last line totals what remains."""
     st = settings(cfg, root)
     rows = read_points(st["results"] / "points.csv")
+    # a new campaign (a new material) has no measured point of its own: the project's other campaigns' costs
+    others = [r for p in sorted((Path(root) / "results").glob("*/points.csv")) if p.parent != st["results"]
+              for r in read_points(p)]
     lines, todo, hours, unknown = [], 0, 0.0, 0
     for sc, strain in expand(cfg, with_strain=True):
         h5 = st["runs"] / f"{member_name(sc)}.h5"
@@ -489,6 +493,9 @@ def list_points(cfg: dict, root) -> list[str]:
             status += f" (committed: {done.get('outcome') or 'done'}, strain {done.get('strain_to') or '-'})"
         else:
             est, basis = estimate_cpu_hours(rows, sc, strain)
+            if not math.isfinite(est) and others:
+                est, basis = estimate_cpu_hours(others, sc, strain)
+                basis += ", from the other campaigns' points" if math.isfinite(est) else ""
             todo += 1
             if math.isfinite(est):
                 hours += est

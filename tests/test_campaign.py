@@ -605,6 +605,11 @@ def test_the_list_totals_only_what_it_could_estimate_and_says_what_it_could_not(
     cfg["points"].append({"sizes": ["bidisperse-normal-0.2"], "phi": [0.70], "sigma": 25})
     lines = list_points(cfg, tmp_path)
     assert "≈ 0.2 CPU-h for the 2 estimated" in lines[-1] and "1 without a measured point" in lines[-1]
+    # a new campaign without points of its own (a new material): estimated from the other campaigns' points
+    cfg2 = {**cfg, "campaign": {"name": "new", "runs": str(tmp_path / "runs")},
+            "points": [{"sizes": ["normal-m1.5-sd0.3"], "phi": [0.73]}]}
+    lines = list_points(cfg2, tmp_path)
+    assert "≈ 0.10 CPU-h (1 point at N = 100 (other size presets), φ 0.74, from the other campaigns' points)" in lines[0]
 
 
 def test_long_runs_are_judged_and_short_ones_left_out():
