@@ -356,6 +356,8 @@ def check_sizes(name: str) -> PresetSpec:
     """The spec of a size name (a preset or a name by moments, :data:`jaxsusp.presets.MOMENT_NAME_FORMS`),
     after checking that its moments are reachable by its family: a clear ``ValueError`` naming the sizes
     and the limit, where sampling would fail later."""
+    if not isinstance(name, str):
+        raise ValueError(f"sizes must be a string (a preset name or a name by moments), got {type(name).__name__}")
     try:
         return _distribution(name)[0]
     except ValueError as e:

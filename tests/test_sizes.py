@@ -179,3 +179,5 @@ def test_scene_refuses_unreachable_sizes_at_construction():
         Scene(n=20, sizes="normal-m1.5-sd0.7")
     with pytest.raises(ValueError, match="unknown sizes 'normal-0.3'.*normal-m<mean>-sd<sd>"):
         Scene(n=20, sizes="normal-0.3")
+    with pytest.raises(ValueError, match="sizes must be a string"):
+        Scene(n=20, sizes=["normal-0.2"])
