@@ -34,7 +34,7 @@ from scipy import stats
 
 from jaxsusp.sizes import preset_spec
 
-__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "MIN_FAR", "SMALL_ALPHA", "curve_rows", "completeness", "claims", "load"]
+__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "MIN_FAR", "SMALL_ALPHA", "common_shift", "curve_rows", "completeness", "claims", "load"]
 
 CONDITIONS = ((25.0, 2000.0), (100.0, 2000.0), (25.0, 500.0))  # (σ, k_n) of the paper's Fig. 10
 SIGNIFICANT = 2.0  # a difference counts when it exceeds this many combined standard errors
@@ -195,6 +195,20 @@ def _trend(rows: list[dict], q: str) -> dict:
 SMALL_ALPHA = 0.1  # claim (c)'s "except for very small α", our reading: the normal-0.108 row (α = 0.072) alone
 
 
+def common_shift(values, errors) -> dict | None:
+    """One value over the α (our reading, beside the per-α rule): the inverse-variance weighted mean of
+    ``values`` with its error, and χ² / dof / p of the values about it — a small p says one number does not
+    describe them (the error is then not scaled: the p says so). ``None`` for fewer than two values."""
+    v, e = np.asarray(values, float), np.asarray(errors, float)
+    if v.size < 2:
+        return None
+    w = 1 / e**2
+    mean = float(np.sum(w * v) / np.sum(w))
+    chi2 = float(np.sum(w * (v - mean) ** 2))
+    return dict(mean=mean, err=float(1 / math.sqrt(np.sum(w))), chi2=chi2, dof=int(v.size - 1),
+                p_value=float(stats.chi2.sf(chi2, v.size - 1)))
+
+
 def _signs(pairs: list[tuple], want: int, skip_small: bool = False) -> dict:
     """Each (α, difference, error): the claim wants sign ``want`` at every α (those below SMALL_ALPHA excepted
     if asked: a fixed set, not whichever α happens to be the smallest measured)."""
@@ -210,8 +224,14 @@ def _signs(pairs: list[tuple], want: int, skip_small: bool = False) -> dict:
         verdict = "not resolved"
     else:
         verdict = "supported" if len(z) >= MIN_ALPHA else f"consistent at {len(z)} α ({MIN_ALPHA} needed)"
+    why = "; ".join(f"α = {a:.3f}: {d:+.4f} ± {e:.4f} ({s:+.1f} σ)" for a, d, e, s in z)
+    common = common_shift([t[1] for t in z], [t[2] for t in z])
+    if common is not None:
+        why += (f"; our reading, one shift over the {len(z)} α: {common['mean']:+.4f} ± {common['err']:.4f} "
+                f"({common['mean'] / common['err']:+.1f} σ; χ² = {common['chi2']:.1f} on {common['dof']} dof, "
+                f"p = {common['p_value']:.2f})")
     return dict(verdict=verdict, differences=[dict(alpha=a, diff=d, err=e, z=s) for a, d, e, s in z],
-                why="; ".join(f"α = {a:.3f}: {d:+.4f} ± {e:.4f} ({s:+.1f} σ)" for a, d, e, s in z))
+                common_shift=common, why=why)
 
 
 def _diffs(rows_a: dict, rows_b: dict, q: str) -> tuple[list[tuple], list[dict]]:
@@ -303,17 +323,15 @@ def claims(rows: list[dict]) -> dict:
         out["d"] = dict(verdict="not testable yet", why=f"{len(gaps)} α with both φ_c and φ_J^μ at σ = 100")
     else:
         a, g, e = (np.array(v) for v in zip(*gaps))
-        w = 1 / e**2
-        mean = float(np.sum(w * g) / np.sum(w))
-        chi2 = float(np.sum(w * (g - mean) ** 2))
-        p = float(stats.chi2.sf(chi2, len(g) - 1))
+        cs = common_shift(g, e)
+        mean, chi2, p = cs["mean"], cs["chi2"], cs["p_value"]
         phic = np.array([r["phi_c"] for r in c100.values() if math.isfinite(r["gap"])])
         spread_c = float(np.ptp(phic))
         verdict = "contradicted" if p < 0.05 else ("supported" if len(g) >= MIN_ALPHA else
                                                     f"consistent at {len(g)} α ({MIN_ALPHA} needed)")
         out["d"] = dict(verdict=verdict, mean_gap=mean,
                         incomplete=_incomplete([r for r in c100.values() if math.isfinite(r["gap"])], "gap"),
-                        mean_gap_err=float(1 / math.sqrt(np.sum(w))), chi2=chi2, dof=len(g) - 1, p_value=p,
+                        mean_gap_err=cs["err"], chi2=chi2, dof=len(g) - 1, p_value=p,
                         gap_range=float(np.ptp(g)), phi_c_range=spread_c,
                         why=f"φ_J^μ − φ_c = {', '.join(f'{x:.4f} ± {y:.4f} (α {z:.3f})' for z, x, y in gaps)}; "
                             f"constant: χ² = {chi2:.2f} on {len(g) - 1} dof, p = {p:.2f}"

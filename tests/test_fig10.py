@@ -274,3 +274,40 @@ def test_a_material_named_by_its_moments_enters_fig10_at_its_alpha():
     assert [r["alpha"] for r in rows] == pytest.approx([0.108 / 1.5, 0.2 / 1.5, 0.35 / 1.5])
     trend = fig10.claims(rows)["a"]["phi_c|sigma=100|kn=2000"]
     assert trend["verdict"] == "supported" and trend["alpha_min"] == pytest.approx(0.2 / 1.5)
+
+
+def test_common_shift_covers_its_truth_and_its_p_value_is_uniform():
+    """Synthetic shifts of known truth (six α with unequal errors, as the φ_J^μ differences): the weighted mean's
+    1-σ interval covers the truth 68 % of the time and p < 0.05 in 5 % of the sets; a shift that varies with α
+    is flagged by its p; one α gives no common shift."""
+    import numpy as np
+
+    rng = np.random.default_rng(7)
+    err = np.array([0.0105, 0.005, 0.003, 0.005, 0.0032, 0.0016])
+    trials = 4000
+    vals = 0.01 + err * rng.standard_normal((trials, err.size))
+    res = [fig10.common_shift(v, err) for v in vals]
+    cover = np.mean([abs(r["mean"] - 0.01) < r["err"] for r in res])
+    low_p = np.mean([r["p_value"] < 0.05 for r in res])
+    assert abs(cover - 0.683) < 0.025
+    assert abs(low_p - 0.05) < 0.012
+    assert res[0]["dof"] == 5
+    trend = 0.01 + np.linspace(-0.02, 0.02, err.size)  # a shift that changes sign over α: not one number
+    assert fig10.common_shift(trend, err)["p_value"] < 1e-3
+    assert fig10.common_shift([0.01], [0.001]) is None
+
+
+def test_the_claims_carry_the_common_shift_of_their_differences():
+    """The paper-like truth: φ_J^μ at σ = 100 exceeds σ = 25's by 0.010 at every α (errors 0.001 each, combined
+    √2 · 0.001), so (b)'s common shift is +0.010 ± 0.001 · √2 / 2 over four α with χ² = 0; (d)'s mean gap is the
+    same helper's."""
+    rows = fig10.curve_rows(_fits(_paper_like()))
+    for r in rows:
+        r.update(n_points=9, near=7, seeds_near=2, far_points=6, complete=True, complete_phi_j=True)
+    cl = fig10.claims(rows)
+    cs = cl["b"]["phi_j"]["common_shift"]
+    assert cs["mean"] == pytest.approx(0.010, abs=1e-12)
+    assert cs["err"] == pytest.approx(math.sqrt(2) * 0.001 / 2)
+    assert cs["chi2"] == pytest.approx(0.0, abs=1e-12) and cs["dof"] == 3
+    assert "one shift over the 4 α: +0.0100" in cl["b"]["phi_j"]["why"]
+    assert cl["d"]["mean_gap"] == pytest.approx(0.025) and cl["d"]["dof"] == 3
