@@ -441,10 +441,19 @@ def backfill_points(cfg: dict, root, *, commit_each: bool = False) -> None:
 COST_N_EXPONENT = 1.1
 
 
+def _alpha(name: str) -> float:
+    """α = s.d. / mean of a size name's target moments; nan for a name that is not one (a row of another code)."""
+    try:
+        return jsizes.check_sizes(name).alpha
+    except ValueError:
+        return math.nan
+
+
 def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: int = 3) -> tuple[float, str]:
     """CPU-hours a point will cost, from the measured cost of committed points (our rule): the median CPU
     seconds per unit strain of the ``nearest`` rows closest in φ that ran to the end with the same N, σ, k_n
-    and step setting — the same size preset and radius_scale where there are any —, times ``strain``; with no row of that N, the
+    and step setting — the same size preset and radius_scale where there are any, else the other preset nearest in α
+    (:func:`_alpha`; poly with poly, twin with twin) —, times ``strain``; with no row of that N, the
     nearest N's, scaled by (N / N')^COST_N_EXPONENT. A point that will jam costs less: this is its cost if it
     flows. Returns (hours, the basis in words); (nan, "no measured point") when nothing matches σ, k_n."""
 
@@ -463,6 +472,17 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
     n_ref = ns[0]
     pool = [r for r in ran if int(f(r, "n")) == n_ref]
     same = [r for r in pool if r.get("sizes") == sc.sizes]
+    other = ""
+    if not same:  # the other preset nearest in α (poly with poly, twin with twin): cost grows with the size ratio
+        by = {}
+        for r in pool:
+            by.setdefault(r.get("sizes") or "", []).append(r)
+        a0, twin = _alpha(sc.sizes), sc.sizes.startswith("bidisperse-")
+        best = min(by, key=lambda s: (s.startswith("bidisperse-") != twin, abs(_alpha(s) - a0)
+                                      if math.isfinite(_alpha(s) - a0) else math.inf, s))
+        pool = by[best]
+        other = f" (other size presets: the nearest in α, {best}" + (
+            f", α {_alpha(best):.3f} against {a0:.3f})" if math.isfinite(_alpha(best) - a0) else ")")
     pool = same or pool
     pool = [r for r in pool if near(f(r, "radius_scale"), sc.radius_scale)] or pool  # the same length reading
     pool = sorted(pool, key=lambda r: abs(f(r, "phi") - sc.phi))[:nearest]
@@ -470,7 +490,7 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
     scale = (sc.n / n_ref) ** COST_N_EXPONENT
     phis = ", ".join(f"{f(r, 'phi'):g}" for r in pool)
     basis = (f"{len(pool)} point{'s' if len(pool) > 1 else ''} at N = {n_ref}"
-             f"{'' if same else ' (other size presets)'}, φ {phis}" + (f", × (N/{n_ref})^{COST_N_EXPONENT:g}"
+             f"{other}, φ {phis}" + (f", × (N/{n_ref})^{COST_N_EXPONENT:g}"
                                                                      if n_ref != sc.n else ""))
     return per_strain * strain * scale / 3600.0, basis
 

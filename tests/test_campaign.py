@@ -576,6 +576,17 @@ def test_the_cost_estimate_takes_the_nearest_measured_points_and_scales_with_n()
     h5, basis5 = estimate_cpu_hours(rows, Scene(n=1000, phi=0.8, sizes="normal-0.2", sigma=50, kn=2000,
                                                 disp_max=2e-3, cg_rtol=1e-4), 4.0)
     assert np.isnan(h5) and basis5 == "no measured point"
+    # a preset without points of its own: the other poly preset nearest in α (cost grows with the size
+    # ratio), not the nearest φ of any preset; a twin's own kind first
+    rows25 = [row(1000, 0.80, 400, sizes="normal-0.28", sigma=25), row(1000, 0.80, 1600, sizes="normal-0.48", sigma=25),
+              row(1000, 0.80, 99999, sizes="bidisperse-normal-0.4", sigma=25),
+              row(1000, 0.78, 99999, sizes="not-a-preset", sigma=25)]  # a name that is not one: never the nearest
+    for sizes, cpu, near_name in (("normal-0.4", 1600, "normal-0.48"), ("normal-m1.5-sd0.3", 400, "normal-0.28"),
+                                  ("bidisperse-normal-0.28", 99999, "bidisperse-normal-0.4")):
+        h6, basis6 = estimate_cpu_hours(rows25, Scene(n=1000, phi=0.78, sizes=sizes, sigma=25, kn=2000,
+                                                      disp_max=2e-3, cg_rtol=1e-4), 4.0)
+        assert h6 == pytest.approx(cpu / 3600), sizes
+        assert f"the nearest in α, {near_name}, α" in basis6 and "φ 0.8" in basis6
 
 
 def test_the_list_totals_only_what_it_could_estimate_and_says_what_it_could_not(tmp_path):
@@ -609,7 +620,8 @@ def test_the_list_totals_only_what_it_could_estimate_and_says_what_it_could_not(
     cfg2 = {**cfg, "campaign": {"name": "new", "runs": str(tmp_path / "runs")},
             "points": [{"sizes": ["normal-m1.5-sd0.3"], "phi": [0.73]}]}
     lines = list_points(cfg2, tmp_path)
-    assert "≈ 0.10 CPU-h (1 point at N = 100 (other size presets), φ 0.74, from the other campaigns' points)" in lines[0]
+    assert ("≈ 0.10 CPU-h (1 point at N = 100 (other size presets: the nearest in α, bidisperse-normal-0.2, "
+            "α 0.133 against 0.200), φ 0.74, from the other campaigns' points)") in lines[0]
 
 
 def test_long_runs_are_judged_and_short_ones_left_out():
