@@ -34,7 +34,9 @@ from scipy import stats
 
 from jaxsusp.sizes import preset_spec
 
-__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "MIN_FAR", "SMALL_ALPHA", "common_shift", "curve_rows", "completeness", "claims", "load"]
+from .campaign import to_float
+
+__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "MIN_FAR", "SMALL_ALPHA", "common_shift", "curve_rows", "completeness", "seed_edges", "edge_rows", "claims", "load"]
 
 CONDITIONS = ((25.0, 2000.0), (100.0, 2000.0), (25.0, 500.0))  # (σ, k_n) of the paper's Fig. 10
 SIGNIFICANT = 2.0  # a difference counts when it exceeds this many combined standard errors
@@ -147,7 +149,54 @@ def completeness(points_csv: Path, row: dict) -> dict:
                 break
     return dict(n_points=len(pts), near=len(near), seeds_near=min(seeds) if seeds else 0, far_points=far,
                 complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2, complete_phi_j=far >= MIN_FAR,
-                edge_chi=edge_chi, mixed=mixed, phi_c_low=low)
+                edge_chi=edge_chi, mixed=mixed, phi_c_low=low, seed_edges=seed_edges(pts))
+
+
+def seed_edges(pts: list[dict]) -> list[dict]:
+    """Seed by seed, where a curve's runs stop flowing (the issue's record where shear jamming cuts the χ
+    rise): each seed's highest flowing φ with its χ ± error, the next φ above it that this seed ran and how
+    that run ended (``jammed`` at its ``jammed_strain``, ``failed`` at ``strain_to``), or ``None`` where the
+    seed has not run above it, and the φ below it where this seed did not flow (a packing-dependent edge).
+    Every seed of the curve (the report shows those near its top: :func:`edge_rows`)."""
+    by_seed: dict = {}
+    for r in pts:
+        by_seed.setdefault(int(float(r["seed"])), []).append(r)
+    out = []
+    for seed, runs in sorted(by_seed.items()):
+        runs = sorted(runs, key=lambda r: float(r["phi"]))
+        stopped = [r for r in runs if r.get("outcome", "done") != "done"]
+        flowing = [r for r in runs if r.get("outcome", "done") == "done"]
+        top = flowing[-1] if flowing else None
+        top_phi = float(top["phi"]) if top else -math.inf
+        above = [r for r in stopped if float(r["phi"]) > top_phi + 1e-9]
+        nxt = above[0] if above else None
+        def end(r):
+            o = r.get("outcome")
+            x = to_float(r.get("jammed_strain")) if o == "jammed" else to_float(r.get("strain_to"))
+            return o, (x if math.isfinite(x) else None)
+        out.append(dict(seed=seed, top_phi=float(top["phi"]) if top else None,
+                        chi=float(top["chi"]) if top else None,
+                        chi_err=to_float(top.get("chi_err")) if top else None,
+                        next_phi=float(nxt["phi"]) if nxt else None,
+                        next_outcome=end(nxt)[0] if nxt else None, next_strain=end(nxt)[1] if nxt else None,
+                        stopped_below=[float(r["phi"]) for r in stopped if float(r["phi"]) < top_phi - 1e-9]))
+    return out
+
+
+EDGE_NEAR = 0.005  # a seed's record is shown when it stopped, or flowed within this of the curve's top flowing φ
+
+
+def edge_rows(row: dict) -> list[dict]:
+    """The seeds of :func:`seed_edges` a report shows for ``row``: none where its χ maximum is bracketed and
+    every seed there flowed; else each seed that did not flow somewhere or whose highest flowing φ lies within
+    EDGE_NEAR of the curve's highest (a seed run only on the flank has no edge yet)."""
+    edges = row.get("seed_edges") or []
+    if math.isfinite(row.get("phi_c", math.nan)) and not row.get("mixed"):
+        return []
+    tops = [e["top_phi"] for e in edges if e["top_phi"] is not None]
+    top = max(tops) if tops else -math.inf
+    return [e for e in edges if e["next_phi"] is not None or e["stopped_below"]
+            or (e["top_phi"] is not None and e["top_phi"] >= top - EDGE_NEAR - 1e-9)]
 
 
 def _incomplete(rows, q: str = "phi_c") -> list[str]:

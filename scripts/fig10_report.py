@@ -62,6 +62,7 @@ def table(rows, cl) -> str:
     out += ["", f"Not run yet ({len(missing)} of 18 curves): " + ("; ".join(missing) if missing else "none") + ".",
             "", "Points where seeds disagree (runs that jammed or failed, of the runs there; χ and the fits use the "
             "flowing seeds only): " + ("; ".join(mixed) if mixed else "none") + ".",
+            ""] + edge_table(rows) + [
             "", "| claim | the paper | verdict | the numbers |", "|---|---|---|---|"]
     for name in ("a", "b", "c", "d", "e"):
         parts = cl[name] if name != "d" else {"φ_J^μ − φ_c at σ = 100": cl["d"]}
@@ -70,6 +71,30 @@ def table(rows, cl) -> str:
             out.append(f"| ({name}) {label} | {fig10.CLAIMS[name] if sub == next(iter(parts)) else '〃'} | "
                        f"**{v['verdict']}**{_provisional(v)} | {v['why']} |")
     return "\n".join(out) + "\n"
+
+
+def edge_table(rows) -> list[str]:
+    """Seed by seed, where the runs of a curve stop flowing (:func:`analysis.fig10.edge_rows`): the issue's
+    record for a rise that shear jamming cuts, and the seeds behind a φ where they disagree."""
+    body = []
+    for r in rows:
+        for e in fig10.edge_rows(r):
+            top = f"{e['top_phi']:.4f}" if e["top_phi"] is not None else "none"
+            chi = f"{e['chi']:.3g} ± {e['chi_err']:.2g}" if e["chi"] is not None else "–"
+            if e["next_phi"] is None:
+                nxt, how = "–", "not run above"
+            else:
+                at = f" at strain {e['next_strain']:.2f}" if e["next_strain"] is not None else ""
+                nxt, how = f"{e['next_phi']:.4f}", f"{e['next_outcome']}{at}"
+            below = ", ".join(f"{p:.4f}" for p in e["stopped_below"]) or "–"
+            body.append(f"| {r['sizes']} | {r['sigma']:g} | {r['kn']:g} | {e['seed']} | {top} | {chi} | {nxt} | "
+                        f"{how} | {below} |")
+    if not body:
+        return ["Where runs stop flowing, seed by seed: no curve has an unbracketed χ rise or seeds that disagree."]
+    return ["Where runs stop flowing, seed by seed (curves whose χ rise is not bracketed or whose seeds disagree "
+            "somewhere; each seed is a different packing at each φ; seeds run only on the flank are left out):", "",
+            "| curve | σ | k_n | seed | highest flowing φ | χ there | next φ it ran | how that run ended | "
+            "φ below where it did not flow |", "|" + "---|" * 9] + body
 
 
 def _provisional(v: dict) -> str:

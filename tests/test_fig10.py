@@ -311,3 +311,38 @@ def test_the_claims_carry_the_common_shift_of_their_differences():
     assert cs["chi2"] == pytest.approx(0.0, abs=1e-12) and cs["dof"] == 3
     assert "one shift over the 4 α: +0.0100" in cl["b"]["phi_j"]["why"]
     assert cl["d"]["mean_gap"] == pytest.approx(0.025) and cl["d"]["dof"] == 3
+
+
+def test_the_jamming_edge_is_recorded_seed_by_seed(tmp_path):
+    """Where jamming cuts a rise: each seed's highest flowing φ and χ there, the next φ it ran and how that run
+    ended (jammed at its jam strain, failed at the strain it reached), a φ below where the seed did not flow;
+    a seed run only on the flank is not shown; a bracketed curve whose seeds all flowed shows none."""
+    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "chi_err", "jammed_strain",
+            "strain_to", "disp_max", "cg_rtol"]
+    rs = f"{_rms_scale('normal-0.28'):.6f}"
+    runs = ((0.80, 0, "done", 41, 5, "", 4.0), (0.8025, 0, "done", 105, 10, "", 4.0),
+            (0.805, 0, "jammed", "", "", 1.7, 1.72),
+            (0.80, 1, "done", 44, 6, "", 4.0), (0.8025, 1, "jammed", "", "", 0.4, 0.42),
+            (0.805, 1, "done", 120, 8, "", 4.0), (0.8075, 1, "failed", "", "", "", 3.51),
+            (0.76, 2, "done", 3, 1, "", 4.0))
+    with open(tmp_path / "points.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for phi, seed, outcome, chi, err, js, st in runs:
+            w.writerow(dict(sizes="normal-0.28", sigma=25, kn=2000, n=1000, phi=phi, seed=seed, radius_scale=rs,
+                            outcome=outcome, chi=chi, chi_err=err, jammed_strain=js, strain_to=st, disp_max="",
+                            cg_rtol=""))
+    row = dict(key=f"normal-0.28|sigma=25|kn=2000|n=1000|rs={float(rs):.4f}", phi_c=math.nan, phi_j=0.82,
+               edge_phi=0.805, phi_max=0.805)
+    row.update(fig10.completeness(tmp_path / "points.csv", row))
+    by = {e["seed"]: e for e in row["seed_edges"]}
+    assert set(by) == {0, 1, 2}
+    assert (by[0]["top_phi"], by[0]["chi"], by[0]["chi_err"]) == (0.8025, 105.0, 10.0)
+    assert (by[0]["next_phi"], by[0]["next_outcome"], by[0]["next_strain"]) == (0.805, "jammed", 1.7)
+    assert (by[1]["top_phi"], by[1]["next_phi"], by[1]["next_outcome"], by[1]["next_strain"]) == (
+        0.805, 0.8075, "failed", 3.51)
+    assert by[1]["stopped_below"] == [0.8025]  # this seed's packing at 0.8025 jammed, its 0.805 flowed
+    assert by[2]["next_phi"] is None and by[2]["top_phi"] == 0.76
+    assert [e["seed"] for e in fig10.edge_rows(row)] == [0, 1]  # seed 2 is on the flank only
+    assert fig10.edge_rows(dict(row, phi_c=0.806, mixed=[])) == []  # bracketed, every seed flowed
+    assert [e["seed"] for e in fig10.edge_rows(dict(row, phi_c=0.806))] == [0, 1]  # bracketed, seeds disagree
