@@ -67,21 +67,31 @@ def member_name(sc: Scene) -> str:
     return name
 
 
+def _number(v, field: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"{field} must be a number, got {v!r}")
+    return float(v)
+
+
 def expand(cfg: dict, with_strain: bool = False) -> list:
     """Scenes of the config in run order (with ``with_strain``: (scene, strain) pairs; a ``[[points]]``
     table may set its own ``strain``, e.g. longer runs near the χ maximum)."""
     base = dict(cfg.get("scene", {}))
     default_strain = float(cfg.get("campaign", {}).get("strain", 4.0))
     out = []
-    for table in cfg.get("points", []):
+    for i, table in enumerate(cfg.get("points", [])):
         table = dict(table)
-        strain = float(table.pop("strain", default_strain))
+        where = f"[[points]] table {i + 1}"
+        strain = _number(table.pop("strain", default_strain), f"{where}: strain")
         if "sizes" not in table or "phi" not in table:
-            raise ValueError("every [[points]] table needs lists 'sizes' and 'phi'")
-        extra = {k: (v if isinstance(v, list) else [v]) for k, v in table.items() if k not in ("sizes", "phi")}
+            raise ValueError(f"{where}: every [[points]] table needs 'sizes' and 'phi' (a value or a list)")
+        # a single value is a list of one (``phi = 0.8``; a string is one name, not its letters)
+        lists = {k: (v if isinstance(v, list) else [v]) for k, v in table.items()}
+        phis = [_number(p, f"{where}: phi") for p in lists["phi"]]
+        extra = {k: v for k, v in lists.items() if k not in ("sizes", "phi")}
         keys = list(extra)
-        for phi in table["phi"]:
-            for sz in table["sizes"]:
+        for phi in phis:
+            for sz in lists["sizes"]:
                 for combo in itertools.product(*(extra[k] for k in keys)):
                     d = dict(base)
                     d.update(dict(zip(keys, combo)))

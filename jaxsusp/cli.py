@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .config import RUN_KEYS, config_to_scene, load_toml as _load_toml, settings_table  # noqa: F401
+from .config import RUN_KEYS, config_to_scene, load_toml as _load_toml, one_line, settings_table  # noqa: F401
 
 DEFAULT_SCENE = {"preset": "bidisperse-normal-0.2", "n": 200, "phi": 0.76, "sigma": 100.0, "strain": 1.0, "seed": 0}
 
@@ -282,12 +282,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def _one_line(e: BaseException) -> str:
-    if isinstance(e, FileNotFoundError) and e.filename:
-        return f"{e.filename}: no such file or folder"
-    if isinstance(e, OSError) and e.strerror and e.filename:
-        return f"{e.filename}: {e.strerror}"
-    return " ".join(str(e).split()) or type(e).__name__
+_one_line = one_line  # the one-line form of an error (jaxsusp.config.one_line; the scripts share it)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 __all__ = ["load_toml", "RUN_KEYS", "config_to_scene", "settings_table", "command_parser", "script_parser",
-           "scene_flags", "scene_kwargs"]
+           "scene_flags", "scene_kwargs", "one_line", "script_main"]
 
 
 def load_toml(path) -> dict:
@@ -19,7 +19,10 @@ def load_toml(path) -> dict:
     except ModuleNotFoundError:  # Python 3.10
         import tomli as tomllib
     with open(path, "rb") as f:
-        return tomllib.load(f)
+        try:
+            return tomllib.load(f)
+        except tomllib.TOMLDecodeError as e:  # the file named: the parser's message has the line only
+            raise ValueError(f"{path}: not valid TOML: {e}") from None
 
 
 RUN_KEYS = {"strain", "out", "snapshot_interval", "checkpoint_interval", "transient", "chunk", "overlap_max"}
@@ -55,6 +58,41 @@ def settings_table(cfg: dict, name: str, allowed: set, default_out: str) -> dict
     table.setdefault("out", default_out)
     return table
 
+
+
+def one_line(e: BaseException) -> str:
+    """An error as the one line a user reads (a missing file by its name, an OS error with its file)."""
+    if isinstance(e, FileNotFoundError) and e.filename:
+        return f"{e.filename}: no such file or folder"
+    if isinstance(e, OSError) and e.strerror and e.filename:
+        return f"{e.filename}: {e.strerror}"
+    return " ".join(str(e).split()) or type(e).__name__
+
+
+def script_main(main, argv=None, prog: str | None = None) -> int:
+    """Run a script's ``main(argv)`` as the ``jaxsusp`` command runs its own: every error a user can cause (bad
+    input, a missing or foreign file, a failed or locked run) ends as one line ``<prog>: error: ...`` and exit
+    status 2, an interrupt as one line and status 130; ``JAXSUSP_TRACEBACK=1`` shows the traceback instead.
+    Use: ``raise SystemExit(script_main(main))``."""
+    import os
+    import sys
+    from pathlib import Path
+
+    from .lock import OutputLockedError
+    from .runner import SimulationError
+
+    prog = prog or Path(sys.argv[0]).name
+    try:
+        rc = main(argv) if argv is not None else main()
+        return rc if isinstance(rc, int) else 0
+    except (ValueError, OSError, SimulationError, OutputLockedError) as e:
+        if os.environ.get("JAXSUSP_TRACEBACK"):
+            raise
+        print(f"{prog}: error: {one_line(e)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted (a run resumes from its last checkpoint when the command is rerun)", file=sys.stderr)
+        return 130
 
 
 def script_parser(doc: str | None, arguments: list) -> argparse.ArgumentParser:

@@ -26,4 +26,6 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    from jaxsusp.config import script_main
+
+    raise SystemExit(script_main(main))

@@ -87,4 +87,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from jaxsusp.config import script_main
+
+    raise SystemExit(script_main(main))

@@ -191,4 +191,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from jaxsusp.config import script_main
+
+    raise SystemExit(script_main(main))

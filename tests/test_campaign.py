@@ -664,3 +664,22 @@ def test_every_committed_campaign_config_expands_to_valid_scenes():
         names = [driver.member_name(sc) for sc, _ in pts]
         assert len(set(names)) == len(names), p.name
         assert all(s > driver.settings(cfg, root)["transient"] for _, s in pts), p.name
+
+
+def test_a_points_table_takes_single_values_and_names_a_wrong_field():
+    """``sizes = "normal-0.2"`` is one name (not its letters), ``phi = 0.8`` one φ; a φ or strain that is not a
+    number, or a table without sizes / phi, is refused naming the table and the field."""
+    from analysis import campaign_driver as driver
+
+    cfg = {"campaign": {"name": "t"}, "scene": {"n": 100, "sigma": 25, "kn": 2000},
+           "points": [{"sizes": "normal-0.2", "phi": 0.8}]}
+    (sc,) = driver.expand(cfg)
+    assert (sc.sizes, sc.phi, sc.n) == ("normal-0.2", 0.8, 100)
+    assert driver.expand({**cfg, "points": [{"sizes": ["normal-0.2"], "phi": [0.8]}]}) == [sc]
+    for table, msg in (({"sizes": "normal-0.2", "phi": ["0.8"]}, "[[points]] table 2: phi must be a number, got '0.8'"),
+                       ({"sizes": "normal-0.2", "phi": 0.8, "strain": "4"}, "table 2: strain must be a number"),
+                       ({"sizes": "normal-0.2", "phi": True}, "phi must be a number, got True"),
+                       ({"phi": 0.8}, "table 2: every [[points]] table needs 'sizes' and 'phi'")):
+        with pytest.raises(ValueError) as e:
+            driver.expand({**cfg, "points": [cfg["points"][0], table]})
+        assert msg in str(e.value)

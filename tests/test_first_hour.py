@@ -157,24 +157,75 @@ def test_progress_without_a_terminal_is_plain_lines_and_excludes_compilation():
 
 
 def _run_script_help(path: Path) -> tuple[int, str]:
-    argv, cwd, sys_path = sys.argv, os.getcwd(), list(sys.path)
-    buf = io.StringIO()
-    try:
-        sys.argv = [str(path), "--help"]
-        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
-            runpy.run_path(str(path), run_name="__main__")
-        return -1, buf.getvalue()  # ran without parsing its arguments
-    except SystemExit as e:
-        return int(e.code or 0), buf.getvalue()
-    finally:
-        sys.argv, sys.path[:] = argv, sys_path
-        os.chdir(cwd)
+    rc, out, err = _run_script(path, ["--help"])
+    return rc, out + err
 
 
 @pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "scripts").glob("*.py")))
 def test_every_script_answers_help(script):
     rc, out = _run_script_help(ROOT / "scripts" / script)
     assert rc == 0 and "usage:" in out, out[-500:]
+
+
+def _run_script(path, argv):
+    """Run a script in-process (as ``python script argv``): (exit status, stdout, stderr); -1 if it never exits."""
+    saved, cwd, sys_path = sys.argv, os.getcwd(), list(sys.path)
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        sys.argv = [str(path), *argv]
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            runpy.run_path(str(path), run_name="__main__")
+        return -1, out.getvalue(), err.getvalue()
+    except SystemExit as e:
+        return int(e.code or 0), out.getvalue(), err.getvalue()
+    finally:
+        sys.argv, sys.path[:] = saved, sys_path
+        os.chdir(cwd)
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "scripts").glob("*.py")))
+def test_every_script_ends_through_the_shared_error_handler(script):
+    """A script's entry point is ``script_main`` (one line ``<script>: error: ...`` for bad input), not a bare
+    ``main()`` whose errors reach the user as tracebacks."""
+    text = (ROOT / "scripts" / script).read_text()
+    entry = text.split('if __name__ == "__main__":')[-1]
+    assert "raise SystemExit(script_main(main))" in entry, script
+
+
+def test_a_campaign_script_given_bad_input_says_so_in_one_line(tmp_path, monkeypatch):
+    """The Fig. 10 path for a new material (README): a missing config, a TOML typo and a wrong field each end
+    as one line naming the file or the field, exit status 2; JAXSUSP_TRACEBACK=1 gives the traceback."""
+    script = ROOT / "scripts" / "rigidity_campaign.py"
+    monkeypatch.delenv("JAXSUSP_TRACEBACK", raising=False)
+    rc, _, err = _run_script(script, ["list", str(tmp_path / "nope.toml")])
+    assert rc == 2 and err.strip() == f"rigidity_campaign.py: error: {tmp_path / 'nope.toml'}: no such file or folder"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[campaign]\nname = "t"\n[[points]]\nsizes = ["normal-0.2"\n')
+    rc, _, err = _run_script(script, ["list", str(bad)])
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and f"{bad}: not valid TOML" in err, err
+    bad.write_text(f'[campaign]\nname = "t"\nruns = "{tmp_path}"\n[scene]\nn = 100\n'
+                   '[[points]]\nsizes = ["normal-0.2"]\nphi = ["0.8"]\n')
+    rc, _, err = _run_script(script, ["list", str(bad)])
+    assert rc == 2 and err.strip() == "rigidity_campaign.py: error: [[points]] table 1: phi must be a number, got '0.8'"
+    monkeypatch.setenv("JAXSUSP_TRACEBACK", "1")
+    with pytest.raises(ValueError, match="phi must be a number"):
+        _run_script(script, ["list", str(bad)])
+
+
+def test_script_main_maps_interrupts_and_passes_exit_codes(capsys):
+    from jaxsusp.config import script_main
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    assert script_main(interrupted, prog="p") == 130 and capsys.readouterr().err.startswith("p: interrupted")
+    assert script_main(lambda: 3, prog="p") == 3 and script_main(lambda: None, prog="p") == 0
+
+    def crashes():
+        raise RuntimeError("a bug, not bad input")
+
+    with pytest.raises(RuntimeError):  # a bug keeps its traceback
+        script_main(crashes, prog="p")
 
 
 def test_snapshot_figure_legend_and_title_say_what_is_drawn(small_run):
