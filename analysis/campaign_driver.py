@@ -32,6 +32,7 @@ import numpy as np
 
 from jaxsusp import Scene, run, sizes as jsizes
 from jaxsusp.lock import OutputLockedError
+from jaxsusp.run_file import strain_reached
 from jaxsusp.runner import SimulationError
 
 from .campaign import FAST, to_float  # FAST: the campaigns' step setting (disp_max, cg_rtol), not named in member names
@@ -508,7 +509,8 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
 def list_points(cfg: dict, root) -> list[str]:
     """One line per point: its member name, whether its run file exists here, its committed status, and for a
     point still to run its estimated cost (:func:`estimate_cpu_hours`: from the campaign's own points, else
-    from the other ``results/*/points.csv`` under ``root``); a last line totals what remains."""
+    from the other ``results/*/points.csv`` under ``root``; a run file in progress: the strain it reached, and
+    the cost of the strain it has left); a last line totals what remains."""
     st = settings(cfg, root)
     rows = read_points(st["results"] / "points.csv")
     # a new campaign (a new material) has no measured point of its own: the project's other campaigns' costs
@@ -519,13 +521,23 @@ def list_points(cfg: dict, root) -> list[str]:
         h5 = st["runs"] / f"{member_name(sc)}.h5"
         done = committed(st, sc, strain)
         status = "exists" if h5.exists() else "-"
+        reached = math.nan
+        if done is None and h5.exists():  # a run in progress or stopped: how far it got (safe beside its writer)
+            try:
+                reached = strain_reached(h5)
+                status += f" (at strain {reached:.2f} of {strain:g})" if math.isfinite(reached) else " (no rows yet)"
+            except OSError as e:
+                status += f" (unreadable: {e})"
         if done is not None:
             status += f" (committed: {done.get('outcome') or 'done'}, strain {done.get('strain_to') or '-'})"
         else:
-            est, basis = estimate_cpu_hours(rows, sc, strain)
+            left = min(max(strain - reached, 0.0), strain) if math.isfinite(reached) else strain
+            est, basis = estimate_cpu_hours(rows, sc, left)
             if not math.isfinite(est) and others:
-                est, basis = estimate_cpu_hours(others, sc, strain)
+                est, basis = estimate_cpu_hours(others, sc, left)
                 basis += ", from the other campaigns' points" if math.isfinite(est) else ""
+            if left < strain:
+                basis += f"; for the {left:.2f} strain left"
             todo += 1
             if math.isfinite(est):
                 hours += est
@@ -538,8 +550,8 @@ def list_points(cfg: dict, root) -> list[str]:
         cost = "none estimated (no measured point of their σ, k_n and setting)"
     else:
         cost = (f"≈ {hours:.1f} CPU-h" + (f" for the {known} estimated" if unknown else "")
-                + " if every one flows to its strain (estimated from the measured costs in points.csv; a run file "
-                "that exists resumes, costing less)"
+                + " if every one flows to its strain (estimated from the measured costs in points.csv; a run in "
+                "progress for the strain it has left)"
                 + (f"; {unknown} without a measured point of their σ, k_n and setting: not estimated" if unknown
                    else ""))
     lines.append(f"# to run: {todo} point{'s' if todo != 1 else ''}, {cost}")

@@ -289,6 +289,15 @@ def summarise(path: Path, transient: float | None, t0: float) -> RunResult:
                      total_steps / span if span == span and span > 0 else float("nan"), how, jammed)
 
 
+def strain_reached(path) -> float:
+    """The strain a run file has reached (its last rheology row; nan where it has none). Read-only and without
+    HDF5 file locking, so it may be called beside the process writing the file (files are replaced whole)."""
+    with h5py.File(path, "r", locking=False) as f:
+        g = f.get("rheology")
+        s = g.get("strain") if g is not None else None
+        return float(s[-1]) if s is not None and s.shape[0] else float("nan")
+
+
 def outcome(path: Path) -> tuple[str, float]:
     """("done" | "jammed" | "failed", strain at which it jammed) as recorded in the file's checkpoint."""
     with h5py.File(path, "r") as f:

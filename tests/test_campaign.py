@@ -619,6 +619,20 @@ def test_the_list_totals_only_what_it_could_estimate_and_says_what_it_could_not(
     # a new campaign without points of its own (a new material): estimated from the other campaigns' points
     cfg2 = {**cfg, "campaign": {"name": "new", "runs": str(tmp_path / "runs")},
             "points": [{"sizes": ["normal-m1.5-sd0.3"], "phi": [0.73]}]}
+    # a run file in progress: how far it got (read beside the writer); one without rows says so
+    import h5py
+
+    (tmp_path / "runs").mkdir(exist_ok=True)
+    name = lines[0].split()[0]
+    with h5py.File(tmp_path / "runs" / f"{name}.h5", "w") as f:
+        f.create_dataset("rheology/strain", data=[0.5, 1.25])
+    got = list_points(cfg, tmp_path)
+    assert got[0] == (f"{name}  exists (at strain 1.25 of 4)  ≈ 0.07 CPU-h (1 point at N = 100, φ 0.74; for the "
+                      "2.75 strain left)")  # 360 CPU-s over 4 strain units: 90 s a unit, 2.75 units left
+    assert got[-1].startswith("# to run: 3 points, ≈ 0.2 CPU-h for the 2 estimated")
+    with h5py.File(tmp_path / "runs" / f"{name}.h5", "w") as f:
+        f.create_group("rheology")
+    assert list_points(cfg, tmp_path)[0].startswith(f"{name}  exists (no rows yet)")
     lines = list_points(cfg2, tmp_path)
     assert ("≈ 0.10 CPU-h (1 point at N = 100 (other size presets: the nearest in α, bidisperse-normal-0.2, "
             "α 0.133 against 0.200), φ 0.74, from the other campaigns' points)") in lines[0]
