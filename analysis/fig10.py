@@ -152,6 +152,13 @@ def completeness(points_csv: Path, row: dict) -> dict:
                 edge_chi=edge_chi, mixed=mixed, phi_c_low=low, seed_edges=seed_edges(pts))
 
 
+def _end(r: dict) -> tuple[str, float | None]:
+    """How a run that did not flow ended: its outcome and the strain (where it jammed, else where it stopped)."""
+    o = r.get("outcome")
+    x = to_float(r.get("jammed_strain")) if o == "jammed" else to_float(r.get("strain_to"))
+    return o, (x if math.isfinite(x) else None)
+
+
 def seed_edges(pts: list[dict]) -> list[dict]:
     """Seed by seed, where a curve's runs stop flowing (the issue's record where shear jamming cuts the χ
     rise): each seed's highest flowing φ with its χ ± error, the next φ above it that this seed ran and how
@@ -170,15 +177,11 @@ def seed_edges(pts: list[dict]) -> list[dict]:
         top_phi = float(top["phi"]) if top else -math.inf
         above = [r for r in stopped if float(r["phi"]) > top_phi + 1e-9]
         nxt = above[0] if above else None
-        def end(r):
-            o = r.get("outcome")
-            x = to_float(r.get("jammed_strain")) if o == "jammed" else to_float(r.get("strain_to"))
-            return o, (x if math.isfinite(x) else None)
         out.append(dict(seed=seed, top_phi=float(top["phi"]) if top else None,
-                        chi=float(top["chi"]) if top else None,
+                        chi=to_float(top.get("chi")) if top else None,
                         chi_err=to_float(top.get("chi_err")) if top else None,
                         next_phi=float(nxt["phi"]) if nxt else None,
-                        next_outcome=end(nxt)[0] if nxt else None, next_strain=end(nxt)[1] if nxt else None,
+                        next_outcome=_end(nxt)[0] if nxt else None, next_strain=_end(nxt)[1] if nxt else None,
                         stopped_below=[float(r["phi"]) for r in stopped if float(r["phi"]) < top_phi - 1e-9]))
     return out
 
