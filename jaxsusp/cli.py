@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from .config import RUN_KEYS, config_to_scene, load_toml as _load_toml, one_line, settings_table  # noqa: F401
+from .config import RUN_KEYS, config_to_scene, load_toml as _load_toml, script_main, settings_table  # noqa: F401
 
 DEFAULT_SCENE = {"preset": "bidisperse-normal-0.2", "n": 200, "phi": 0.76, "sigma": 100.0, "strain": 1.0, "seed": 0}
 
@@ -263,26 +263,10 @@ def _dispatch(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """The ``jaxsusp`` command. Every error a user can cause (bad input, a missing or foreign file, an output
     that cannot be written, a failed or locked run) ends as one line ``jaxsusp: error: ...`` and exit status 2;
-    ``JAXSUSP_TRACEBACK=1`` shows the traceback instead."""
-    import os
-
+    ``JAXSUSP_TRACEBACK=1`` shows the traceback instead (:func:`jaxsusp.config.script_main`, which the scripts
+    share)."""
     args = _parser().parse_args(argv)  # --help and --version end here, before JAX is imported
-    from .lock import OutputLockedError
-    from .runner import SimulationError
-
-    try:
-        return _dispatch(args)
-    except (ValueError, OSError, SimulationError, OutputLockedError) as e:
-        if os.environ.get("JAXSUSP_TRACEBACK"):
-            raise
-        print(f"jaxsusp: error: {_one_line(e)}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("jaxsusp: interrupted (a rerun of the same command resumes from the last checkpoint)", file=sys.stderr)
-        return 130
-
-
-_one_line = one_line  # the one-line form of an error (jaxsusp.config.one_line; the scripts share it)
+    return script_main(lambda: _dispatch(args), prog="jaxsusp")
 
 
 if __name__ == "__main__":
