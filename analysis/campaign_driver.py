@@ -489,11 +489,12 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
         for r in pool:
             by.setdefault(r.get("sizes") or "", []).append(r)
         a0, twin = _alpha(sc.sizes), sc.sizes.startswith("bidisperse-")
-        best = min(by, key=lambda s: (s.startswith("bidisperse-") != twin, abs(_alpha(s) - a0)
-                                      if math.isfinite(_alpha(s) - a0) else math.inf, s))
+        gap = {s: abs(_alpha(s) - a0) for s in by}  # nan where either is not a size name
+        best = min(by, key=lambda s: (s.startswith("bidisperse-") != twin,
+                                      gap[s] if math.isfinite(gap[s]) else math.inf, s))
         pool = by[best]
         other = f" (other size presets: the nearest in α, {best}" + (
-            f", α {_alpha(best):.3f} against {a0:.3f})" if math.isfinite(_alpha(best) - a0) else ")")
+            f", α {_alpha(best):.3f} against {a0:.3f})" if math.isfinite(gap[best]) else ")")
     pool = same or pool
     pool = [r for r in pool if near(f(r, "radius_scale"), sc.radius_scale)] or pool  # the same length reading
     pool = sorted(pool, key=lambda r: abs(f(r, "phi") - sc.phi))[:nearest]

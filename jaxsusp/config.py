@@ -69,8 +69,8 @@ def one_line(e: BaseException) -> str:
     return " ".join(str(e).split()) or type(e).__name__
 
 
-def script_main(main, argv=None, prog: str | None = None) -> int:
-    """Run a script's ``main(argv)`` as the ``jaxsusp`` command runs its own: every error a user can cause (bad
+def script_main(main, prog: str | None = None) -> int:
+    """Run a script's ``main()`` as the ``jaxsusp`` command runs its own: every error a user can cause (bad
     input, a missing or foreign file, a failed or locked run) ends as one line ``<prog>: error: ...`` and exit
     status 2, an interrupt as one line and status 130; ``JAXSUSP_TRACEBACK=1`` shows the traceback instead.
     Use: ``raise SystemExit(script_main(main))``."""
@@ -83,7 +83,7 @@ def script_main(main, argv=None, prog: str | None = None) -> int:
 
     prog = prog or Path(sys.argv[0]).name
     try:
-        rc = main(argv) if argv is not None else main()
+        rc = main()
         return rc if isinstance(rc, int) else 0
     except (ValueError, OSError, SimulationError, OutputLockedError) as e:
         if os.environ.get("JAXSUSP_TRACEBACK"):
