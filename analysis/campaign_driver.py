@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import fcntl
 import itertools
 import json
@@ -41,8 +42,8 @@ from .points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_
 from .velocity import VELOCITY_BLOCKS, point_velocity, velocity_map, write_map_csv, write_velocity_csv
 
 __all__ = ["KEY_COLUMNS", "POINT_COLUMNS", "FAST", "rms_scale", "member_name", "expand", "settings", "read_points",
-           "write_csv", "committed", "record", "commit", "run_points", "analyse_points", "backfill_points",
-           "list_points"]
+           "write_csv", "committed", "jammed_below", "record", "commit", "run_points", "analyse_points",
+           "backfill_points", "list_points"]
 
 KEY_COLUMNS = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale"]
 POINT_COLUMNS = KEY_COLUMNS + [
@@ -74,9 +75,11 @@ def _number(v, field: str) -> float:
     return float(v)
 
 
-def expand(cfg: dict, with_strain: bool = False) -> list:
+def expand(cfg: dict, with_strain: bool = False, with_rules: bool = False) -> list:
     """Scenes of the config in run order (with ``with_strain``: (scene, strain) pairs; a ``[[points]]``
-    table may set its own ``strain``, e.g. longer runs near the χ maximum)."""
+    table may set its own ``strain``, e.g. longer runs near the χ maximum; with ``with_rules``: (scene, strain,
+    skip_above_jam) triples, a table's ``skip_above_jam = true`` making its points conditional:
+    :func:`jammed_below`)."""
     base = dict(cfg.get("scene", {}))
     default_strain = float(cfg.get("campaign", {}).get("strain", 4.0))
     out = []
@@ -84,6 +87,9 @@ def expand(cfg: dict, with_strain: bool = False) -> list:
         table = dict(table)
         where = f"[[points]] table {i + 1}"
         strain = _number(table.pop("strain", default_strain), f"{where}: strain")
+        conditional = table.pop("skip_above_jam", False)
+        if not isinstance(conditional, bool):
+            raise ValueError(f"{where}: skip_above_jam must be true or false, got {conditional!r}")
         if "sizes" not in table or "phi" not in table:
             raise ValueError(f"{where}: every [[points]] table needs 'sizes' and 'phi' (a value or a list)")
         # a single value is a list of one (``phi = 0.8``; a string is one name, not its letters)
@@ -99,19 +105,34 @@ def expand(cfg: dict, with_strain: bool = False) -> list:
                     d.update(sizes=sz, phi=float(phi))
                     if d.get("radius_scale") == "rms":
                         d["radius_scale"] = rms_scale(sz, int(d.get("n", 200)), int(d.get("seed", 0)))
-                    sc = Scene.from_dict(d)
-                    out.append((sc, strain) if with_strain else sc)
-    if with_strain:  # a point listed twice runs to the larger strain, at its first place in the order
-        best = {}
-        for sc, s in out:
-            best[sc] = max(best.get(sc, 0.0), s)
-        seen, uniq = set(), []
-        for sc, _ in out:
-            if sc not in seen:
-                seen.add(sc)
-                uniq.append((sc, best[sc]))
-        return uniq
-    return list(dict.fromkeys(out))
+                    out.append((Scene.from_dict(d), strain, conditional))
+    # a point listed twice runs to the larger strain, at its first place in the order, and unconditionally if
+    # any of its tables lists it so
+    best, cond = {}, {}
+    for sc, s, c in out:
+        best[sc] = max(best.get(sc, 0.0), s)
+        cond[sc] = cond.get(sc, True) and c
+    uniq = list(dict.fromkeys(sc for sc, _, _ in out))
+    if with_rules:
+        return [(sc, best[sc], cond[sc]) for sc in uniq]
+    return [(sc, best[sc]) for sc in uniq] if with_strain else uniq
+
+
+def _same_packing_seed(a: Scene, b: Scene) -> bool:
+    """The same curve and packing seed (every field but φ): one seed's points along φ."""
+    return dataclasses.replace(a, phi=b.phi) == b
+
+
+def jammed_below(st, sc: Scene) -> dict | None:
+    """The committed points.csv row, if any, of the same curve and packing seed (every scene field and the step
+    setting but φ) recorded ``jammed`` at a lower φ (the highest such φ): a ``[[points]]`` table's
+    ``skip_above_jam = true`` skips such a point (our rule, docs/conventions.md "Points above a jammed one":
+    in the committed data no packing seed that jammed at one φ flowed at a higher one)."""
+    key = _scene_key(sc)
+    hits = [r for r in read_points(st["results"] / "points.csv")
+            if r.get("outcome") == "jammed" and float(r["phi"]) < sc.phi - 1e-9
+            and _key(dict(r, phi=sc.phi)) == key]
+    return max(hits, key=lambda r: float(r["phi"])) if hits else None
 
 
 def settings(cfg: dict, root) -> dict:
@@ -297,39 +318,85 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
     before a new point once that much wall time has passed. Each point is claimed for its whole run (an
     ``flock`` on ``<runs>/<member>.point``, released by the kernel when its holder exits), so several processes
     started on one config (one per core) share its queue: a point another process holds is skipped, and so is
-    one whose run file another writer holds (a process that takes no claims)."""
+    one whose run file another writer holds (a process that takes no claims).
+
+    A point of a ``skip_above_jam`` table is skipped where its packing seed is recorded jammed at a lower φ
+    (:func:`jammed_below`); while such a lower point of the queue is running in another process, the point
+    waits at the end of the queue (after every other point) for that run to end."""
     st = settings(cfg, root)
     st["runs"].mkdir(parents=True, exist_ok=True)
     t_end = time.time() + 3600.0 * max_hours if max_hours else None
-    for sc, strain in expand(cfg, with_strain=True):
-        name = member_name(sc)
-        if only and only not in name:
-            continue
-        if any(k in name for k in skip):
-            continue
+    queue = [(sc, strain, cond) for sc, strain, cond in expand(cfg, with_rules=True)
+             if (not only or only in member_name(sc)) and not any(k in member_name(sc) for k in skip)]
+    deferred = []
+    for sc, strain, cond in queue:
         if t_end is not None and time.time() > t_end:
             print("# --max-hours reached", flush=True)
-            break
-        h5 = st["runs"] / f"{name}.h5"
-        if committed(st, sc, strain) is not None:  # done: re-analyse a kept run file with `analyse`
-            where = "" if h5.exists() else ", no run file here"
-            print(f"# {name}: committed to strain {strain:g}{where}: skipped", flush=True)
+            return
+        lower = _lower_running(st, sc, queue) if cond else []
+        if lower and committed(st, sc, strain) is None:
+            print(f"# {member_name(sc)}: waits for {', '.join(lower)} (skip_above_jam): deferred to the end",
+                  flush=True)
+            deferred.append((sc, strain, lower))
             continue
-        with contextlib.ExitStack() as claim:
-            # the point is claimed for all its legs (the run file's own lock is released between them), so that
-            # several processes on one config share its queue: each takes the next point nobody holds
-            try:
-                claim.enter_context(_claim(st["runs"] / f"{name}.point"))
-            except PointClaimed:
-                print(f"# {name}: in progress in another campaign process: skipped", flush=True)
-                continue
-            if committed(st, sc, strain) is not None:  # finished by another process since the check above
-                print(f"# {name}: committed by another process: skipped", flush=True)
-                continue
-            try:
-                _run_point(st, sc, strain, name, h5, simulate, commit_each)
-            except OutputLockedError as e:  # its run file written by a process that takes no claims
-                print(f"# {name}: skipped: {e}", flush=True)
+        _next_point(st, sc, strain, cond, simulate, commit_each)
+    for sc, strain, lower in deferred:
+        if t_end is not None and time.time() > t_end:
+            print("# --max-hours reached", flush=True)
+            return
+        for name in lower:  # blocks (no CPU) until that run's holder releases its claim
+            with open(st["runs"] / f"{name}.point", "a") as f:
+                fcntl.flock(f, fcntl.LOCK_EX)
+                fcntl.flock(f, fcntl.LOCK_UN)
+        _next_point(st, sc, strain, True, simulate, commit_each)
+
+
+def _held(path: Path) -> bool:
+    """Whether another process holds this point's claim now (tried without blocking and let go at once)."""
+    try:
+        with _claim(path):
+            return False
+    except PointClaimed:
+        return True
+
+
+def _lower_running(st, sc: Scene, queue) -> list[str]:
+    """Members of ``queue`` with ``sc``'s packing seed at a lower φ that another process is running now."""
+    return [member_name(o) for o, _, _ in queue if o.phi < sc.phi and _same_packing_seed(o, sc)
+            and _held(st["runs"] / f"{member_name(o)}.point")]
+
+
+def _next_point(st, sc: Scene, strain: float, conditional: bool, simulate, commit_each: bool) -> None:
+    """One point of the queue: skipped if committed, held elsewhere or (``conditional``) above a jam; else run."""
+    name = member_name(sc)
+    h5 = st["runs"] / f"{name}.h5"
+    if committed(st, sc, strain) is not None:  # done: re-analyse a kept run file with `analyse`
+        where = "" if h5.exists() else ", no run file here"
+        print(f"# {name}: committed to strain {strain:g}{where}: skipped", flush=True)
+        return
+    jam = jammed_below(st, sc) if conditional else None
+    if jam is not None:
+        print(f"# {name}: its packing seed jammed at φ = {float(jam['phi']):g} (strain "
+              f"{jam.get('jammed_strain') or '-'}): skipped (skip_above_jam)", flush=True)
+        return
+    with contextlib.ExitStack() as claim:
+        # the point is claimed for all its legs (the run file's own lock is released between them), so that
+        # several processes on one config share its queue: each takes the next point nobody holds
+        try:
+            claim.enter_context(_claim(st["runs"] / f"{name}.point"))
+        except PointClaimed:
+            print(f"# {name}: in progress in another campaign process: skipped", flush=True)
+            return
+        if committed(st, sc, strain) is not None:  # finished by another process since the check above
+            print(f"# {name}: committed by another process: skipped", flush=True)
+            return
+        if conditional and jammed_below(st, sc) is not None:  # a lower point jammed meanwhile
+            print(f"# {name}: its packing seed jammed below meanwhile: skipped (skip_above_jam)", flush=True)
+            return
+        try:
+            _run_point(st, sc, strain, name, h5, simulate, commit_each)
+        except OutputLockedError as e:  # its run file written by a process that takes no claims
+            print(f"# {name}: skipped: {e}", flush=True)
 
 
 def _run_point(st, sc: Scene, strain: float, name: str, h5: Path, simulate, commit_each: bool) -> None:
@@ -508,7 +575,8 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
 
 
 def list_points(cfg: dict, root) -> list[str]:
-    """One line per point: its member name, whether its run file exists here, its committed status, and for a
+    """One line per point: its member name, whether its run file exists here, its committed status (or, for a
+    ``skip_above_jam`` point whose seed jammed lower, that it will be skipped), and for a
     point still to run its estimated cost (:func:`estimate_cpu_hours`: from the campaign's own points, else
     from the other ``results/*/points.csv`` under ``root``; a run file in progress: the strain it reached, and
     the cost of the strain it has left); a last line totals what remains."""
@@ -518,10 +586,15 @@ def list_points(cfg: dict, root) -> list[str]:
     others = [r for p in sorted((Path(root) / "results").glob("*/points.csv")) if p.parent != st["results"]
               for r in read_points(p)]
     lines, todo, hours, unknown = [], 0, 0.0, 0
-    for sc, strain in expand(cfg, with_strain=True):
+    for sc, strain, cond in expand(cfg, with_rules=True):
         h5 = st["runs"] / f"{member_name(sc)}.h5"
         done = committed(st, sc, strain)
         status = "exists" if h5.exists() else "-"
+        jam = jammed_below(st, sc) if cond and done is None else None
+        if jam is not None:  # run_points will skip it: not counted in what remains
+            lines.append(f"{member_name(sc)}  {status} (skipped: its packing seed jammed at φ = "
+                         f"{float(jam['phi']):g}; skip_above_jam)")
+            continue
         reached = math.nan
         if done is None and h5.exists():  # a run in progress or stopped: how far it got (safe beside its writer)
             try:
@@ -532,6 +605,8 @@ def list_points(cfg: dict, root) -> list[str]:
         if done is not None:
             status += f" (committed: {done.get('outcome') or 'done'}, strain {done.get('strain_to') or '-'})"
         else:
+            if cond:
+                status += " (skip_above_jam: runs unless its seed jams at a lower φ first)"
             left = min(max(strain - reached, 0.0), strain) if math.isfinite(reached) else strain
             est, basis = estimate_cpu_hours(rows, sc, left)
             if not math.isfinite(est) and others:

@@ -19,7 +19,9 @@ shear-jams is recorded with ``outcome = jammed`` and the campaign goes on. For a
 Config: ``[campaign]`` (name, runs, strain, transient, snapshot_interval, checkpoint_interval,
 chunk, and ``velocity = true`` for C_vy and rigid / non-rigid speeds per point), ``[scene]`` (base Scene fields; ``radius_scale = "rms"`` takes a = √⟨a²⟩ of the preset),
 and ``[[points]]`` tables, each with lists ``sizes`` and ``phi`` (and optionally any other Scene
-field as a list): points are run table by table, φ-major, in the order given. The driver is
+field as a list; ``strain`` its own strain; ``skip_above_jam = true`` to skip a point whose packing seed
+jammed at a lower φ: docs/conventions.md, "Points above a jammed one"): points are run table by table,
+φ-major, in the order given. The driver is
 ``analysis.campaign_driver`` (this script is its command line); the report is ``scripts/rigidity_report.py``.
 """
 

@@ -697,3 +697,72 @@ def test_a_points_table_takes_single_values_and_names_a_wrong_field():
         with pytest.raises(ValueError) as e:
             driver.expand({**cfg, "points": [cfg["points"][0], table]})
         assert msg in str(e.value)
+
+
+def test_a_packing_seed_that_jammed_skips_its_higher_points(tmp_path):
+    """``skip_above_jam = true`` (a [[points]] table's rule): a point is skipped where its packing seed (every
+    scene field and the step setting but φ) is recorded jammed at a lower φ, also when that lower point jams
+    earlier in the same run; another seed, another condition or an unconditional listing still runs; while the
+    lower point runs in another process, the point waits at the end of the queue for it; `list` says which
+    points will be skipped and leaves them out of what remains. A non-boolean value names its table."""
+    import subprocess
+    import sys as _sys
+
+    from analysis import campaign_driver as rc
+
+    scene = {"n": 100, "sigma": 25, "kn": 2000, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4}
+    cfg = {"campaign": {"name": "c", "runs": str(tmp_path / "runs"), "strain": 1.0}, "scene": scene,
+           "points": [{"sizes": "normal-0.2", "phi": [0.80, 0.81], "seed": [0, 1, 2], "skip_above_jam": True},
+                      {"sizes": "normal-0.2", "phi": 0.82, "seed": 0}]}
+    pts = rc.expand(cfg, with_rules=True)
+    assert [(sc.phi, sc.seed, c) for sc, _, c in pts] == [
+        (0.80, 0, True), (0.80, 1, True), (0.80, 2, True), (0.81, 0, True), (0.81, 1, True), (0.81, 2, True),
+        (0.82, 0, False)]
+    # listed again without the rule: unconditional
+    again = {**cfg, "points": cfg["points"] + [{"sizes": "normal-0.2", "phi": 0.81, "seed": 2}]}
+    assert [c for sc, _, c in rc.expand(again, with_rules=True) if (sc.phi, sc.seed) == (0.81, 2)] == [False]
+    assert rc.expand(cfg) == [sc for sc, _, _ in pts] and rc.expand(cfg, with_strain=True)[0] == (pts[0][0], 1.0)
+    with pytest.raises(ValueError, match=r"\[\[points\]\] table 2: skip_above_jam must be true or false, got 'yes'"):
+        rc.expand({**cfg, "points": [cfg["points"][1], {**cfg["points"][1], "skip_above_jam": "yes"}]})
+
+    st = rc.settings(cfg, tmp_path)
+    st["runs"].mkdir(parents=True)
+    st["results"].mkdir(parents=True)
+    base = {"sizes": "normal-0.2", "sigma": "25", "kn": "2000", "n": "100", "radius_scale": "1",
+            "disp_max": "0.002", "cg_rtol": "0.0001"}
+    rows = [dict(base, phi="0.8", seed="0", outcome="jammed", jammed_strain="0.7"),
+            dict(base, phi="0.79", seed="1", outcome="jammed", sigma="100"),   # another condition
+            dict(base, phi="0.79", seed="2", outcome="done", strain_to="1.0")]  # flowed below
+    rc.write_csv(st["results"] / "points.csv", list(rows[0]) + ["seed", "strain_to", "outcome", "jammed_strain"],
+                 rows)
+    by = {(sc.phi, sc.seed): sc for sc, _, _ in pts}
+    assert float(rc.jammed_below(st, by[0.81, 0])["phi"]) == 0.8 and rc.jammed_below(st, by[0.82, 0]) is not None
+    assert rc.jammed_below(st, by[0.80, 0]) is None  # the jam itself is not below it
+    assert rc.jammed_below(st, by[0.81, 1]) is None and rc.jammed_below(st, by[0.81, 2]) is None
+    lines = rc.list_points(cfg, tmp_path)
+    assert "(skipped: its packing seed jammed at φ = 0.8; skip_above_jam)" in lines[3]
+    assert "runs unless its seed jams at a lower φ first" in lines[1] and lines[-1].startswith("# to run: 5 points")
+
+    # seed 2's 0.80 is running in another process: its 0.81 waits at the end, after the unconditional 0.82
+    claim = st["runs"] / f"{rc.member_name(by[0.80, 2])}.point"
+    holder = subprocess.Popen([_sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'a'); "
+                               "fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True); time.sleep(3)",
+                               str(claim)], stdout=subprocess.PIPE, text=True)
+    ran = []
+
+    def fake_run(sc, target, h5, **kw):
+        ran.append((sc.phi, sc.seed))
+        out = "jammed" if (sc.phi, sc.seed) == (0.80, 1) else "done"  # seed 1 jams at 0.80 in this run
+        return type("R", (), {"outcome": out, "strain": target, "jammed_strain": 0.4 if out == "jammed" else
+                              float("nan")})()
+
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        rc.run_points(cfg, tmp_path, simulate=fake_run)
+    finally:
+        holder.kill()
+        holder.wait()
+    # 0.80 seed 0 committed (jammed), seed 2 held elsewhere; 0.81 seed 0 and seed 1 (jammed just now) skipped;
+    # 0.82 seed 0 unconditional; then 0.81 seed 2 once the other process let its 0.80 go (it recorded nothing:
+    # not jammed, so it runs)
+    assert list(dict.fromkeys(ran)) == [(0.80, 1), (0.82, 0), (0.81, 2)]  # each in legs of 0.5
