@@ -766,3 +766,22 @@ def test_a_packing_seed_that_jammed_skips_its_higher_points(tmp_path):
     # 0.82 seed 0 unconditional; then 0.81 seed 2 once the other process let its 0.80 go (it recorded nothing:
     # not jammed, so it runs)
     assert list(dict.fromkeys(ran)) == [(0.80, 1), (0.82, 0), (0.81, 2)]  # each in legs of 0.5
+    # the lower point jams in the other process while this one waits: the waiting point is then skipped
+    cfg3 = {**cfg, "points": [{"sizes": "normal-0.2", "phi": [0.80, 0.81], "seed": 3, "skip_above_jam": True}]}
+    by3 = {sc.phi: sc for sc in rc.expand(cfg3)}
+    row = dict(base, phi="0.8", seed="3", outcome="jammed", jammed_strain="0.6")
+    script = ("import fcntl, sys, time; sys.path.insert(0, sys.argv[3]); from analysis import campaign_driver as rc; "
+              "f = open(sys.argv[1], 'a'); fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True); time.sleep(2); "
+              "p = rc.Path(sys.argv[2]); rows = rc.read_points(p) + [eval(sys.argv[4])]; "
+              "rc.write_csv(p, list(rows[0]) + ['seed', 'strain_to', 'outcome', 'jammed_strain'], rows)")
+    holder = subprocess.Popen([_sys.executable, "-c", script, str(st["runs"] / f"{rc.member_name(by3[0.80])}.point"),
+                               str(st["results"] / "points.csv"), str(Path(__file__).resolve().parents[1]),
+                               repr(row)], stdout=subprocess.PIPE, text=True)
+    ran.clear()
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        rc.run_points(cfg3, tmp_path, simulate=fake_run)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert ran == [] and float(rc.jammed_below(st, by3[0.81])["phi"]) == 0.8
