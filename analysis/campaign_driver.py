@@ -309,7 +309,7 @@ def commit(st, message: str):
 
 
 def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), commit_each: bool = False,
-               max_hours: float = 0.0, simulate: Callable = run) -> None:
+               max_hours: float = 0.0, end_by: float | None = None, simulate: Callable = run) -> None:
     """Run the config's points in order (``only``: members whose name contains it; ``skip``: not those), each
     from its checkpoint in legs of 0.5 strain, record it when it ends (done, jammed, or failed: a
     :class:`jaxsusp.runner.SimulationError` is recorded and the campaign goes on) and, with ``commit_each``,
@@ -322,9 +322,17 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
 
     A point of a ``skip_above_jam`` table is skipped where its packing seed is recorded jammed at a lower φ
     (:func:`jammed_below`); while such a lower point of the queue is running in another process, the point
-    waits at the end of the queue (after every other point) for that run to end."""
+    waits at the end of the queue (after every other point) for that run to end.
+
+    ``end_by`` (a time, seconds since the epoch): a point starts only if its estimated cost
+    (:func:`remaining_cpu_hours`, from its run file's strain where it has one; one core, so CPU-h as wall hours)
+    fits in the time left before then; one that does not fit, or whose cost cannot be estimated, is skipped
+    for this run (said so, left for a later one) and the queue goes on to cheaper points — so a campaign
+    that must stop at a known time (the end of a working session, after which its run files may be gone)
+    spends its last hour on points it can finish."""
     st = settings(cfg, root)
     st["runs"].mkdir(parents=True, exist_ok=True)
+    st["end_by"], st["others"] = end_by, (_other_rows(st, root) if end_by is not None else [])
     t_end = time.time() + 3600.0 * max_hours if max_hours else None
     queue = [(sc, strain, cond) for sc, strain, cond in expand(cfg, with_rules=True)
              if (not only or only in member_name(sc)) and not any(k in member_name(sc) for k in skip)]
@@ -379,6 +387,8 @@ def _next_point(st, sc: Scene, strain: float, conditional: bool, simulate, commi
         print(f"# {name}: its packing seed jammed at φ = {float(jam['phi']):g} (strain "
               f"{jam.get('jammed_strain') or '-'}): skipped (skip_above_jam)", flush=True)
         return
+    if st.get("end_by") is not None and not _fits(st, sc, strain, h5, name):
+        return
     with contextlib.ExitStack() as claim:
         # the point is claimed for all its legs (the run file's own lock is released between them), so that
         # several processes on one config share its queue: each takes the next point nobody holds
@@ -397,6 +407,23 @@ def _next_point(st, sc: Scene, strain: float, conditional: bool, simulate, commi
             _run_point(st, sc, strain, name, h5, simulate, commit_each)
         except OutputLockedError as e:  # its run file written by a process that takes no claims
             print(f"# {name}: skipped: {e}", flush=True)
+
+
+def _fits(st, sc: Scene, strain: float, h5: Path, name: str) -> bool:
+    """Whether the point's estimated cost fits before ``st["end_by"]`` (printed where it does not)."""
+    left_h = (st["end_by"] - time.time()) / 3600.0
+    reached = math.nan
+    if h5.exists():
+        try:
+            reached = strain_reached(h5)
+        except OSError:
+            pass
+    est, basis = remaining_cpu_hours(read_points(st["results"] / "points.csv"), st["others"], sc, strain, reached)
+    if math.isfinite(est) and est <= left_h:
+        return True
+    cost = f"≈ {est:.2f} CPU-h ({basis})" if math.isfinite(est) else f"cost not estimated ({basis})"
+    print(f"# {name}: {cost}, {max(left_h, 0.0):.2f} h left before --end-by: skipped for this run", flush=True)
+    return False
 
 
 def _run_point(st, sc: Scene, strain: float, name: str, h5: Path, simulate, commit_each: bool) -> None:
@@ -574,6 +601,27 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
     return per_strain * strain * scale / 3600.0, basis
 
 
+def remaining_cpu_hours(rows: Sequence[dict], others: Sequence[dict], sc: Scene, strain: float,
+                        reached: float = math.nan) -> tuple[float, str]:
+    """CPU-hours left to take a point to ``strain`` from the strain its run file ``reached`` (nan: from the
+    start): :func:`estimate_cpu_hours` from the campaign's own ``rows``, else from ``others`` (the project's
+    other campaigns); returns (hours, the basis in words), hours nan where neither has a measured point."""
+    left = min(max(strain - reached, 0.0), strain) if math.isfinite(reached) else strain
+    est, basis = estimate_cpu_hours(rows, sc, left)
+    if not math.isfinite(est) and others:
+        est, basis = estimate_cpu_hours(others, sc, left)
+        basis += ", from the other campaigns' points" if math.isfinite(est) else ""
+    if left < strain:
+        basis += f"; for the {left:.2f} strain left"
+    return est, basis
+
+
+def _other_rows(st, root) -> list[dict]:
+    """The points.csv rows of the project's other campaigns (a new material's costs come from them)."""
+    return [r for p in sorted((Path(root) / "results").glob("*/points.csv")) if p.parent != st["results"]
+            for r in read_points(p)]
+
+
 def list_points(cfg: dict, root) -> list[str]:
     """One line per point: its member name, whether its run file exists here, its committed status (or, for a
     ``skip_above_jam`` point whose seed jammed lower, that it will be skipped), and for a
@@ -583,8 +631,7 @@ def list_points(cfg: dict, root) -> list[str]:
     st = settings(cfg, root)
     rows = read_points(st["results"] / "points.csv")
     # a new campaign (a new material) has no measured point of its own: the project's other campaigns' costs
-    others = [r for p in sorted((Path(root) / "results").glob("*/points.csv")) if p.parent != st["results"]
-              for r in read_points(p)]
+    others = _other_rows(st, root)
     lines, todo, hours, unknown = [], 0, 0.0, 0
     for sc, strain, cond in expand(cfg, with_rules=True):
         h5 = st["runs"] / f"{member_name(sc)}.h5"
@@ -607,13 +654,7 @@ def list_points(cfg: dict, root) -> list[str]:
         else:
             if cond:
                 status += " (skip_above_jam: runs unless its seed jams at a lower φ first)"
-            left = min(max(strain - reached, 0.0), strain) if math.isfinite(reached) else strain
-            est, basis = estimate_cpu_hours(rows, sc, left)
-            if not math.isfinite(est) and others:
-                est, basis = estimate_cpu_hours(others, sc, left)
-                basis += ", from the other campaigns' points" if math.isfinite(est) else ""
-            if left < strain:
-                basis += f"; for the {left:.2f} strain left"
+            est, basis = remaining_cpu_hours(rows, others, sc, strain, reached)
             todo += 1
             if math.isfinite(est):
                 hours += est

@@ -7,6 +7,7 @@ of the simulation layer and imports nothing from ``analysis``.
 from __future__ import annotations
 
 import argparse
+import datetime
 
 __all__ = ["load_toml", "RUN_KEYS", "config_to_scene", "settings_table", "command_parser", "script_parser",
            "scene_flags", "scene_kwargs", "one_line", "script_main"]
@@ -93,6 +94,20 @@ def script_main(main, prog: str | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted (a run resumes from its last checkpoint when the command is rerun)", file=sys.stderr)
         return 130
+
+
+def end_time(text: str, now: datetime.datetime | None = None) -> float:
+    """A command line's end time (``--end-by``) as seconds since the epoch: ``HH:MM`` (the next such local
+    time) or an ISO date and time (``YYYY-MM-DDTHH:MM``)."""
+    now = now or datetime.datetime.now()
+    try:
+        if "T" in text or "-" in text:
+            return datetime.datetime.fromisoformat(text).timestamp()
+        t = datetime.datetime.strptime(text, "%H:%M").time()
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected HH:MM or YYYY-MM-DDTHH:MM, got {text!r}") from None
+    when = datetime.datetime.combine(now.date(), t)
+    return (when if when > now else when + datetime.timedelta(days=1)).timestamp()
 
 
 def script_parser(doc: str | None, arguments: list) -> argparse.ArgumentParser:

@@ -1,6 +1,6 @@
 """A rigidity campaign: run its points one after the other, analyse each, commit the compact results.
 
-    python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--skip SUBSTR ...] [--commit] [--max-hours H]
+    python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--skip SUBSTR ...] [--commit] [--max-hours H] [--end-by TIME]
     python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
     python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files, committed status, and the estimated CPU-h of what remains
     python scripts/rigidity_campaign.py backfill CAMPAIGN.toml [--commit]  # pairs/ and xi2 sums of older points
@@ -15,6 +15,9 @@ re-creates the rest from the config. Each finished point writes
 docs/conventions.md, "Campaign data") and, with ``--commit``, commits just those files. A point that
 shear-jams is recorded with ``outcome = jammed`` and the campaign goes on. For a one-core run:
 ``taskset -c 0 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``.
+``--end-by TIME`` (``HH:MM``, the next such time, or ``YYYY-MM-DDTHH:MM``; local time) starts a point only if
+its estimated cost (as ``list`` estimates it) fits before then, and goes on to cheaper points otherwise: for a
+campaign that must stop at a known time.
 
 Config: ``[campaign]`` (name, runs, strain, transient, snapshot_interval, checkpoint_interval,
 chunk, and ``velocity = true`` for C_vy and rigid / non-rigid speeds per point), ``[scene]`` (base Scene fields; ``radius_scale = "rms"`` takes a = √⟨a²⟩ of the preset),
@@ -35,7 +38,7 @@ sys.path.insert(0, str(ROOT))
 
 import jaxsusp  # noqa: E402,F401  (float64)
 from analysis import campaign_driver as driver  # noqa: E402
-from jaxsusp.config import command_parser, load_toml  # noqa: E402
+from jaxsusp.config import command_parser, end_time, load_toml  # noqa: E402
 
 
 def main(argv=None):
@@ -43,7 +46,10 @@ def main(argv=None):
         "run": [("config", {}), ("--only", {"default": ""}),
                 ("--skip", {"action": "append", "default": [], "help": "skip members whose name contains it"}),
                 ("--commit", {"action": "store_true"}),
-                ("--max-hours", {"type": float, "default": 0.0})],
+                ("--max-hours", {"type": float, "default": 0.0}),
+                ("--end-by", {"type": end_time, "default": None, "metavar": "TIME",
+                              "help": "start only points whose estimated cost fits before TIME (HH:MM or "
+                                      "YYYY-MM-DDTHH:MM, local)"})],
         "analyse": [("config", {})],
         "backfill": [("config", {}), ("--commit", {"action": "store_true"})],
         "list": [("config", {})],
@@ -52,7 +58,7 @@ def main(argv=None):
     cfg = load_toml(args.config)
     if args.command == "run":
         driver.run_points(cfg, ROOT, only=args.only, skip=args.skip, commit_each=args.commit,
-                          max_hours=args.max_hours)
+                          max_hours=args.max_hours, end_by=args.end_by)
     elif args.command == "analyse":
         driver.analyse_points(cfg, ROOT)
     elif args.command == "backfill":

@@ -785,3 +785,71 @@ def test_a_packing_seed_that_jammed_skips_its_higher_points(tmp_path):
         holder.kill()
         holder.wait()
     assert ran == [] and float(rc.jammed_below(st, by3[0.81])["phi"]) == 0.8
+
+
+def test_end_by_starts_only_the_points_that_fit_before_it(tmp_path, capsys):
+    """``end_by``: a point starts only if its estimated cost (from the measured points, for the strain its run
+    file has left) fits in the time left; one that does not, or cannot be estimated, is skipped for this run
+    and named, and the queue goes on to cheaper points. ``--end-by``'s clock time is the next such time."""
+    import argparse
+    import datetime
+    import time
+
+    import h5py
+
+    from analysis import campaign_driver as rc
+    from jaxsusp.config import end_time
+
+    scene = {"n": 100, "sigma": 25, "kn": 2000, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4}
+    cfg = {"campaign": {"name": "c", "runs": str(tmp_path / "runs"), "strain": 4.0}, "scene": scene,
+           "points": [{"sizes": "normal-0.2", "phi": [0.80, 0.81, 0.74]},
+                      {"sizes": "normal-0.4", "phi": 0.80, "sigma": 50}]}  # no measured point of its σ
+    st = rc.settings(cfg, tmp_path)
+    st["results"].mkdir(parents=True)
+    base = {"sizes": "normal-0.2", "sigma": "25", "kn": "2000", "n": "100", "radius_scale": "1", "seed": "0",
+            "disp_max": "0.002", "cg_rtol": "0.0001", "outcome": "done", "strain_to": "4.0"}
+    # measured: 0.815 costs 3600 CPU-s a strain unit (4 h to strain 4), 0.70 costs 36 (0.04 h)
+    rows = [dict(base, phi="0.815", cpu_seconds="14400"), dict(base, phi="0.7", cpu_seconds="144")]
+    rc.write_csv(st["results"] / "points.csv", list(rows[0]) + ["cpu_seconds"], rows)
+    ran = []
+
+    def fake_run(sc, target, h5, **kw):
+        ran.append((sc.sizes, sc.phi))
+        return type("R", (), {"outcome": "done", "strain": target, "jammed_strain": float("nan")})()
+
+    # the median of the two nearest (both): 2.02 h a point, which 1 h left does not fit
+    rc.run_points(cfg, tmp_path, simulate=fake_run, end_by=time.time() + 3600)
+    out = capsys.readouterr().out
+    assert ran == [] and out.count("h left before --end-by: skipped for this run") == 4
+    assert "≈ 2.02 CPU-h (2 points at N = 100, φ 0.7, 0.815)" in out and "cost not estimated (no measured point)" in out
+    orig = rc.estimate_cpu_hours
+    try:  # the nearest one point: 0.74 takes 0.70's cost (0.04 h) and fits; 0.80 and 0.81 take 0.815's (4 h)
+        rc.estimate_cpu_hours = lambda r, sc, strain, nearest=1: orig(r, sc, strain, nearest)
+        rc.run_points(cfg, tmp_path, simulate=fake_run, end_by=time.time() + 3600)
+        assert list(dict.fromkeys(ran)) == [("normal-0.2", 0.74)]  # after the two that did not fit; legs of 0.5
+        # a run file half way: 0.80's 2 strain units left cost 2 h, which fit in 3 h (from the start, 4 h
+        # would not); 0.81 (4 h) still does not
+        with h5py.File(st["runs"] / f"{rc.member_name(rc.expand(cfg)[0])}.h5", "w") as f:
+            f.create_dataset("rheology/strain", data=[1.0, 2.0])
+        ran.clear()
+        capsys.readouterr()
+        rc.run_points(cfg, tmp_path, simulate=fake_run, end_by=time.time() + 3 * 3600)
+        out = capsys.readouterr().out
+        assert list(dict.fromkeys(ran)) == [("normal-0.2", 0.80), ("normal-0.2", 0.74)]  # (the fake writes no
+        # run file, so 0.74's row holds no strain and it runs again)
+        assert "phi0.8100_seed0_rs1.0000: ≈ 4.00 CPU-h (1 point at N = 100, φ 0.815), 3.00 h left" in out
+    finally:
+        rc.estimate_cpu_hours = orig
+    # without end_by every point runs
+    ran.clear()
+    (st["results"] / "points.csv").unlink()
+    rc.run_points(cfg, tmp_path, simulate=fake_run)
+    assert list(dict.fromkeys(ran)) == [("normal-0.2", 0.80), ("normal-0.2", 0.81), ("normal-0.2", 0.74),
+                                        ("normal-0.4", 0.80)]
+    # the command line's clock time: the next such time, today or tomorrow; a bad one names the format
+    now = datetime.datetime(2026, 12, 25, 3, 0)
+    assert end_time("04:30", now) == datetime.datetime(2026, 12, 25, 4, 30).timestamp()
+    assert end_time("02:30", now) == datetime.datetime(2026, 12, 26, 2, 30).timestamp()
+    assert end_time("2026-12-27T01:15", now) == datetime.datetime(2026, 12, 27, 1, 15).timestamp()
+    with pytest.raises(argparse.ArgumentTypeError, match=r"expected HH:MM or YYYY-MM-DDTHH:MM, got '25:00'"):
+        end_time("25:00", now)
