@@ -327,9 +327,10 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
     ``end_by`` (a time, seconds since the epoch): a point starts only if its estimated cost
     (:func:`remaining_cpu_hours`, from its run file's strain where it has one; one core, so CPU-h as wall hours)
     fits in the time left before then; one that does not fit, or whose cost cannot be estimated, is skipped
-    for this run (said so, left for a later one) and the queue goes on to cheaper points — so a campaign
-    that must stop at a known time (the end of a working session, after which its run files may be gone)
-    spends its last hour on points it can finish."""
+    for this run (said so, left for a later one) and the queue goes on to the next points, each started if
+    it fits — so a campaign that must stop at a known time (the end of a working session, after which its
+    run files may be gone) spends its last hour on points it can finish; once the time has passed the run
+    stops. A deferred point that no longer fits is skipped without waiting for its lower point."""
     st = settings(cfg, root)
     st["runs"].mkdir(parents=True, exist_ok=True)
     st["end_by"], st["others"] = end_by, (_other_rows(st, root) if end_by is not None else [])
@@ -338,8 +339,7 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
              if (not only or only in member_name(sc)) and not any(k in member_name(sc) for k in skip)]
     deferred = []
     for sc, strain, cond in queue:
-        if t_end is not None and time.time() > t_end:
-            print("# --max-hours reached", flush=True)
+        if _out_of_time(t_end, end_by):
             return
         lower = _lower_running(st, sc, queue) if cond else []
         if lower and committed(st, sc, strain) is None:
@@ -349,14 +349,25 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
             continue
         _next_point(st, sc, strain, cond, simulate, commit_each)
     for sc, strain, lower in deferred:
-        if t_end is not None and time.time() > t_end:
-            print("# --max-hours reached", flush=True)
+        if _out_of_time(t_end, end_by):
             return
+        if end_by is not None and not _fits(st, sc, strain, st["runs"] / f"{member_name(sc)}.h5", member_name(sc)):
+            continue  # not worth waiting for its lower point
         for name in lower:  # blocks (no CPU) until that run's holder releases its claim
             with open(st["runs"] / f"{name}.point", "a") as f:
                 fcntl.flock(f, fcntl.LOCK_EX)
                 fcntl.flock(f, fcntl.LOCK_UN)
         _next_point(st, sc, strain, True, simulate, commit_each)
+
+
+def _out_of_time(t_end: float | None, end_by: float | None) -> bool:
+    """Whether ``--max-hours`` or ``--end-by`` has passed (said so)."""
+    now = time.time()
+    for t, flag in ((t_end, "--max-hours"), (end_by, "--end-by")):
+        if t is not None and now >= t:
+            print(f"# {flag} reached", flush=True)
+            return True
+    return False
 
 
 def _held(path: Path) -> bool:
@@ -387,8 +398,6 @@ def _next_point(st, sc: Scene, strain: float, conditional: bool, simulate, commi
         print(f"# {name}: its packing seed jammed at φ = {float(jam['phi']):g} (strain "
               f"{jam.get('jammed_strain') or '-'}): skipped (skip_above_jam)", flush=True)
         return
-    if st.get("end_by") is not None and not _fits(st, sc, strain, h5, name):
-        return
     with contextlib.ExitStack() as claim:
         # the point is claimed for all its legs (the run file's own lock is released between them), so that
         # several processes on one config share its queue: each takes the next point nobody holds
@@ -402,6 +411,8 @@ def _next_point(st, sc: Scene, strain: float, conditional: bool, simulate, commi
             return
         if conditional and jammed_below(st, sc) is not None:  # a lower point jammed meanwhile
             print(f"# {name}: its packing seed jammed below meanwhile: skipped (skip_above_jam)", flush=True)
+            return
+        if st.get("end_by") is not None and not _fits(st, sc, strain, h5, name):  # read under the claim
             return
         try:
             _run_point(st, sc, strain, name, h5, simulate, commit_each)

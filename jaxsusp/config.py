@@ -10,7 +10,7 @@ import argparse
 import datetime
 
 __all__ = ["load_toml", "RUN_KEYS", "config_to_scene", "settings_table", "command_parser", "script_parser",
-           "scene_flags", "scene_kwargs", "one_line", "script_main"]
+           "end_time", "scene_flags", "scene_kwargs", "one_line", "script_main"]
 
 
 def load_toml(path) -> dict:
@@ -101,8 +101,11 @@ def end_time(text: str, now: datetime.datetime | None = None) -> float:
     time) or an ISO date and time (``YYYY-MM-DDTHH:MM``)."""
     now = now or datetime.datetime.now()
     try:
-        if "T" in text or "-" in text:
-            return datetime.datetime.fromisoformat(text).timestamp()
+        if "T" in text:
+            when = datetime.datetime.fromisoformat(text)
+            if when.timestamp() <= now.timestamp():
+                raise argparse.ArgumentTypeError(f"{text!r} has passed (it is {now:%Y-%m-%dT%H:%M} now)")
+            return when.timestamp()
         t = datetime.datetime.strptime(text, "%H:%M").time()
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected HH:MM or YYYY-MM-DDTHH:MM, got {text!r}") from None

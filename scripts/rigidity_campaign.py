@@ -16,8 +16,8 @@ docs/conventions.md, "Campaign data") and, with ``--commit``, commits just those
 shear-jams is recorded with ``outcome = jammed`` and the campaign goes on. For a one-core run:
 ``taskset -c 0 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``.
 ``--end-by TIME`` (``HH:MM``, the next such time, or ``YYYY-MM-DDTHH:MM``; local time) starts a point only if
-its estimated cost (as ``list`` estimates it) fits before then, and goes on to cheaper points otherwise: for a
-campaign that must stop at a known time.
+its estimated cost (as ``list`` estimates it) fits before then, else goes on down the queue, and stops once
+the time has passed: for a campaign that must stop at a known time.
 
 Config: ``[campaign]`` (name, runs, strain, transient, snapshot_interval, checkpoint_interval,
 chunk, and ``velocity = true`` for C_vy and rigid / non-rigid speeds per point), ``[scene]`` (base Scene fields; ``radius_scale = "rms"`` takes a = √⟨a²⟩ of the preset),

@@ -827,19 +827,44 @@ def test_end_by_starts_only_the_points_that_fit_before_it(tmp_path, capsys):
         rc.estimate_cpu_hours = lambda r, sc, strain, nearest=1: orig(r, sc, strain, nearest)
         rc.run_points(cfg, tmp_path, simulate=fake_run, end_by=time.time() + 3600)
         assert list(dict.fromkeys(ran)) == [("normal-0.2", 0.74)]  # after the two that did not fit; legs of 0.5
-        # a run file half way: 0.80's 2 strain units left cost 2 h, which fit in 3 h (from the start, 4 h
-        # would not); 0.81 (4 h) still does not
+        # a run file at strain 3: 0.80's 1 strain unit left costs 1 h, which fits in 2 h (from the start, 4 h,
+        # or for the strain reached, 3 h, would not); 0.81 (4 h) still does not
         with h5py.File(st["runs"] / f"{rc.member_name(rc.expand(cfg)[0])}.h5", "w") as f:
-            f.create_dataset("rheology/strain", data=[1.0, 2.0])
+            f.create_dataset("rheology/strain", data=[1.0, 3.0])
         ran.clear()
         capsys.readouterr()
-        rc.run_points(cfg, tmp_path, simulate=fake_run, end_by=time.time() + 3 * 3600)
+        rc.run_points(cfg, tmp_path, simulate=fake_run, end_by=time.time() + 2 * 3600)
         out = capsys.readouterr().out
         assert list(dict.fromkeys(ran)) == [("normal-0.2", 0.80), ("normal-0.2", 0.74)]  # (the fake writes no
         # run file, so 0.74's row holds no strain and it runs again)
-        assert "phi0.8100_seed0_rs1.0000: ≈ 4.00 CPU-h (1 point at N = 100, φ 0.815), 3.00 h left" in out
+        assert "phi0.8100_seed0_rs1.0000: ≈ 4.00 CPU-h (1 point at N = 100, φ 0.815), 2.00 h left" in out
     finally:
         rc.estimate_cpu_hours = orig
+    # a deferred point (skip_above_jam, its lower point running elsewhere) that does not fit is skipped
+    # without waiting for that run to end
+    import subprocess
+    import sys as _sys
+
+    cfg2 = {**cfg, "points": [{"sizes": "normal-0.2", "phi": [0.77, 0.78], "seed": 5, "skip_above_jam": True}]}
+    low = rc.expand(cfg2)[0]
+    holder = subprocess.Popen([_sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'a'); "
+                               "fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True); time.sleep(60)",
+                               str(st["runs"] / f"{rc.member_name(low)}.point")], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        capsys.readouterr()
+        ran.clear()
+        rc.run_points(cfg2, tmp_path, simulate=fake_run, end_by=time.time() + 600)
+        assert holder.poll() is None  # returned while the lower point was still held
+    finally:
+        holder.kill()
+        holder.wait()
+    out = capsys.readouterr().out
+    assert ran == [] and "deferred to the end" in out and "phi0.7800_seed5_rs1.0000: ≈ 2.02 CPU-h" in out
+    # once the time has passed the run stops, saying so
+    ran.clear()
+    rc.run_points(cfg, tmp_path, simulate=fake_run, end_by=time.time() - 1)
+    assert ran == [] and capsys.readouterr().out.strip() == "# --end-by reached"
     # without end_by every point runs
     ran.clear()
     (st["results"] / "points.csv").unlink()
@@ -851,5 +876,8 @@ def test_end_by_starts_only_the_points_that_fit_before_it(tmp_path, capsys):
     assert end_time("04:30", now) == datetime.datetime(2026, 12, 25, 4, 30).timestamp()
     assert end_time("02:30", now) == datetime.datetime(2026, 12, 26, 2, 30).timestamp()
     assert end_time("2026-12-27T01:15", now) == datetime.datetime(2026, 12, 27, 1, 15).timestamp()
-    with pytest.raises(argparse.ArgumentTypeError, match=r"expected HH:MM or YYYY-MM-DDTHH:MM, got '25:00'"):
-        end_time("25:00", now)
+    for bad in ("25:00", "2026-12-27"):  # a date alone is not an end time
+        with pytest.raises(argparse.ArgumentTypeError, match=rf"expected HH:MM or YYYY-MM-DDTHH:MM, got '{bad}'"):
+            end_time(bad, now)
+    with pytest.raises(argparse.ArgumentTypeError, match=r"'2026-12-24T23:00' has passed \(it is 2026-12-25T03:00"):
+        end_time("2026-12-24T23:00", now)
