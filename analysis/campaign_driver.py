@@ -339,7 +339,7 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
              if (not only or only in member_name(sc)) and not any(k in member_name(sc) for k in skip)]
     deferred = []
     for sc, strain, cond in queue:
-        if _out_of_time(t_end, end_by):
+        if out_of_time(t_end, end_by):
             return
         lower = _lower_running(st, sc, queue) if cond else []
         if lower and committed(st, sc, strain) is None:
@@ -349,7 +349,7 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
             continue
         _next_point(st, sc, strain, cond, simulate, commit_each)
     for sc, strain, lower in deferred:
-        if _out_of_time(t_end, end_by):
+        if out_of_time(t_end, end_by):
             return
         if end_by is not None and not _fits(st, sc, strain, st["runs"] / f"{member_name(sc)}.h5", member_name(sc)):
             continue  # not worth waiting for its lower point
@@ -360,7 +360,7 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
         _next_point(st, sc, strain, True, simulate, commit_each)
 
 
-def _out_of_time(t_end: float | None, end_by: float | None) -> bool:
+def out_of_time(t_end: float | None, end_by: float | None) -> bool:
     """Whether ``--max-hours`` or ``--end-by`` has passed (said so)."""
     now = time.time()
     for t, flag in ((t_end, "--max-hours"), (end_by, "--end-by")):

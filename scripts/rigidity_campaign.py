@@ -1,6 +1,7 @@
 """A rigidity campaign: run its points one after the other, analyse each, commit the compact results.
 
     python scripts/rigidity_campaign.py run CAMPAIGN.toml [--only SUBSTR] [--skip SUBSTR ...] [--commit] [--max-hours H] [--end-by TIME]
+    python scripts/rigidity_campaign.py queue QUEUE.toml [--commit] [--max-hours H] [--end-by TIME]  # configs in a written order
     python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
     python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files, committed status, and the estimated CPU-h of what remains
     python scripts/rigidity_campaign.py backfill CAMPAIGN.toml [--commit]  # pairs/ and xi2 sums of older points
@@ -17,7 +18,10 @@ shear-jams is recorded with ``outcome = jammed`` and the campaign goes on. For a
 ``taskset -c 0 env XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1" python ...``.
 ``--end-by TIME`` (``HH:MM``, the next such time, or ``YYYY-MM-DDTHH:MM``; local time) starts a point only if
 its estimated cost (as ``list`` estimates it) fits before then, else goes on down the queue, and stops once
-the time has passed: for a campaign that must stop at a known time.
+the time has passed: for a campaign that must stop at a known time. ``queue QUEUE.toml`` runs several
+configs in the order a queue file gives (``[[run]]`` tables of ``config``, ``only``, ``skip``:
+``analysis.campaign_queue``; e.g. ``examples/queue_fig10_sigma25.toml``), the time limits over the whole
+queue; one process per core on one queue share it.
 
 Config: ``[campaign]`` (name, runs, strain, transient, snapshot_interval, checkpoint_interval,
 chunk, and ``velocity = true`` for C_vy and rigid / non-rigid speeds per point), ``[scene]`` (base Scene fields; ``radius_scale = "rms"`` takes a = √⟨a²⟩ of the preset),
@@ -37,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import jaxsusp  # noqa: E402,F401  (float64)
-from analysis import campaign_driver as driver  # noqa: E402
+from analysis import campaign_driver as driver, campaign_queue  # noqa: E402
 from jaxsusp.config import command_parser, end_time, load_toml  # noqa: E402
 
 
@@ -50,11 +54,19 @@ def main(argv=None):
                 ("--end-by", {"type": end_time, "default": None, "metavar": "TIME",
                               "help": "start only points whose estimated cost fits before TIME (HH:MM or "
                                       "YYYY-MM-DDTHH:MM, local)"})],
+        "queue": [("queue", {}), ("--commit", {"action": "store_true"}),
+                  ("--max-hours", {"type": float, "default": 0.0}),
+                  ("--end-by", {"type": end_time, "default": None, "metavar": "TIME",
+                                "help": "start only points whose estimated cost fits before TIME"})],
         "analyse": [("config", {})],
         "backfill": [("config", {}), ("--commit", {"action": "store_true"})],
         "list": [("config", {})],
     })  # fmt: skip
     args = ap.parse_args(argv)
+    if args.command == "queue":
+        campaign_queue.run_queue(load_toml(args.queue), Path(args.queue).resolve().parent, ROOT,
+                                 commit_each=args.commit, max_hours=args.max_hours, end_by=args.end_by)
+        return
     cfg = load_toml(args.config)
     if args.command == "run":
         driver.run_points(cfg, ROOT, only=args.only, skip=args.skip, commit_each=args.commit,

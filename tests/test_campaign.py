@@ -678,6 +678,11 @@ def test_every_committed_campaign_config_expands_to_valid_scenes():
         names = [driver.member_name(sc) for sc, _ in pts]
         assert len(set(names)) == len(names), p.name
         assert all(s > driver.settings(cfg, root)["transient"] for _, s in pts), p.name
+    # every committed queue names configs that exist and expand
+    from analysis.campaign_queue import queue_entries
+
+    queues = sorted((root / "examples").glob("queue_*.toml"))
+    assert queues and all(queue_entries(tomllib.loads(q.read_text()), q.parent) for q in queues)
 
 
 def test_a_points_table_takes_single_values_and_names_a_wrong_field():
@@ -881,3 +886,42 @@ def test_end_by_starts_only_the_points_that_fit_before_it(tmp_path, capsys):
             end_time(bad, now)
     with pytest.raises(argparse.ArgumentTypeError, match=r"'2026-12-24T23:00' has passed \(it is 2026-12-25T03:00"):
         end_time("2026-12-24T23:00", now)
+
+
+def test_a_queue_runs_its_configs_in_order_and_names_a_bad_entry(tmp_path):
+    """``analysis.campaign_queue``: a queue file's [[run]] entries run one after the other (configs relative to
+    the queue file, ``only`` / ``skip`` as the run command takes them, a point already committed skipped);
+    every entry is read and expanded before the first point runs, and a bad one names its entry and field."""
+    from analysis import campaign_queue as cq
+
+    scene = {"n": 100, "sigma": 25, "kn": 2000, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4}
+    for name, sizes in (("a", "normal-0.2"), ("b", "normal-0.4")):
+        (tmp_path / f"{name}.toml").write_text(
+            f'[campaign]\nname = "{name}"\nruns = "{tmp_path / "runs" / name}"\nstrain = 1.0\n[scene]\n'
+            + "".join(f"{k} = {v}\n" for k, v in scene.items())
+            + f'[[points]]\nsizes = ["{sizes}"]\nphi = [0.70, 0.72]\nseed = [0, 1]\n')
+    ran = []
+
+    def fake_run(sc, target, h5, **kw):
+        ran.append((sc.sizes, sc.phi, sc.seed))
+        return type("R", (), {"outcome": "done", "strain": target, "jammed_strain": float("nan")})()
+
+    queue = {"run": [{"config": "b.toml", "only": "seed1"}, {"config": "a.toml", "skip": "phi0.7200"},
+                     {"config": "b.toml"}]}
+    cq.run_queue(queue, tmp_path, tmp_path, simulate=fake_run)
+    assert list(dict.fromkeys(ran)) == [("normal-0.4", 0.70, 1), ("normal-0.4", 0.72, 1),   # b, only seed 1
+                                        ("normal-0.2", 0.70, 0), ("normal-0.2", 0.70, 1),   # a without 0.72
+                                        ("normal-0.4", 0.70, 0), ("normal-0.4", 0.72, 0)]   # b's rest
+    bad = [({"run": [{"config": "a.toml"}, {"config": "a.toml", "onyl": "x"}]},
+            r"\[\[run\]\] entry 2: unknown field 'onyl' \(allowed: config, only, skip\)"),
+           ({"run": [{"config": "c.toml"}]}, r"\[\[run\]\] entry 1: config 'c.toml': no such file"),
+           ({"run": [{"config": "a.toml", "skip": [1]}]}, r"entry 1: only must be a string and skip a string or a list"),
+           ({"run": [{"only": "x"}]}, r"entry 1: config must be the path of a campaign config, got None"),
+           ({"campaign": {}}, r"a queue file holds \[\[run\]\] tables only .*; got campaign")]
+    (tmp_path / "d.toml").write_text((tmp_path / "a.toml").read_text().replace("normal-0.2", "normal-9"))
+    bad.append(({"run": [{"config": "a.toml"}, {"config": "d.toml"}]}, r"\[\[run\]\] entry 2 \(d.toml\): .*normal-9"))
+    for q, msg in bad:
+        ran.clear()
+        with pytest.raises(ValueError, match=msg):
+            cq.run_queue(q, tmp_path, tmp_path, simulate=fake_run)
+        assert ran == []  # nothing ran before the bad entry was found
