@@ -107,8 +107,9 @@ def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
 def completeness(points_csv: Path, row: dict) -> dict:
     """The issue's per-curve requirements: ≥ 5 flowing points within ±0.01 of the χ maximum and ≥ 2 seeds at
     the three points nearest it (the maximum's grid point and its two nearest, as φ_c's error level and
-    ``n_seeds`` count them: ``phi_max``, else the largest χ of the rows); Maron-Pierce points with
-    φ_J − φ ≥ 0.02; and ``mixed``, the (φ, runs that jammed or failed, runs) where seeds disagree."""
+    ``n_seeds`` count them: ``phi_max``, else the largest χ of the rows), and the maximum bracketed or its
+    rise cut by jamming (``jammed_next``: not a χ largest at an edge of the grid with nothing above);
+    Maron-Pierce points with φ_J − φ ≥ 0.02; and ``mixed``, the (φ, runs that jammed or failed, runs) where seeds disagree."""
     from .campaign import curve_key
 
     with open(points_csv, newline="") as f:
@@ -147,8 +148,12 @@ def completeness(points_csv: Path, row: dict) -> dict:
             if top - c > SIGNIFICANT * math.hypot(top_err, e):
                 low = p
                 break
+    # a χ largest at an edge of the grid with nothing jammed above it is a rise not yet followed, not the
+    # issue's "not bracketed" record (which is for a rise that shear jamming cuts: ``jammed_next``)
+    open_edge = edge is not None and row.get("jammed_next") is None
     return dict(n_points=len(pts), near=len(near), seeds_near=min(seeds) if seeds else 0, far_points=far,
-                complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2, complete_phi_j=far >= MIN_FAR,
+                complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2 and not open_edge,
+                complete_phi_j=far >= MIN_FAR,
                 edge_chi=edge_chi, mixed=mixed, phi_c_low=low, seed_edges=seed_edges(pts))
 
 

@@ -194,6 +194,10 @@ def test_completeness_counts_seeds_at_the_chi_maximum_and_its_neighbours(tmp_pat
     # an unbracketed curve records χ at its last flowing φ, seed by seed (the "last flowing φ and χ there")
     got = fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=0.8075))
     assert got["edge_chi"] == [88.0, 88.0, 88.0]
+    # χ largest at an edge of the grid with nothing jammed above: the rise is still to be followed, not complete;
+    # the same edge where the next φ jammed is the "not bracketed" record, which completes the curve
+    assert not got["complete"]
+    assert fig10.completeness(tmp_path / "points.csv", dict(row, edge_phi=0.8075, jammed_next=0.81))["complete"]
     assert fig10.completeness(tmp_path / "points.csv", row)["edge_chi"] == []
     assert got["mixed"] == []  # every run here flowed
 
