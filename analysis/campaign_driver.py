@@ -43,7 +43,7 @@ from .velocity import VELOCITY_BLOCKS, point_velocity, velocity_map, write_map_c
 
 __all__ = ["KEY_COLUMNS", "POINT_COLUMNS", "FAST", "rms_scale", "member_name", "expand", "settings", "read_points",
            "write_csv", "committed", "jammed_below", "record", "commit", "run_points", "analyse_points",
-           "backfill_points", "list_points"]
+           "backfill_points", "list_points", "point_lines", "total_line"]
 
 KEY_COLUMNS = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale"]
 POINT_COLUMNS = KEY_COLUMNS + [
@@ -80,6 +80,10 @@ def expand(cfg: dict, with_strain: bool = False, with_rules: bool = False) -> li
     table may set its own ``strain``, e.g. longer runs near the χ maximum; with ``with_rules``: (scene, strain,
     skip_above_jam) triples, a table's ``skip_above_jam = true`` making its points conditional:
     :func:`jammed_below`)."""
+    if not cfg.get("points"):  # else a run or a list would do nothing and say nothing
+        raise ValueError("the campaign config has no [[points]] tables"
+                         + (" (it is a queue file of [[run]] tables: give it to `queue` or `list`)" if "run" in cfg
+                            else ""))
     base = dict(cfg.get("scene", {}))
     default_strain = float(cfg.get("campaign", {}).get("strain", 4.0))
     out = []
@@ -633,24 +637,41 @@ def _other_rows(st, root) -> list[dict]:
             for r in read_points(p)]
 
 
-def list_points(cfg: dict, root) -> list[str]:
-    """One line per point: its member name, whether its run file exists here, its committed status (or, for a
-    ``skip_above_jam`` point whose seed jammed lower, that it will be skipped), and for a
-    point still to run its estimated cost (:func:`estimate_cpu_hours`: from the campaign's own points, else
-    from the other ``results/*/points.csv`` under ``root``; a run file in progress: the strain it reached, and
-    the cost of the strain it has left); a last line totals what remains."""
+def list_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = ()) -> list[str]:
+    """One line per point (``only`` / ``skip`` as :func:`run_points` takes them): its member name, whether its
+    run file exists here, its committed status (or, for a ``skip_above_jam`` point whose seed jammed lower, that
+    it will be skipped), and for a point still to run its estimated cost (:func:`estimate_cpu_hours`: from the
+    campaign's own points, else from the other ``results/*/points.csv`` under ``root``; a run file in progress:
+    the strain it reached, and the cost of the strain it has left); a last line totals what remains."""
+    lines, todo, hours, unknown = point_lines(cfg, root, only=only, skip=skip)
+    return lines + [total_line(todo, hours, unknown)]
+
+
+def point_lines(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (),
+                seen: dict | None = None, where: str = "") -> tuple[list[str], int, float, int]:
+    """:func:`list_points`' lines without the total, and (points to run, their estimated CPU-h, how many have
+    no estimate). ``seen`` ((campaign, member) -> ``where`` it was listed first; updated): a point already
+    listed is named as such and not counted again (a queue whose entries overlap)."""
     st = settings(cfg, root)
     rows = read_points(st["results"] / "points.csv")
     # a new campaign (a new material) has no measured point of its own: the project's other campaigns' costs
     others = _other_rows(st, root)
     lines, todo, hours, unknown = [], 0, 0.0, 0
     for sc, strain, cond in expand(cfg, with_rules=True):
-        h5 = st["runs"] / f"{member_name(sc)}.h5"
+        name = member_name(sc)
+        if (only and only not in name) or any(k in name for k in skip):
+            continue
+        if seen is not None:
+            if (st["name"], name) in seen:
+                lines.append(f"{name}  (listed above, {seen[st['name'], name]})")
+                continue
+            seen[st["name"], name] = where or st["name"]
+        h5 = st["runs"] / f"{name}.h5"
         done = committed(st, sc, strain)
         status = "exists" if h5.exists() else "-"
         jam = jammed_below(st, sc) if cond and done is None else None
         if jam is not None:  # run_points will skip it: not counted in what remains
-            lines.append(f"{member_name(sc)}  {status} (skipped: its packing seed jammed at φ = "
+            lines.append(f"{name}  {status} (skipped: its packing seed jammed at φ = "
                          f"{float(jam['phi']):g}; skip_above_jam)")
             continue
         reached = math.nan
@@ -672,7 +693,12 @@ def list_points(cfg: dict, root) -> list[str]:
             else:
                 unknown += 1
             status += f"  ≈ {est:.2f} CPU-h ({basis})" if math.isfinite(est) else f"  cost not estimated ({basis})"
-        lines.append(f"{member_name(sc)}  {status}")
+        lines.append(f"{name}  {status}")
+    return lines, todo, hours, unknown
+
+
+def total_line(todo: int, hours: float, unknown: int) -> str:
+    """The last line of a listing: how many points remain and their estimated CPU-h."""
     known = todo - unknown
     if todo and not known:
         cost = "none estimated (no measured point of their σ, k_n and setting)"
@@ -682,7 +708,6 @@ def list_points(cfg: dict, root) -> list[str]:
                 "progress for the strain it has left)"
                 + (f"; {unknown} without a measured point of their σ, k_n and setting: not estimated" if unknown
                    else ""))
-    lines.append(f"# to run: {todo} point{'s' if todo != 1 else ''}, {cost}")
-    return lines
+    return f"# to run: {todo} point{'s' if todo != 1 else ''}, {cost}"
 
 

@@ -79,3 +79,17 @@ def run_queue(queue: dict, base, root, *, commit_each: bool = False, max_hours: 
         left = max(t_end - time.time(), 1.0) / 3600.0 if t_end is not None else 0.0  # 0: no limit
         driver.run_points(cfg, root, only=only, skip=skip, commit_each=commit_each, max_hours=left, end_by=end_by,
                           simulate=simulate)
+
+
+def list_queue(queue: dict, base, root) -> list[str]:
+    """``list`` for a queue file: each entry's points (:func:`analysis.campaign_driver.point_lines`) under a
+    line naming the entry, in the queue's order; a point two entries share is counted at its first; a last
+    line totals what remains over the whole queue."""
+    lines, todo, hours, unknown, seen = [], 0, 0.0, 0, {}
+    for i, (cfg, only, skip, path) in enumerate(queue_entries(queue, base), 1):
+        lines.append(f"# entry {i}: {Path(path).name}" + (f" --only {only}" if only else "")
+                     + "".join(f" --skip {k}" for k in skip))
+        got, n, h, u = driver.point_lines(cfg, root, only=only, skip=skip, seen=seen, where=f"entry {i}")
+        lines += got
+        todo, hours, unknown = todo + n, hours + h, unknown + u
+    return lines + [driver.total_line(todo, hours, unknown)]

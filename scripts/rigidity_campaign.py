@@ -4,6 +4,7 @@
     python scripts/rigidity_campaign.py queue QUEUE.toml [--commit] [--max-hours H] [--end-by TIME]  # configs in a written order
     python scripts/rigidity_campaign.py analyse CAMPAIGN.toml      # re-analyse every finished run file
     python scripts/rigidity_campaign.py list CAMPAIGN.toml         # the points, their files, committed status, and the estimated CPU-h of what remains
+    python scripts/rigidity_campaign.py list QUEUE.toml            # the same for a queue file, entry by entry
     python scripts/rigidity_campaign.py backfill CAMPAIGN.toml [--commit]  # pairs/ and xi2 sums of older points
 
 Run files (HDF5 with checkpoints) live outside the work tree, in ``[campaign] runs`` (default
@@ -60,7 +61,7 @@ def main(argv=None):
                                 "help": "start only points whose estimated cost fits before TIME"})],
         "analyse": [("config", {})],
         "backfill": [("config", {}), ("--commit", {"action": "store_true"})],
-        "list": [("config", {})],
+        "list": [("config", {"help": "a campaign config, or a queue file ([[run]] tables)"})],
     })  # fmt: skip
     args = ap.parse_args(argv)
     if args.command == "queue":
@@ -68,6 +69,9 @@ def main(argv=None):
                                  commit_each=args.commit, max_hours=args.max_hours, end_by=args.end_by)
         return
     cfg = load_toml(args.config)
+    if args.command == "list" and "run" in cfg:  # a queue file
+        print("\n".join(campaign_queue.list_queue(cfg, Path(args.config).resolve().parent, ROOT)))
+        return
     if args.command == "run":
         driver.run_points(cfg, ROOT, only=args.only, skip=args.skip, commit_each=args.commit,
                           max_hours=args.max_hours, end_by=args.end_by)

@@ -892,7 +892,7 @@ def test_a_queue_runs_its_configs_in_order_and_names_a_bad_entry(tmp_path):
     """``analysis.campaign_queue``: a queue file's [[run]] entries run one after the other (configs relative to
     the queue file, ``only`` / ``skip`` as the run command takes them, a point already committed skipped);
     every entry is read and expanded before the first point runs, and a bad one names its entry and field."""
-    from analysis import campaign_queue as cq
+    from analysis import campaign_driver as driver, campaign_queue as cq
 
     scene = {"n": 100, "sigma": 25, "kn": 2000, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4}
     for name, sizes in (("a", "normal-0.2"), ("b", "normal-0.4")):
@@ -908,6 +908,18 @@ def test_a_queue_runs_its_configs_in_order_and_names_a_bad_entry(tmp_path):
 
     queue = {"run": [{"config": "b.toml", "only": "seed1"}, {"config": "a.toml", "skip": "phi0.7200"},
                      {"config": "b.toml"}]}
+    # ``list`` of the queue: entry by entry, filtered as run filters, a point two entries share counted once
+    lines = cq.list_queue(queue, tmp_path, tmp_path)
+    heads = [ln for ln in lines if ln.startswith("# entry")]
+    assert heads == ["# entry 1: b.toml --only seed1", "# entry 2: a.toml --skip phi0.7200", "# entry 3: b.toml"]
+    body = [ln.split("  ")[0] for ln in lines if not ln.startswith("#")]
+    assert [b.split("_")[0] + "/" + b.split("_phi")[1][:6] + "/" + b.split("_seed")[1][0] for b in body] == [
+        "normal-0.4/0.7000/1", "normal-0.4/0.7200/1", "normal-0.2/0.7000/0", "normal-0.2/0.7000/1",
+        "normal-0.4/0.7000/0", "normal-0.4/0.7000/1", "normal-0.4/0.7200/0", "normal-0.4/0.7200/1"]
+    assert sum("(listed above, entry 1)" in ln for ln in lines) == 2
+    assert lines[-1].startswith("# to run: 6 points, none estimated")
+    with pytest.raises(ValueError, match=r"no \[\[points\]\] tables \(it is a queue file .*`queue` or `list`"):
+        driver.list_points(queue, tmp_path)  # a queue given where a config belongs: said, not an empty listing
     cq.run_queue(queue, tmp_path, tmp_path, simulate=fake_run)
     assert list(dict.fromkeys(ran)) == [("normal-0.4", 0.70, 1), ("normal-0.4", 0.72, 1),   # b, only seed 1
                                         ("normal-0.2", 0.70, 0), ("normal-0.2", 0.70, 1),   # a without 0.72
