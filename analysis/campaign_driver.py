@@ -569,13 +569,18 @@ def _alpha(name: str) -> float:
         return math.nan
 
 
-def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: int = 3) -> tuple[float, str]:
+def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: int = 2) -> tuple[float, str]:
     """CPU-hours a point will cost, from the measured cost of committed points (our rule): the median CPU
     seconds per unit strain of the ``nearest`` rows closest in φ that ran to the end with the same N, σ, k_n
     and step setting — the same size preset and radius_scale where there are any, else the other preset nearest in α
     (:func:`_alpha`; poly with poly, twin with twin) —, times ``strain``; with no row of that N, the
     nearest N's, scaled by (N / N')^COST_N_EXPONENT. A point that will jam costs less: this is its cost if it
-    flows. Returns (hours, the basis in words); (nan, "no measured point") when nothing matches σ, k_n."""
+    flows. Returns (hours, the basis in words); (nan, "no measured point") when nothing matches σ, k_n.
+
+    ``nearest = 2``, equally near points the higher φ first: of the rules the leave-one-out check over the
+    committed points reads (``benchmarks/bench_cost_estimate.py``; BENCHMARKS.md, "The campaign's cost
+    estimate"), the one closest at σ = 25 / k_n = 2000, where the campaign's points remain, and as close as
+    the earlier rule (3, ties in file order) over all points."""
 
     def f(r, k):
         return to_float(r.get(k))
@@ -606,7 +611,8 @@ def estimate_cpu_hours(rows: Sequence[dict], sc: Scene, strain: float, nearest: 
             f", α {_alpha(best):.3f} against {a0:.3f})" if math.isfinite(gap[best]) else ")")
     pool = same or pool
     pool = [r for r in pool if near(f(r, "radius_scale"), sc.radius_scale)] or pool  # the same length reading
-    pool = sorted(pool, key=lambda r: abs(f(r, "phi") - sc.phi))[:nearest]
+    # equally near: the higher φ first (the dearer side: cost grows towards jamming)
+    pool = sorted(pool, key=lambda r: (round(abs(f(r, "phi") - sc.phi), 9), -f(r, "phi")))[:nearest]
     per_strain = float(np.median([f(r, "cpu_seconds") / f(r, "strain_to") for r in pool]))
     scale = (sc.n / n_ref) ** COST_N_EXPONENT
     phis = ", ".join(f"{f(r, 'phi'):g}" for r in pool)

@@ -562,13 +562,14 @@ def test_the_cost_estimate_takes_the_nearest_measured_points_and_scales_with_n()
             dict(row(1000, 0.805, 99999), cg_rtol="1e-08")]  # another step setting
     sc = Scene(n=1000, phi=0.806, sizes="normal-0.2", sigma=100, kn=2000, disp_max=2e-3, cg_rtol=1e-4)
     h, basis = estimate_cpu_hours(rows, sc, 4.0)
-    assert h == pytest.approx(800 / 3600) and "3 points at N = 1000" in basis  # median of 0.805, 0.81, 0.80
+    assert h == pytest.approx(1000 / 3600) and "2 points at N = 1000" in basis  # median of 0.805, 0.81
+    assert estimate_cpu_hours(rows, sc, 4.0, nearest=3)[0] == pytest.approx(800 / 3600)  # and 0.80
     h2, _ = estimate_cpu_hours(rows, sc, 8.0)
     assert h2 == pytest.approx(2 * h)  # per unit strain
     # N = 2000: nearer (in log N) to 1000 and 4000 alike; the smaller is taken and scaled
     h3, basis3 = estimate_cpu_hours(rows, Scene(n=2000, phi=0.805, sizes="normal-0.2", sigma=100, kn=2000,
                                                 disp_max=2e-3, cg_rtol=1e-4), 4.0)
-    assert h3 == pytest.approx(800 / 3600 * 2 ** COST_N_EXPONENT) and "N = 1000" in basis3
+    assert h3 == pytest.approx(1000 / 3600 * 2 ** COST_N_EXPONENT) and "N = 1000" in basis3  # 0.81 before 0.80
     # another size preset only where the same one has none at that N
     h4, basis4 = estimate_cpu_hours(rows, Scene(n=4000, phi=0.805, sizes="normal-0.2", sigma=100, kn=2000,
                                                 disp_max=2e-3, cg_rtol=1e-4), 4.0)
