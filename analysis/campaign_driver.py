@@ -645,8 +645,8 @@ def _other_rows(st, root) -> list[dict]:
 
 def list_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = ()) -> list[str]:
     """One line per point (``only`` / ``skip`` as :func:`run_points` takes them): its member name, whether its
-    run file exists here, its committed status (or, for a ``skip_above_jam`` point whose seed jammed lower, that
-    it will be skipped), and for a point still to run its estimated cost (:func:`estimate_cpu_hours`: from the
+    run file exists here (and whether a campaign process holds it now), its committed status (or, for a
+    ``skip_above_jam`` point whose seed jammed lower, that it will be skipped), and for a point still to run its estimated cost (:func:`estimate_cpu_hours`: from the
     campaign's own points, else from the other ``results/*/points.csv`` under ``root``; a run file in progress:
     the strain it reached, and the cost of the strain it has left); a last line totals what remains."""
     lines, todo, hours, unknown = point_lines(cfg, root, only=only, skip=skip)
@@ -675,6 +675,8 @@ def point_lines(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (),
         h5 = st["runs"] / f"{name}.h5"
         done = committed(st, sc, strain)
         status = "exists" if h5.exists() else "-"
+        if h5.exists() and _held(st["runs"] / f"{name}.point"):  # a run file: its claim file is beside it
+            status += ", running now in another process"
         jam = jammed_below(st, sc) if cond and done is None else None
         if jam is not None:  # run_points will skip it: not counted in what remains
             lines.append(f"{name}  {status} (skipped: its packing seed jammed at φ = "

@@ -634,6 +634,11 @@ def test_the_list_totals_only_what_it_could_estimate_and_says_what_it_could_not(
     with h5py.File(tmp_path / "runs" / f"{name}.h5", "w") as f:
         f.create_group("rheology")
     assert list_points(cfg, tmp_path)[0].startswith(f"{name}  exists (no rows yet)")
+    from analysis.campaign_driver import _claim
+
+    with _claim(tmp_path / "runs" / f"{name}.point"):  # a campaign process holds the point: said so
+        assert list_points(cfg, tmp_path)[0].startswith(f"{name}  exists, running now in another process (no rows")
+    assert "running now" not in list_points(cfg, tmp_path)[0]  # released (and list took no claim of its own)
     lines = list_points(cfg2, tmp_path)
     assert ("≈ 0.10 CPU-h (1 point at N = 100 (other size presets: the nearest in α, bidisperse-normal-0.2, "
             "α 0.133 against 0.200), φ 0.74, from the other campaigns' points)") in lines[0]
