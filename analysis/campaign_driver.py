@@ -497,8 +497,9 @@ def analyse_points(cfg: dict, root) -> None:
 def backfill_points(cfg: dict, root, *, commit_each: bool = False) -> None:
     """For every finished point recorded before they existed: write its rigid-pair histogram
     (``pairs/<member>.csv``), its cluster sizes (``clusters/<member>.csv``), its velocity map
-    (``velocity_maps/<member>.csv``, velocity campaigns) and add the ``xi2_*`` columns to its series (the other columns and points.csv are left as they are; the report recomputes both
-    correlation lengths and the cluster exponents from these files)."""
+    (``velocity_maps/<member>.csv``, velocity campaigns) and add the ``xi2_*`` columns to its series (the
+    other columns and points.csv are left as they are; the report recomputes both correlation lengths and
+    the cluster exponents from these files)."""
     st = settings(cfg, root)
     import h5py
 
@@ -646,9 +647,10 @@ def _other_rows(st, root) -> list[dict]:
 def list_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = ()) -> list[str]:
     """One line per point (``only`` / ``skip`` as :func:`run_points` takes them): its member name, whether its
     run file exists here (and whether a campaign process holds it now), its committed status (or, for a
-    ``skip_above_jam`` point whose seed jammed lower, that it will be skipped), and for a point still to run its estimated cost (:func:`estimate_cpu_hours`: from the
-    campaign's own points, else from the other ``results/*/points.csv`` under ``root``; a run file in progress:
-    the strain it reached, and the cost of the strain it has left); a last line totals what remains."""
+    ``skip_above_jam`` point whose seed jammed lower, that it will be skipped), and for a point still to run
+    its estimated cost (:func:`estimate_cpu_hours`: from the campaign's own points, else from the other
+    ``results/*/points.csv`` under ``root``; a run file in progress: the strain it reached, and the cost of
+    the strain it has left); a last line totals what remains."""
     lines, todo, hours, unknown = point_lines(cfg, root, only=only, skip=skip)
     return lines + [total_line(todo, hours, unknown)]
 

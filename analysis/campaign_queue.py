@@ -67,8 +67,9 @@ def queue_entries(queue: dict, base) -> list[tuple[dict, str, list[str], str]]:
 def run_queue(queue: dict, base, root, *, commit_each: bool = False, max_hours: float = 0.0,
               end_by: float | None = None, simulate: Callable = run) -> None:
     """Run a queue file's entries (:func:`queue_entries`) one after the other with
-    :func:`analysis.campaign_driver.run_points`, the time limits over the whole queue. Several processes on one queue (one per core) share its points, as on
-    one config: the order is the campaign's priority, written down where a new session finds it."""
+    :func:`analysis.campaign_driver.run_points`, the time limits over the whole queue. Several processes on
+    one queue (one per core) share its points, as on one config: the order is the campaign's priority,
+    written down where a new session finds it."""
     entries = queue_entries(queue, base)
     t_end = time.time() + 3600.0 * max_hours if max_hours else None
     for cfg, only, skip, path in entries:
