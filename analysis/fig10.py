@@ -19,7 +19,8 @@ rests on and ``incomplete``: the curves behind it that do not yet meet the issue
 ≥ MIN_FAR points with φ_J − φ ≥ 0.02) — a verdict resting on any is provisional (a coarse grid can lock φ_c, a single seed understates its error). The errors of φ_c and φ_J^μ are combined in quadrature (their covariance, through
 shared runs, is neglected: the two come from different observables of the same points); φ_J^μ's fit error is
 scaled by √(χ²/dof) where the Maron-Pierce fit's χ²/dof exceeds 1 (the single-run η_r errors understate the
-scatter; ``phi_j_err_fit`` keeps the unscaled one). A curve whose χ is largest at its highest flowing φ (shear
+scatter), once: ``fits.json`` holds it scaled (:func:`analysis.campaign.curve_maron_pierce`), and
+``phi_j_err_fit`` gives back the unscaled one. A curve whose χ is largest at its highest flowing φ (shear
 jamming cuts the rise) has no φ_c but a lower bound, which (b) and (e) use one-sidedly (:func:`_bounds`).
 """
 
@@ -36,7 +37,8 @@ from jaxsusp.sizes import preset_spec
 
 from .campaign import to_float
 
-__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "MIN_FAR", "SMALL_ALPHA", "common_shift", "curve_rows", "completeness", "seed_edges", "edge_rows", "claims", "load"]
+__all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "MIN_FAR", "SMALL_ALPHA", "common_shift", "curve_rows", "completeness", "seed_edges", "edge_rows", "claims", "load",
+           "WINDOW_LOW", "WINDOW_HIGHS", "window_fits"]
 
 CONDITIONS = ((25.0, 2000.0), (100.0, 2000.0), (25.0, 500.0))  # (σ, k_n) of the paper's Fig. 10
 SIGNIFICANT = 2.0  # a difference counts when it exceeds this many combined standard errors
@@ -91,8 +93,9 @@ def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
                    phi_c=pc["phi_c"] if ok_c else math.nan, phi_c_err=pc["phi_c_err"] if ok_c else math.nan,
                    phi_c_status=pc.get("status", "not fitted"), phi_c_error_level=pc.get("error_level", ""),
                    phi_j=mp["phi_J"] if ok_j else math.nan,
-                   phi_j_err=mp["phi_J_err"] * math.sqrt(max(1.0, mp.get("chi2_red", 1.0))) if ok_j else math.nan,
-                   phi_j_err_fit=mp["phi_J_err"] if ok_j else math.nan,
+                   # fits.json's error is scaled already (analysis.campaign.curve_maron_pierce): not again here
+                   phi_j_err=mp["phi_J_err"] if ok_j else math.nan,
+                   phi_j_err_fit=mp["phi_J_err"] / math.sqrt(max(1.0, mp.get("chi2_red", 1.0))) if ok_j else math.nan,
                    b=mp["b"] if ok_j else math.nan, b_err=mp["b_err"] if ok_j else math.nan,
                    mp_chi2_red=mp.get("chi2_red", math.nan), mp_range=mp.get("phi_range"),
                    edge_phi=pc.get("edge_phi"), jammed_next=pc.get("jammed_next"),
@@ -155,6 +158,47 @@ def completeness(points_csv: Path, row: dict) -> dict:
                 complete=len(near) >= 5 and bool(seeds) and min(seeds) >= 2 and not open_edge,
                 complete_phi_j=far >= MIN_FAR,
                 edge_chi=edge_chi, mixed=mixed, phi_c_low=low, seed_edges=seed_edges(pts))
+
+
+WINDOW_LOW = 0.74  # the common windows' lower end: the campaigns' lowest φ
+# their upper ends: at and below where the σ = 25 / k_n = 2000 runs stop flowing (their own fits end at
+# 0.8025-0.8125, the other conditions' at 0.805-0.82), so a comparison fits both conditions over the same φ
+WINDOW_HIGHS = (0.7975, 0.80, 0.805)
+
+
+def window_fits(points_csv: Path, row: dict, low: float = WINDOW_LOW, highs=WINDOW_HIGHS) -> dict:
+    """The curve's Maron-Pierce fit again over each common window [``low``, high] of ``highs``: the same fit
+    (:func:`analysis.campaign.curve_maron_pierce`, seeds pooled per φ as :func:`analysis.campaign.pool`
+    pools them, the error scaled by √(χ²/dof)) on the flowing points inside the window. φ_J^μ depends on the
+    window it is fitted over; the conditions' own windows differ (shear jamming ends σ = 25 / k_n = 2000's
+    early), and this is the check that an ordering of φ_J^μ is not the windows' difference. Keyed by the
+    window's upper end (``f"{high:.4f}"``): phi_j, phi_j_err, chi2_red, n_points, or status where the window
+    holds too few points."""
+    from .campaign import curve_key, curve_maron_pierce, pool
+
+    with open(points_csv, newline="") as f:
+        pts = [r for r in csv.DictReader(f) if curve_key(r) == row["key"] and r.get("outcome", "done") == "done"
+               and to_float(r.get("eta_r")) > 0]
+    by_phi: dict = {}
+    for r in pts:
+        by_phi.setdefault(round(float(r["phi"]), 6), []).append((r, {}))  # rows alone: no series needed
+    pooled = [pool(v) for _, v in sorted(by_phi.items())]
+    out = {}
+    for high in highs:
+        mp = curve_maron_pierce([(r, s) for r, s in pooled if low - 1e-9 <= float(r["phi"]) <= high + 1e-9])
+        out[f"{high:.4f}"] = (dict(phi_j=mp["phi_J"], phi_j_err=mp["phi_J_err"], chi2_red=mp["chi2_red"],
+                                   n_points=mp["n_points"], phi_range=mp["phi_range"])
+                              if mp.get("status") == "ok" else dict(status=mp["status"]))
+    return out
+
+
+def _window_rows(rows: list[dict], high: str) -> list[dict]:
+    """The rows with φ_J^μ and its error replaced by the window ``high``'s fit (nan where it has none)."""
+    out = []
+    for r in rows:
+        w = (r.get("mp_windows") or {}).get(high, {})
+        out.append(dict(r, phi_j=w.get("phi_j", math.nan), phi_j_err=w.get("phi_j_err", math.nan)))
+    return out
 
 
 def _end(r: dict) -> tuple[str, float | None]:
@@ -222,8 +266,11 @@ def _by_condition(rows, sigma, kn):
 
 
 def _trend(rows: list[dict], q: str) -> dict:
-    """Non-monotonic with a minimum? The lowest value's α must be interior and lie below the lowest-α and the
-    highest-α values by more than SIGNIFICANT combined errors each."""
+    """Non-monotonic with a minimum? Supported: the lowest value's α is interior and it lies below the
+    lowest-α and the highest-α values by more than SIGNIFICANT combined errors each. Contradicted, the mirror
+    image: the lowest value is at an end and lies below every interior value and the other end by more than
+    SIGNIFICANT combined errors each (a flat bottom, the end tied with an interior α, does not exclude an
+    interior minimum: not resolved)."""
     pts = sorted((r for r in rows if math.isfinite(r[q])), key=lambda r: r["alpha"])
     if len(pts) < 3:
         cut = [r for r in rows if not math.isfinite(r[q]) and r.get("jammed_next") is not None]
@@ -237,16 +284,22 @@ def _trend(rows: list[dict], q: str) -> dict:
     z_lo = (pts[0][q] - pts[k][q]) / math.hypot(pts[0][q + "_err"], pts[k][q + "_err"]) if k > 0 else 0.0
     z_hi = (pts[-1][q] - pts[k][q]) / math.hypot(pts[-1][q + "_err"], pts[k][q + "_err"]) if k < len(pts) - 1 else 0.0
     interior = 0 < k < len(pts) - 1
+    # the interior α nearest in value to the lowest: how far above it (the test of an end minimum)
+    z_in = min(((r[q] - pts[k][q]) / math.hypot(r[q + "_err"], pts[k][q + "_err"]), r["alpha"])
+               for r in pts[1:-1]) if not interior else None
     if interior and z_lo > SIGNIFICANT and z_hi > SIGNIFICANT:
         verdict = "supported"
-    elif not interior and max(z_lo, z_hi) > SIGNIFICANT:
-        verdict = "contradicted"  # monotonic within the measured range, the lowest at an end, significantly
+    elif not interior and max(z_lo, z_hi) > SIGNIFICANT and z_in[0] > SIGNIFICANT:
+        verdict = "contradicted"  # the lowest at an end, below every other α significantly
     else:
         verdict = "not resolved"
+    why = (f"lowest {q} at α = {pts[k]['alpha']:.3f} ({'interior' if interior else 'an end'}); "
+           f"ends above it by {z_lo:.1f} σ (left) and {z_hi:.1f} σ (right)")
+    if z_in is not None:
+        why += f"; the closest interior α ({z_in[1]:.3f}) {z_in[0]:.1f} σ above it"
     return dict(verdict=verdict, n_alpha=len(pts), alpha_min=pts[k]["alpha"], value_min=pts[k][q],
-                z_left=z_lo, z_right=z_hi, incomplete=_incomplete(pts, q),
-                why=f"lowest {q} at α = {pts[k]['alpha']:.3f} ({'interior' if interior else 'an end'}); "
-                    f"ends above it by {z_lo:.1f} σ (left) and {z_hi:.1f} σ (right)")
+                z_left=z_lo, z_right=z_hi, z_interior=z_in[0] if z_in else None, incomplete=_incomplete(pts, q),
+                why=why)
 
 
 SMALL_ALPHA = 0.1  # claim (c)'s "except for very small α", our reading: the normal-0.108 row (α = 0.072) alone
@@ -375,6 +428,21 @@ def claims(rows: list[dict]) -> dict:
     out["c"] = {q: signs(c500, c100, q, +1, skip_small=True) for q in ("phi_c", "phi_j")}
     out["e"] = {"phi_c": _with_bounds(signs(c500, c25, "phi_c", +1), c500, c25, +1),  # softer contacts, one stress
                 "phi_j": signs(c500, c25, "phi_j", +1)}
+    highs = sorted({h for r in rows for h in (r.get("mp_windows") or {})})
+    for name, (a, b, want, small) in {"b": (100.0, 25.0, +1, False), "c": (500.0, 100.0, +1, True),
+                                      "e": (500.0, 25.0, +1, False)}.items():
+        if not highs:
+            break
+        win = {}
+        for h in highs:
+            wr = _window_rows(rows, h)
+            ca, cb = ((_by_condition(wr, 25.0, 500.0) if x == 500.0 else _by_condition(wr, x, 2000.0))
+                      for x in (a, b))
+            pairs, _ = _diffs(ca, cb, "phi_j")
+            v = _signs(pairs, want, small)
+            win[h] = dict(verdict=v["verdict"], differences=v["differences"], why=v["why"])
+        out[name]["phi_j"]["windows"] = win
+        out[name]["phi_j"]["window_robust"] = all(w["verdict"] == out[name]["phi_j"]["verdict"] for w in win.values())
     gaps = sorted((r["alpha"], r["gap"], r["gap_err"]) for r in c100.values() if math.isfinite(r["gap"]))
     if len(gaps) < 2:
         out["d"] = dict(verdict="not testable yet", why=f"{len(gaps)} α with both φ_c and φ_J^μ at σ = 100")
@@ -403,4 +471,5 @@ def load(results: Path) -> tuple[list[dict], dict]:
     rows = curve_rows(fits)
     for r in rows:
         r.update(completeness(Path(results) / "points.csv", r))
+        r["mp_windows"] = window_fits(Path(results) / "points.csv", r)
     return rows, claims(rows)

@@ -69,7 +69,44 @@ def table(rows, cl) -> str:
         for sub, v in parts.items():
             label = sub.replace("phi_c", "φ_c").replace("phi_j", "φ_J^μ").replace("|", ", ")
             out.append(f"| ({name}) {label} | {fig10.CLAIMS[name] if sub == next(iter(parts)) else '〃'} | "
-                       f"**{v['verdict']}**{_provisional(v)} | {v['why']} |")
+                       f"**{v['verdict']}**{_provisional(v)}{_window_mark(v)} | {v['why']} |")
+    return "\n".join(out) + "\n" + window_table(rows, cl)
+
+
+def _window_mark(v: dict) -> str:
+    """The mark of a φ_J^μ verdict that changes when both conditions are fitted over a common φ window."""
+    if "windows" not in v or v.get("window_robust"):
+        return ""
+    other = sorted({w["verdict"] for w in v["windows"].values()} - {v["verdict"]})
+    return f" (window-sensitive: {' / '.join(other)} in a common window, below)"
+
+
+def window_table(rows, cl) -> str:
+    """φ_J^μ per curve over the common windows of :func:`analysis.fig10.window_fits`, and the orderings of
+    claims (b), (c), (e) recomputed in each: whether a verdict is the conditions' differing fit windows."""
+    highs = sorted({h for r in rows for h in (r.get("mp_windows") or {})})
+    if not highs:
+        return ""
+    rng = [f"φ {fig10.WINDOW_LOW:g}-{float(h):g}" for h in highs]
+    out = ["", "Maron-Pierce over common φ windows (φ_J^μ, its error scaled by √(χ²/dof); the curve's own window "
+           "in the table above): the conditions' own windows end where their runs stop flowing, σ = 25 / "
+           "k_n = 2000's earliest, so the orderings are recomputed with every curve fitted over the same φ.", "",
+           "| curve | α | σ | k_n | " + " | ".join(rng) + " | own window |", "|" + "---|" * (5 + len(highs))]
+    for r in rows:
+        cells = []
+        for h in highs:
+            w = r["mp_windows"].get(h, {})
+            fit = (f" ({w['n_points']} pts, χ²/dof {w['chi2_red']:.1f})" if "n_points" in w else "")
+            cells.append(f"{w['phi_j']:.4f} ± {w['phi_j_err']:.4f}{fit}" if "phi_j" in w
+                         else "– (" + w.get("status", "no fit") + ")")
+        own = f"{r['phi_j']:.4f} ± {r['phi_j_err']:.4f}" if math.isfinite(r["phi_j"]) else "–"
+        out.append(f"| {r['sizes']} | {r['alpha']:.3f} | {r['sigma']:g} | {r['kn']:g} | " + " | ".join(cells)
+                   + f" | {own} |")
+    out += ["", "| claim | window | verdict | the numbers |", "|---|---|---|---|"]
+    for name in ("b", "c", "e"):
+        v = cl[name]["phi_j"]
+        for h, w in v.get("windows", {}).items():
+            out.append(f"| ({name}) φ_J^μ | φ {fig10.WINDOW_LOW:g}-{float(h):g} | **{w['verdict']}** | {w['why']} |")
     return "\n".join(out) + "\n"
 
 

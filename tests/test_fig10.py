@@ -97,7 +97,7 @@ def test_a_verdict_resting_on_an_incomplete_curve_names_it():
 
 def test_a_monotonic_trend_and_one_counterexample_contradict():
     v = _paper_like()
-    for sizes, base in zip(ROWS, (0.800, 0.802, 0.805, 0.810)):  # σ = 100: φ_c rising with α, no minimum
+    for sizes, base in zip(ROWS, (0.800, 0.804, 0.807, 0.810)):  # σ = 100: φ_c rising with α, no minimum
         v[(sizes, 100.0, 2000.0)] = (base, base + 0.025 + (0.01 if sizes == "lognormal-0.448" else 0.0))
     v[("normal-0.28", 25.0, 2000.0)] = (0.795, 0.83)  # one α where σ = 25's φ_c is the lower, by 5 σ
     v[("normal-0.2", 25.0, 500.0)] = (0.810, 0.810)  # one α where the softer contacts jam earlier, by 3.5 σ
@@ -108,12 +108,46 @@ def test_a_monotonic_trend_and_one_counterexample_contradict():
     assert cl["e"]["phi_j"]["verdict"] == "contradicted" and cl["e"]["phi_c"]["verdict"] == "supported"
 
 
-def test_phi_j_errors_are_scaled_by_the_fit_quality():
+def test_an_end_tied_with_an_interior_alpha_is_a_flat_bottom_not_a_contradiction():
+    """Lowest at an end, the other end far above, but an interior α level with the end: an interior minimum
+    is not excluded (not resolved); the same end with every interior α significantly above: contradicted."""
+    v = _paper_like()
+    for sizes, base in zip(ROWS, (0.8000, 0.8005, 0.8050, 0.8100)):  # α = 0.133 within 0.4 σ of α = 0.072
+        v[(sizes, 100.0, 2000.0)] = (base, base + 0.025)
+    got = fig10.claims(fig10.curve_rows(_fits(v)))["a"]["phi_c|sigma=100|kn=2000"]
+    assert got["verdict"] == "not resolved" and got["z_right"] > 2 and got["z_interior"] < 2
+    assert "closest interior α (0.133) 0.4 σ above it" in got["why"]
+    v[("normal-0.2", 100.0, 2000.0)] = (0.8040, 0.829)  # now 2.8 σ above the end: monotonic within errors
+    got = fig10.claims(fig10.curve_rows(_fits(v)))["a"]["phi_c|sigma=100|kn=2000"]
+    assert got["verdict"] == "contradicted" and got["z_interior"] > 2
+
+
+def test_phi_j_errors_are_scaled_by_the_fit_quality_once():
+    """fits.json's φ_J error comes scaled by √(χ²/dof) from the campaign's fit; Fig. 10 must not scale it again.
+    The oracle: the bare Gauss-Newton error of :func:`analysis.rheology.fit_maron_pierce` on the same points."""
+    import numpy as np
+
+    from analysis.campaign import curve_maron_pierce
+    from analysis.rheology import fit_maron_pierce
+
+    rng = np.random.default_rng(3)
+    phi = np.array([0.74, 0.76, 0.78, 0.79, 0.80, 0.805])
+    eta = (1 - phi / 0.83) ** -2.0 * np.exp(0.08 * rng.standard_normal(phi.size))  # scatter 4 × the errors below
+    err = 0.02 * eta
+    bare = fit_maron_pierce(phi, eta, err)
+    assert bare.chi2_red > 4  # the case that matters: a fit whose χ²/dof exceeds 1
+    mp = curve_maron_pierce([(dict(phi=p, eta_r=e, eta_r_err=s), {}) for p, e, s in zip(phi, eta, err)])
     fits = _fits(_paper_like())
     key = next(k for k in fits if k.startswith("normal-0.2|sigma=100"))
-    fits[key] = dict(fits[key], maron_pierce=dict(fits[key]["maron_pierce"], chi2_red=4.0))
+    fits[key] = dict(fits[key], maron_pierce=mp)
     row = next(r for r in fig10.curve_rows(fits) if r["key"] == key)
-    assert row["phi_j_err"] == pytest.approx(0.002) and row["phi_j_err_fit"] == pytest.approx(0.001)
+    assert row["phi_j"] == pytest.approx(float(bare.phi_J))
+    assert row["phi_j_err"] == pytest.approx(float(bare.phi_J_err) * math.sqrt(float(bare.chi2_red)), rel=1e-9)
+    assert row["phi_j_err_fit"] == pytest.approx(float(bare.phi_J_err), rel=1e-9)
+    # a fit with χ²/dof below 1 keeps its bare error
+    fits[key] = dict(fits[key], maron_pierce=dict(mp, chi2_red=0.5, phi_J_err=0.001))
+    row = next(r for r in fig10.curve_rows(fits) if r["key"] == key)
+    assert row["phi_j_err"] == pytest.approx(0.001) and row["phi_j_err_fit"] == pytest.approx(0.001)
 
 
 def test_small_differences_are_not_resolved_and_missing_curves_not_testable():
@@ -350,3 +384,61 @@ def test_the_jamming_edge_is_recorded_seed_by_seed(tmp_path):
     assert [e["seed"] for e in fig10.edge_rows(row)] == [0, 1]  # seed 2 is on the flank only
     assert fig10.edge_rows(dict(row, phi_c=0.806, mixed=[])) == []  # bracketed, every seed flowed
     assert [e["seed"] for e in fig10.edge_rows(dict(row, phi_c=0.806))] == [0, 1]  # bracketed, seeds disagree
+
+
+def test_window_fits_recover_a_known_divergence_in_every_common_window(tmp_path):
+    """η_r exactly (1 − φ/φ_J)^(−b) (two seeds at one φ, a jammed run, another curve beside it): each common
+    window's fit returns φ_J and b, whatever the window; a window with too few points says so."""
+    import numpy as np
+
+    phi_j, b = 0.826, 1.9
+    rs = f"{_rms_scale('normal-0.28'):.6f}"
+    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "eta_r", "eta_r_err",
+            "n_snapshots", "n_independent", "cpu_seconds", "disp_max", "cg_rtol"]
+    with open(tmp_path / "points.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for phi in (0.74, 0.76, 0.78, 0.79, 0.7975, 0.80, 0.8025, 0.805, 0.81):
+            eta = float((1 - phi / phi_j) ** -b)
+            for seed in ((0, 1) if phi == 0.79 else (0,)):
+                w.writerow(dict(sizes="normal-0.28", sigma=25, kn=2000, n=1000, phi=phi, seed=seed, radius_scale=rs,
+                                outcome="done", eta_r=eta, eta_r_err=0.02 * eta, n_snapshots=100, n_independent=10,
+                                cpu_seconds=60, disp_max="", cg_rtol=""))
+        w.writerow(dict(sizes="normal-0.28", sigma=25, kn=2000, n=1000, phi=0.8125, seed=0, radius_scale=rs,
+                        outcome="jammed", eta_r="", eta_r_err="", n_snapshots=0, n_independent=0, cpu_seconds=60,
+                        disp_max="", cg_rtol=""))
+        w.writerow(dict(sizes="normal-0.28", sigma=100, kn=2000, n=1000, phi=0.80, seed=0, radius_scale=rs,
+                        outcome="done", eta_r=1.0, eta_r_err=0.1, n_snapshots=100, n_independent=10, cpu_seconds=60,
+                        disp_max="", cg_rtol=""))  # another curve: not pooled with this one
+    row = dict(key=f"normal-0.28|sigma=25|kn=2000|n=1000|rs={_rms_scale('normal-0.28'):.4f}")
+    got = fig10.window_fits(tmp_path / "points.csv", row, highs=(0.7975, 0.805, 0.7801))
+    for high, n in (("0.7975", 5), ("0.8050", 8)):
+        assert got[high]["n_points"] == n and got[high]["phi_range"] == [0.74, float(high)]
+        assert got[high]["phi_j"] == pytest.approx(phi_j, abs=1e-5) and got[high]["phi_j_err"] < 1e-3
+    assert "too few" in got["0.7801"]["status"]  # three points (0.74-0.78) for a two-parameter fit and its errors
+    assert np.isfinite(got["0.8050"]["chi2_red"])
+
+
+def test_a_phi_j_ordering_that_a_common_window_loses_is_marked_window_sensitive():
+    """claims() recomputes (b), (c), (e) for φ_J^μ over each common window in the rows' ``mp_windows``: one
+    window where an α falls within 2 σ makes the own-window verdict window-sensitive, and the report says so."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import fig10_report
+
+    rows = fig10.curve_rows(_fits(_paper_like()))
+    for r in rows:  # the paper-like truth in both windows, errors 0.001 ...
+        r["mp_windows"] = {h: dict(phi_j=r["phi_j"], phi_j_err=0.001) for h in ("0.8000", "0.8050")}
+    cl = fig10.claims(rows)
+    assert cl["b"]["phi_j"]["verdict"] == "supported" and cl["b"]["phi_j"]["window_robust"]
+    assert set(cl["b"]["phi_j"]["windows"]) == {"0.8000", "0.8050"}
+    assert fig10_report._window_mark(cl["b"]["phi_j"]) == ""
+    for r in rows:  # ... but in the narrower window σ = 25's φ_J at α = 0.187 comes within 1 σ of σ = 100's
+        if r["sizes"] == "normal-0.28" and r["sigma"] == 25.0 and r["kn"] == 2000.0:
+            r["mp_windows"]["0.8000"] = dict(phi_j=r["phi_j"] + 0.009, phi_j_err=0.001)
+    cl = fig10.claims(rows)
+    assert cl["b"]["phi_j"]["verdict"] == "supported" and not cl["b"]["phi_j"]["window_robust"]
+    assert cl["b"]["phi_j"]["windows"]["0.8000"]["verdict"] == "not resolved"
+    assert cl["b"]["phi_j"]["windows"]["0.8050"]["verdict"] == "supported"
+    assert fig10_report._window_mark(cl["b"]["phi_j"]) == " (window-sensitive: not resolved in a common window, below)"
+    text = fig10_report.window_table(rows, cl)
+    assert "| (b) φ_J^μ | φ 0.74-0.8 | **not resolved** |" in text and "| normal-0.28 | 0.187 | 25 | 2000 |" in text
