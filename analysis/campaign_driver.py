@@ -41,7 +41,7 @@ from .points import (SERIES_COLUMNS, cluster_blocks, point_cluster_sizes, point_
                      write_clusters_csv, write_pairs_csv)
 from .velocity import VELOCITY_BLOCKS, point_velocity, velocity_map, write_map_csv, write_velocity_csv
 
-__all__ = ["KEY_COLUMNS", "POINT_COLUMNS", "FAST", "rms_scale", "member_name", "expand", "settings", "read_points",
+__all__ = ["KEY_COLUMNS", "POINT_COLUMNS", "FAST", "rms_scale", "member_name", "expand", "settings", "read_points", "run_deferred",
            "write_csv", "committed", "jammed_below", "record", "commit", "run_points", "analyse_points",
            "backfill_points", "list_points", "point_lines", "total_line"]
 
@@ -313,7 +313,8 @@ def commit(st, message: str):
 
 
 def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), commit_each: bool = False,
-               max_hours: float = 0.0, end_by: float | None = None, simulate: Callable = run) -> None:
+               max_hours: float = 0.0, end_by: float | None = None, simulate: Callable = run,
+               deferred: list | None = None) -> None:
     """Run the config's points in order (``only``: members whose name contains it; ``skip``: not those), each
     from its checkpoint in legs of 0.5 strain, record it when it ends (done, jammed, or failed: a
     :class:`jaxsusp.runner.SimulationError` is recorded and the campaign goes on) and, with ``commit_each``,
@@ -326,7 +327,9 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
 
     A point of a ``skip_above_jam`` table is skipped where its packing seed is recorded jammed at a lower φ
     (:func:`jammed_below`); while such a lower point of the queue is running in another process, the point
-    waits at the end of the queue (after every other point) for that run to end.
+    waits at the end of the queue (after every other point) for that run to end; given a ``deferred`` list
+    (a queue of configs: :func:`analysis.campaign_queue.run_queue`), such points are appended to it instead,
+    to wait at the end of the whole queue (:func:`run_deferred`), not block the entries after this one.
 
     ``end_by`` (a time, seconds since the epoch): a point starts only if its estimated cost
     (:func:`remaining_cpu_hours`, from its run file's strain where it has one; one core, so CPU-h as wall hours)
@@ -341,24 +344,39 @@ def run_points(cfg: dict, root, *, only: str = "", skip: Sequence[str] = (), com
     t_end = time.time() + 3600.0 * max_hours if max_hours else None
     queue = [(sc, strain, cond) for sc, strain, cond in expand(cfg, with_rules=True)
              if (not only or only in member_name(sc)) and not any(k in member_name(sc) for k in skip)]
-    deferred = []
+    mine = [] if deferred is None else deferred
     for sc, strain, cond in queue:
         if out_of_time(t_end, end_by):
             return
         lower = _lower_running(st, sc, queue) if cond else []
         if lower and committed(st, sc, strain) is None:
-            print(f"# {member_name(sc)}: waits for {', '.join(lower)} (skip_above_jam): deferred to the end",
+            where = "the end" if deferred is None else "the end of the queue"
+            print(f"# {member_name(sc)}: waits for {', '.join(lower)} (skip_above_jam): deferred to {where}",
                   flush=True)
-            deferred.append((sc, strain, lower))
+            mine.append((st, sc, strain, lower))
             continue
         _next_point(st, sc, strain, cond, simulate, commit_each)
-    for sc, strain, lower in deferred:
+    if deferred is None:
+        run_deferred(mine, t_end=t_end, end_by=end_by, simulate=simulate, commit_each=commit_each)
+
+
+def run_deferred(items: list, *, t_end: float | None = None, end_by: float | None = None,
+                 simulate: Callable = run, commit_each: bool = False) -> None:
+    """The points :func:`run_points` deferred (``(settings, scene, strain, lower points)``), each once: it
+    waits (no CPU) for the runs of its lower points to end, then runs unless one of them jammed; one that no
+    longer fits before ``end_by`` is skipped without waiting."""
+    seen = set()
+    for st, sc, strain, lower in items:
+        name = member_name(sc)
+        if (str(st["runs"]), name) in seen:  # a point two queue entries share
+            continue
+        seen.add((str(st["runs"]), name))
         if out_of_time(t_end, end_by):
             return
-        if end_by is not None and not _fits(st, sc, strain, st["runs"] / f"{member_name(sc)}.h5", member_name(sc)):
+        if end_by is not None and not _fits(st, sc, strain, st["runs"] / f"{name}.h5", name):
             continue  # not worth waiting for its lower point
-        for name in lower:  # blocks (no CPU) until that run's holder releases its claim
-            with open(st["runs"] / f"{name}.point", "a") as f:
+        for low in lower:  # blocks (no CPU) until that run's holder releases its claim
+            with open(st["runs"] / f"{low}.point", "a") as f:
                 fcntl.flock(f, fcntl.LOCK_EX)
                 fcntl.flock(f, fcntl.LOCK_UN)
         _next_point(st, sc, strain, True, simulate, commit_each)

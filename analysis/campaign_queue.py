@@ -69,9 +69,12 @@ def run_queue(queue: dict, base, root, *, commit_each: bool = False, max_hours: 
     """Run a queue file's entries (:func:`queue_entries`) one after the other with
     :func:`analysis.campaign_driver.run_points`, the time limits over the whole queue. Several processes on
     one queue (one per core) share its points, as on one config: the order is the campaign's priority,
-    written down where a new session finds it."""
+    written down where a new session finds it. A ``skip_above_jam`` point whose lower point another process is
+    running waits at the end of the whole queue (:func:`analysis.campaign_driver.run_deferred`), so the
+    entries after its own run meanwhile."""
     entries = queue_entries(queue, base)
     t_end = time.time() + 3600.0 * max_hours if max_hours else None
+    deferred: list = []
     for cfg, only, skip, path in entries:
         if driver.out_of_time(t_end, end_by):
             return
@@ -79,7 +82,10 @@ def run_queue(queue: dict, base, root, *, commit_each: bool = False, max_hours: 
               flush=True)
         left = max(t_end - time.time(), 1.0) / 3600.0 if t_end is not None else 0.0  # 0: no limit
         driver.run_points(cfg, root, only=only, skip=skip, commit_each=commit_each, max_hours=left, end_by=end_by,
-                          simulate=simulate)
+                          simulate=simulate, deferred=deferred)
+    if deferred:
+        print(f"# queue: the {len(deferred)} deferred point(s)", flush=True)
+        driver.run_deferred(deferred, t_end=t_end, end_by=end_by, simulate=simulate, commit_each=commit_each)
 
 
 def list_queue(queue: dict, base, root) -> list[str]:

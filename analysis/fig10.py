@@ -38,7 +38,7 @@ from jaxsusp.sizes import preset_spec
 from .campaign import to_float
 
 __all__ = ["CONDITIONS", "CLAIMS", "SIGNIFICANT", "MIN_ALPHA", "MIN_FAR", "SMALL_ALPHA", "common_shift", "curve_rows", "completeness", "seed_edges", "edge_rows", "claims", "load",
-           "WINDOW_LOW", "WINDOW_HIGHS", "window_fits"]
+           "WINDOW_LOW", "WINDOW_HIGHS", "window_fits", "window_mark"]
 
 CONDITIONS = ((25.0, 2000.0), (100.0, 2000.0), (25.0, 500.0))  # (σ, k_n) of the paper's Fig. 10
 SIGNIFICANT = 2.0  # a difference counts when it exceeds this many combined standard errors
@@ -442,7 +442,9 @@ def claims(rows: list[dict]) -> dict:
             v = _signs(pairs, want, small)
             win[h] = dict(verdict=v["verdict"], differences=v["differences"], why=v["why"])
         out[name]["phi_j"]["windows"] = win
-        out[name]["phi_j"]["window_robust"] = all(w["verdict"] == out[name]["phi_j"]["verdict"] for w in win.values())
+        # a window too narrow for any α to have a fit in both conditions says nothing either way
+        out[name]["phi_j"]["window_robust"] = all(w["verdict"] == out[name]["phi_j"]["verdict"] for w in win.values()
+                                                  if not w["verdict"].startswith("not testable"))
     gaps = sorted((r["alpha"], r["gap"], r["gap_err"]) for r in c100.values() if math.isfinite(r["gap"]))
     if len(gaps) < 2:
         out["d"] = dict(verdict="not testable yet", why=f"{len(gaps)} α with both φ_c and φ_J^μ at σ = 100")
@@ -462,6 +464,16 @@ def claims(rows: list[dict]) -> dict:
                             f"constant: χ² = {chi2:.2f} on {len(g) - 1} dof, p = {p:.2f}"
                             + ("" if len(g) >= 3 else " (two α: a test of equality, not of a trend)"))
     return out
+
+
+def window_mark(v: dict) -> str:
+    """The mark of a φ_J^μ verdict that changes when both conditions are fitted over a common φ window
+    (:func:`claims`' ``windows``; a window where nothing is testable is left out)."""
+    if "windows" not in v or v.get("window_robust"):
+        return ""
+    other = sorted({w["verdict"] for w in v["windows"].values() if not w["verdict"].startswith("not testable")}
+                   - {v["verdict"]})
+    return f" (window-sensitive: {' / '.join(other)} in a common window, below)"
 
 
 def load(results: Path) -> tuple[list[dict], dict]:

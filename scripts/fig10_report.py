@@ -69,16 +69,8 @@ def table(rows, cl) -> str:
         for sub, v in parts.items():
             label = sub.replace("phi_c", "φ_c").replace("phi_j", "φ_J^μ").replace("|", ", ")
             out.append(f"| ({name}) {label} | {fig10.CLAIMS[name] if sub == next(iter(parts)) else '〃'} | "
-                       f"**{v['verdict']}**{_provisional(v)}{_window_mark(v)} | {v['why']} |")
+                       f"**{v['verdict']}**{_provisional(v)}{fig10.window_mark(v)} | {v['why']} |")
     return "\n".join(out) + "\n" + window_table(rows, cl)
-
-
-def _window_mark(v: dict) -> str:
-    """The mark of a φ_J^μ verdict that changes when both conditions are fitted over a common φ window."""
-    if "windows" not in v or v.get("window_robust"):
-        return ""
-    other = sorted({w["verdict"] for w in v["windows"].values()} - {v["verdict"]})
-    return f" (window-sensitive: {' / '.join(other)} in a common window, below)"
 
 
 def window_table(rows, cl) -> str:

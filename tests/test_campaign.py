@@ -894,6 +894,49 @@ def test_end_by_starts_only_the_points_that_fit_before_it(tmp_path, capsys):
         end_time("2026-12-24T23:00", now)
 
 
+def test_a_queue_defers_a_waiting_point_to_its_end_not_its_entrys(tmp_path):
+    """A ``skip_above_jam`` point whose lower point another process runs waits at the end of the whole queue:
+    the later entries' points run first (before, the process blocked at the end of the point's own entry,
+    idle while runnable points waited behind it); a point two entries share and defer runs once."""
+    import subprocess
+    import sys as _sys
+
+    from analysis import campaign_driver as driver, campaign_queue as cq
+
+    scene = {"n": 100, "sigma": 25, "kn": 2000, "radius_scale": 1.0, "disp_max": 2e-3, "cg_rtol": 1e-4}
+    (tmp_path / "a.toml").write_text(
+        f'[campaign]\nname = "a"\nruns = "{tmp_path / "runs"}"\nstrain = 1.0\n[scene]\n'
+        + "".join(f"{k} = {v}\n" for k, v in scene.items())
+        + '[[points]]\nsizes = ["normal-0.2"]\nphi = [0.80, 0.81]\nseed = 0\nskip_above_jam = true\n')
+    (tmp_path / "b.toml").write_text(
+        f'[campaign]\nname = "b"\nruns = "{tmp_path / "runs"}"\nstrain = 1.0\n[scene]\n'
+        + "".join(f"{k} = {v}\n" for k, v in scene.items())
+        + '[[points]]\nsizes = ["normal-0.4"]\nphi = 0.70\nseed = 0\n')
+    low = next(sc for sc in driver.expand(cq.queue_entries({"run": [{"config": "a.toml"}]}, tmp_path)[0][0])
+               if sc.phi == 0.80)
+    (tmp_path / "runs").mkdir()
+    claim = tmp_path / "runs" / f"{driver.member_name(low)}.point"
+    holder = subprocess.Popen([_sys.executable, "-c", "import fcntl, sys, time; f = open(sys.argv[1], 'a'); "
+                               "fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True); time.sleep(3)",
+                               str(claim)], stdout=subprocess.PIPE, text=True)
+    ran = []
+
+    def fake_run(sc, target, h5, **kw):
+        ran.append((sc.sizes, sc.phi, driver._held(claim)))  # whether the other process still holds 0.80
+        return type("R", (), {"outcome": "done", "strain": target, "jammed_strain": float("nan")})()
+
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        cq.run_queue({"run": [{"config": "a.toml"}, {"config": "b.toml"}, {"config": "a.toml"}]}, tmp_path, tmp_path,
+                     simulate=fake_run)
+    finally:
+        holder.kill()
+        holder.wait()
+    # 0.80 is held elsewhere (skipped), 0.81 deferred; b's point runs while 0.80 is still held; a again defers
+    # 0.81 (once more in the list); then the queue's end waits for 0.80's holder and runs 0.81 once
+    assert list(dict.fromkeys(ran)) == [("normal-0.4", 0.70, True), ("normal-0.2", 0.81, False)]
+
+
 def test_a_queue_runs_its_configs_in_order_and_names_a_bad_entry(tmp_path):
     """``analysis.campaign_queue``: a queue file's [[run]] entries run one after the other (configs relative to
     the queue file, ``only`` / ``skip`` as the run command takes them, a point already committed skipped);

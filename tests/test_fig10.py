@@ -203,6 +203,10 @@ def test_report_from_committed_style_files(tmp_path):
     assert ("seeds disagree (runs that jammed or failed, of the runs there; χ and the fits use the flowing seeds "
             "only): normal-0.2 at σ = 25, k_n = 2000, φ = 0.7950: 2 of 3.") in text
     assert (tmp_path / "fig10" / "fig10.png").exists()
+    # the common-window table: every curve's row, a window without enough η_r points said so
+    assert "Maron-Pierce over common φ windows" in text and "| φ 0.74-0.7975 | φ 0.74-0.8 | φ 0.74-0.805 |" in text
+    assert "| normal-0.2 | 0.133 | 100 | 2000 | – (0 points with eta_r: too few) |" in text
+    assert "window-sensitive" not in text  # no window has a testable difference here
 
 
 def test_completeness_counts_seeds_at_the_chi_maximum_and_its_neighbours(tmp_path):
@@ -422,16 +426,13 @@ def test_window_fits_recover_a_known_divergence_in_every_common_window(tmp_path)
 def test_a_phi_j_ordering_that_a_common_window_loses_is_marked_window_sensitive():
     """claims() recomputes (b), (c), (e) for φ_J^μ over each common window in the rows' ``mp_windows``: one
     window where an α falls within 2 σ makes the own-window verdict window-sensitive, and the report says so."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-    import fig10_report
-
     rows = fig10.curve_rows(_fits(_paper_like()))
     for r in rows:  # the paper-like truth in both windows, errors 0.001 ...
         r["mp_windows"] = {h: dict(phi_j=r["phi_j"], phi_j_err=0.001) for h in ("0.8000", "0.8050")}
     cl = fig10.claims(rows)
     assert cl["b"]["phi_j"]["verdict"] == "supported" and cl["b"]["phi_j"]["window_robust"]
     assert set(cl["b"]["phi_j"]["windows"]) == {"0.8000", "0.8050"}
-    assert fig10_report._window_mark(cl["b"]["phi_j"]) == ""
+    assert fig10.window_mark(cl["b"]["phi_j"]) == ""
     for r in rows:  # ... but in the narrower window σ = 25's φ_J at α = 0.187 comes within 1 σ of σ = 100's
         if r["sizes"] == "normal-0.28" and r["sigma"] == 25.0 and r["kn"] == 2000.0:
             r["mp_windows"]["0.8000"] = dict(phi_j=r["phi_j"] + 0.009, phi_j_err=0.001)
@@ -439,6 +440,9 @@ def test_a_phi_j_ordering_that_a_common_window_loses_is_marked_window_sensitive(
     assert cl["b"]["phi_j"]["verdict"] == "supported" and not cl["b"]["phi_j"]["window_robust"]
     assert cl["b"]["phi_j"]["windows"]["0.8000"]["verdict"] == "not resolved"
     assert cl["b"]["phi_j"]["windows"]["0.8050"]["verdict"] == "supported"
-    assert fig10_report._window_mark(cl["b"]["phi_j"]) == " (window-sensitive: not resolved in a common window, below)"
-    text = fig10_report.window_table(rows, cl)
-    assert "| (b) φ_J^μ | φ 0.74-0.8 | **not resolved** |" in text and "| normal-0.28 | 0.187 | 25 | 2000 |" in text
+    assert fig10.window_mark(cl["b"]["phi_j"]) == " (window-sensitive: not resolved in a common window, below)"
+    for r in rows:  # a window where no α has a fit in both conditions says nothing: not a change of verdict
+        r["mp_windows"]["0.8000"] = {"status": "3 points with eta_r: too few"}
+    cl = fig10.claims(rows)
+    assert cl["b"]["phi_j"]["windows"]["0.8000"]["verdict"] == "not testable yet"
+    assert cl["b"]["phi_j"]["window_robust"] and fig10.window_mark(cl["b"]["phi_j"]) == ""
