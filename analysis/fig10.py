@@ -161,8 +161,11 @@ def completeness(points_csv: Path, row: dict) -> dict:
 
 
 WINDOW_LOW = 0.74  # the common windows' lower end: the campaigns' lowest φ
-# their upper ends: at and below where the σ = 25 / k_n = 2000 runs stop flowing (their own fits end at
-# 0.8025-0.8125, the other conditions' at 0.805-0.82), so a comparison fits both conditions over the same φ
+# their upper ends: at and below where most σ = 25 / k_n = 2000 runs stop flowing (their own fits end at
+# 0.8025-0.8125, the other conditions' at 0.81-0.82), so a comparison fits both conditions up to the same φ.
+# A curve with no flowing point near an end has a narrower fit than the window (normal-0.2 at σ = 25 /
+# k_n = 2000 flows to 0.8025 only; lognormal-0.448 at σ = 100 starts at 0.78): each fit keeps its phi_range
+# and the report shows it where it differs from the window.
 WINDOW_HIGHS = (0.7975, 0.80, 0.805)
 
 
@@ -284,7 +287,7 @@ def _trend(rows: list[dict], q: str) -> dict:
     z_lo = (pts[0][q] - pts[k][q]) / math.hypot(pts[0][q + "_err"], pts[k][q + "_err"]) if k > 0 else 0.0
     z_hi = (pts[-1][q] - pts[k][q]) / math.hypot(pts[-1][q + "_err"], pts[k][q + "_err"]) if k < len(pts) - 1 else 0.0
     interior = 0 < k < len(pts) - 1
-    # the interior α nearest in value to the lowest: how far above it (the test of an end minimum)
+    # the interior α with the smallest z above the lowest end (the test of an end minimum)
     z_in = min(((r[q] - pts[k][q]) / math.hypot(r[q + "_err"], pts[k][q + "_err"]), r["alpha"])
                for r in pts[1:-1]) if not interior else None
     if interior and z_lo > SIGNIFICANT and z_hi > SIGNIFICANT:
@@ -429,16 +432,15 @@ def claims(rows: list[dict]) -> dict:
     out["e"] = {"phi_c": _with_bounds(signs(c500, c25, "phi_c", +1), c500, c25, +1),  # softer contacts, one stress
                 "phi_j": signs(c500, c25, "phi_j", +1)}
     highs = sorted({h for r in rows for h in (r.get("mp_windows") or {})})
-    for name, (a, b, want, small) in {"b": (100.0, 25.0, +1, False), "c": (500.0, 100.0, +1, True),
-                                      "e": (500.0, 25.0, +1, False)}.items():
+    s25, s100, s500 = CONDITIONS  # (σ, k_n): the conditions each claim compares, a − b, as above
+    for name, (a, b, want, small) in {"b": (s100, s25, +1, False), "c": (s500, s100, +1, True),
+                                      "e": (s500, s25, +1, False)}.items():
         if not highs:
             break
         win = {}
         for h in highs:
             wr = _window_rows(rows, h)
-            ca, cb = ((_by_condition(wr, 25.0, 500.0) if x == 500.0 else _by_condition(wr, x, 2000.0))
-                      for x in (a, b))
-            pairs, _ = _diffs(ca, cb, "phi_j")
+            pairs, _ = _diffs(_by_condition(wr, *a), _by_condition(wr, *b), "phi_j")
             v = _signs(pairs, want, small)
             win[h] = dict(verdict=v["verdict"], differences=v["differences"], why=v["why"])
         out[name]["phi_j"]["windows"] = win

@@ -82,13 +82,17 @@ def window_table(rows, cl) -> str:
     rng = [f"φ {fig10.WINDOW_LOW:g}-{float(h):g}" for h in highs]
     out = ["", "Maron-Pierce over common φ windows (φ_J^μ, its error scaled by √(χ²/dof); the curve's own window "
            "in the table above): the conditions' own windows end where their runs stop flowing, σ = 25 / "
-           "k_n = 2000's earliest, so the orderings are recomputed with every curve fitted over the same φ.", "",
+           "k_n = 2000's earliest, so the orderings are recomputed with every curve fitted over the same φ "
+           "(a fit's own φ range is shown where the curve's points do not span the window).", "",
            "| curve | α | σ | k_n | " + " | ".join(rng) + " | own window |", "|" + "---|" * (5 + len(highs))]
     for r in rows:
         cells = []
         for h in highs:
             w = r["mp_windows"].get(h, {})
-            fit = (f" ({w['n_points']} pts, χ²/dof {w['chi2_red']:.1f})" if "n_points" in w else "")
+            rng = w.get("phi_range")  # the fit's own φ range where the curve's points do not span the window
+            narrower = (f", φ {rng[0]:g}-{rng[1]:g}" if rng and (rng[0] > fig10.WINDOW_LOW + 1e-9
+                                                                 or rng[1] < float(h) - 1e-9) else "")
+            fit = (f" ({w['n_points']} pts{narrower}, χ²/dof {w['chi2_red']:.1f})" if "n_points" in w else "")
             cells.append(f"{w['phi_j']:.4f} ± {w['phi_j_err']:.4f}{fit}" if "phi_j" in w
                          else "– (" + w.get("status", "no fit") + ")")
         own = f"{r['phi_j']:.4f} ± {r['phi_j_err']:.4f}" if math.isfinite(r["phi_j"]) else "–"

@@ -169,15 +169,18 @@ def test_report_from_committed_style_files(tmp_path):
     v[("normal-0.2", 25.0, 2000.0)] = (None, v[("normal-0.2", 25.0, 2000.0)][1])  # cut by jamming at 0.8025
     fits = _fits(v)
     (tmp_path / "fits.json").write_text(json.dumps(fits))
-    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "disp_max", "cg_rtol"]
+    cols = ["sizes", "sigma", "kn", "n", "phi", "seed", "radius_scale", "outcome", "chi", "disp_max", "cg_rtol",
+            "eta_r", "eta_r_err", "n_snapshots", "n_independent", "cpu_seconds"]
     with open(tmp_path / "points.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=cols)
+        w = csv.DictWriter(f, fieldnames=cols, restval="")
         w.writeheader()
         for phi in (0.795, 0.80, 0.8025, 0.805, 0.8075, 0.81):
             for seed in ((0, 1) if abs(phi - 0.8) < 0.004 else (0,)):
+                eta = (1 - phi / 0.825) ** -2.0  # η_r for the common-window fits (σ = 100 only)
                 w.writerow(dict(sizes="normal-0.2", sigma=100, kn=2000, n=1000, phi=phi, seed=seed,
                                 radius_scale=f"{_rms_scale('normal-0.2'):.6f}", outcome="done",
-                                chi=100 - 1e4 * (phi - 0.8) ** 2, disp_max="", cg_rtol=""))
+                                chi=100 - 1e4 * (phi - 0.8) ** 2, disp_max="", cg_rtol="", eta_r=eta,
+                                eta_r_err=0.02 * eta, n_snapshots=100, n_independent=10, cpu_seconds=60))
         for phi, seed, outcome, chi in ((0.80, 0, "done", 70.4), (0.80, 1, "done", 55.0), (0.8025, 0, "jammed", ""),
                                         (0.795, 0, "done", 40.0), (0.795, 1, "jammed", ""), (0.795, 2, "failed", "")):
             w.writerow(dict(sizes="normal-0.2", sigma=25, kn=2000, n=1000, phi=phi, seed=seed,
@@ -205,7 +208,10 @@ def test_report_from_committed_style_files(tmp_path):
     assert (tmp_path / "fig10" / "fig10.png").exists()
     # the common-window table: every curve's row, a window without enough η_r points said so
     assert "Maron-Pierce over common φ windows" in text and "| φ 0.74-0.7975 | φ 0.74-0.8 | φ 0.74-0.805 |" in text
-    assert "| normal-0.2 | 0.133 | 100 | 2000 | – (0 points with eta_r: too few) |" in text
+    # σ = 100's η_r from 0.795: too few below 0.80, and over 0.74-0.805 a fit narrower than the window, said so
+    assert ("| normal-0.2 | 0.133 | 100 | 2000 | – (1 points with eta_r: too few) | – (2 points with eta_r: too few) | "
+            "0.8250 ± 0.001") in text and "(4 pts, φ 0.795-0.805, χ²/dof 0.0) | 0.8250 ± 0.0010 |" in text
+    assert "| normal-0.2 | 0.133 | 25 | 2000 | – (0 points with eta_r: too few) |" in text
     assert "window-sensitive" not in text  # no window has a testable difference here
 
 
