@@ -155,11 +155,26 @@ def fit_curve_phi_c(pts, column, n):
             break
     else:
         return {"status": f"peak at phi = {phi[k]:.4f} not resolved: fewer than 3 points within ±{HALF_WIDTHS[-1]}"}
-    try:
-        cp = fit_phi_c(phi, m_samples=samples, seed_samples=runs, n_particles=n,
-                       window=(phi[near].min(), phi[near].max()), resample="seeds")
-    except ValueError as e:
-        return {"status": f"fit failed: {e}"}
+    # a parabola is a local model of log χ: where a peak is sharper than the window (the vertex falls outside
+    # it, or the window's log χ has no maximum), the next narrower WINDOW_SCAN half-width that still brackets
+    # the maximum with >= 3 points is used instead, and the entry says so
+    tries = [half] + sorted((h for h in WINDOW_SCAN if h < half), reverse=True)
+    failures, cp = {}, None
+    for h in tries:
+        near = np.abs(phi - phi[k]) <= h + 1e-9
+        if near.sum() < 3 or not phi[near].min() < phi[k] < phi[near].max():
+            failures[f"{h:g}"] = "fewer than 3 points bracketing the maximum"
+            continue
+        try:
+            cp = fit_phi_c(phi, m_samples=samples, seed_samples=runs, n_particles=n,
+                           window=(phi[near].min(), phi[near].max()), resample="seeds")
+        except ValueError as e:
+            failures[f"{h:g}"] = str(e).split("; ")[0]  # the reason, without fit_phi_c's advice
+            continue
+        half_used = h
+        break
+    if cp is None:
+        return {"status": f"fit failed: {failures[f'{half:g}']}", "windows_tried": failures}
     in_window = [len(g) for g, keep in zip(runs, near) if keep]
     nearest = np.argsort(np.abs(phi - phi[k]), kind="stable")[:3]  # the maximum and its two nearest points
     if min(in_window) > 1:
@@ -175,7 +190,9 @@ def fit_curve_phi_c(pts, column, n):
             "seeds_in_window": in_window, "seeds_nearest": int(min(len(runs[i]) for i in nearest)), "error_level": level,
             "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
             "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample,
-            "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None}
+            "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None,
+            "half_width": half_used,
+            "window_narrowed": None if half_used == half else f"from ±{half:g}: {failures[f'{half:g}']}"}
 
 
 def window_scan(phi, chi, half_widths=WINDOW_SCAN) -> dict:

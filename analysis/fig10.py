@@ -92,6 +92,7 @@ def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
         row = dict(key=key, sizes=k["sizes"], alpha=preset_spec(k["sizes"]).alpha, sigma=k["sigma"], kn=k["kn"],
                    phi_c=pc["phi_c"] if ok_c else math.nan, phi_c_err=pc["phi_c_err"] if ok_c else math.nan,
                    phi_c_status=pc.get("status", "not fitted"), phi_c_error_level=pc.get("error_level", ""),
+                   phi_c_narrowed=pc.get("window_narrowed"), phi_c_half_width=pc.get("half_width"),
                    phi_j=mp["phi_J"] if ok_j else math.nan,
                    # fits.json's error is scaled already (analysis.campaign.curve_maron_pierce): not again here
                    phi_j_err=mp["phi_J_err"] if ok_j else math.nan,

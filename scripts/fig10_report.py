@@ -29,8 +29,10 @@ def _pm(x, e, d=4):
 
 def _phi_c_cell(r) -> str:
     if math.isfinite(r["phi_c"]):
-        low = " (single-seed error: a lower bound)" if "lower bound" in r["phi_c_error_level"] else ""
-        return _pm(r["phi_c"], r["phi_c_err"]) + low
+        notes = (["single-seed error: a lower bound"] if "lower bound" in r["phi_c_error_level"] else []) + (
+            [f"parabola over ±{r['phi_c_half_width']:g} of the maximum: the peak is sharper than the ±0.0075 window"]
+            if r.get("phi_c_narrowed") else [])
+        return _pm(r["phi_c"], r["phi_c_err"]) + (f" ({'; '.join(notes)})" if notes else "")
     chi = r.get("edge_chi") or []
     at = f" (χ = {', '.join(f'{c:.0f}' for c in chi)}{' by seed' if len(chi) > 1 else ''})" if chi else ""
     if r.get("jammed_next") is not None:
