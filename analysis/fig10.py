@@ -108,7 +108,15 @@ def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
     return sorted(out, key=lambda r: (r["sigma"], -r["kn"], r["alpha"]))
 
 
-def completeness(points_csv: Path, row: dict) -> dict:
+def _points(points_csv) -> list[dict]:
+    """points.csv's rows: read from a path, or the rows themselves where the caller read them once."""
+    if isinstance(points_csv, (str, Path)):
+        with open(points_csv, newline="") as f:
+            return list(csv.DictReader(f))
+    return points_csv
+
+
+def completeness(points_csv, row: dict) -> dict:
     """The issue's per-curve requirements: ≥ 5 flowing points within ±0.01 of the χ maximum and ≥ 2 seeds at
     the three points nearest it (the maximum's grid point and its two nearest, as φ_c's error level and
     ``n_seeds`` count them: ``phi_max``, else the largest χ of the rows), and the maximum bracketed or its
@@ -116,8 +124,7 @@ def completeness(points_csv: Path, row: dict) -> dict:
     Maron-Pierce points with φ_J − φ ≥ 0.02; and ``mixed``, the (φ, runs that jammed or failed, runs) where seeds disagree."""
     from .campaign import curve_key
 
-    with open(points_csv, newline="") as f:
-        pts = [r for r in csv.DictReader(f) if curve_key(r) == row["key"]]
+    pts = [r for r in _points(points_csv) if curve_key(r) == row["key"]]
     flowing = [r for r in pts if r.get("outcome", "done") == "done"]
     # φ where seeds disagree: some flowed, some jammed or failed (χ there pools the flowing seeds only)
     by_phi: dict = {}
@@ -170,7 +177,7 @@ WINDOW_LOW = 0.74  # the common windows' lower end: the campaigns' lowest φ
 WINDOW_HIGHS = (0.7975, 0.80, 0.805)
 
 
-def window_fits(points_csv: Path, row: dict, low: float = WINDOW_LOW, highs=WINDOW_HIGHS) -> dict:
+def window_fits(points_csv, row: dict, low: float = WINDOW_LOW, highs=WINDOW_HIGHS) -> dict:
     """The curve's Maron-Pierce fit again over each common window [``low``, high] of ``highs``: the same fit
     (:func:`analysis.campaign.curve_maron_pierce`, seeds pooled per φ as :func:`analysis.campaign.pool`
     pools them, the error scaled by √(χ²/dof)) on the flowing points inside the window. φ_J^μ depends on the
@@ -180,9 +187,8 @@ def window_fits(points_csv: Path, row: dict, low: float = WINDOW_LOW, highs=WIND
     holds too few points."""
     from .campaign import curve_key, curve_maron_pierce, pool
 
-    with open(points_csv, newline="") as f:
-        pts = [r for r in csv.DictReader(f) if curve_key(r) == row["key"] and r.get("outcome", "done") == "done"
-               and to_float(r.get("eta_r")) > 0]
+    pts = [r for r in _points(points_csv) if curve_key(r) == row["key"] and r.get("outcome", "done") == "done"
+           and to_float(r.get("eta_r")) > 0]
     by_phi: dict = {}
     for r in pts:
         by_phi.setdefault(round(float(r["phi"]), 6), []).append((r, {}))  # rows alone: no series needed
@@ -271,9 +277,10 @@ def _by_condition(rows, sigma, kn):
 
 def _trend(rows: list[dict], q: str) -> dict:
     """Non-monotonic with a minimum? Supported: the lowest value's α is interior and it lies below the
-    lowest-α and the highest-α values by more than SIGNIFICANT combined errors each. Contradicted, the mirror
-    image: the lowest value is at an end and lies below every interior value and the other end by more than
-    SIGNIFICANT combined errors each (a flat bottom, the end tied with an interior α, does not exclude an
+    lowest-α and the highest-α values by more than SIGNIFICANT combined errors each. Contradicted, the
+    SIGNIFICANT-error complement of that (not its mirror image: a W shape whose dip stays above the low end
+    reads contradicted): the lowest value is at an end and lies below every interior value and the other end
+    by more than SIGNIFICANT combined errors each (a flat bottom, the end tied with an interior α, does not exclude an
     interior minimum: not resolved)."""
     pts = sorted((r for r in rows if math.isfinite(r[q])), key=lambda r: r["alpha"])
     if len(pts) < 3:
@@ -307,6 +314,13 @@ def _trend(rows: list[dict], q: str) -> dict:
 
 
 SMALL_ALPHA = 0.1  # claim (c)'s "except for very small α", our reading: the normal-0.108 row (α = 0.072) alone
+#: claims (b), (c) and (e) as differences a − b of two conditions (σ, k_n): (a, b, the sign the paper wants
+#: for φ_c, for φ_J^μ, whether α below SMALL_ALPHA is left out, whether φ_c's lower bounds join in)
+COMPARISONS = {
+    "b": (CONDITIONS[1], CONDITIONS[0], -1, +1, False, True),  # σ = 100 against 25 at k_n = 2000
+    "c": (CONDITIONS[2], CONDITIONS[1], +1, +1, True, False),  # σ = 25 / k_n = 500 against σ = 100
+    "e": (CONDITIONS[2], CONDITIONS[0], +1, +1, False, True),  # k_n = 500 against 2000 at σ = 25
+}
 
 
 def common_shift(values, errors) -> dict | None:
@@ -427,22 +441,20 @@ def claims(rows: list[dict]) -> dict:
             used = [r for r in used if r["alpha"] >= SMALL_ALPHA]
         return {**_signs(pairs, want, skip_small), "incomplete": _incomplete(used, q)}
 
-    out["b"] = {"phi_c": _with_bounds(signs(c100, c25, "phi_c", -1), c100, c25, -1),
-                "phi_j": signs(c100, c25, "phi_j", +1)}
-    out["c"] = {q: signs(c500, c100, q, +1, skip_small=True) for q in ("phi_c", "phi_j")}
-    out["e"] = {"phi_c": _with_bounds(signs(c500, c25, "phi_c", +1), c500, c25, +1),  # softer contacts, one stress
-                "phi_j": signs(c500, c25, "phi_j", +1)}
+    by_condition = dict(zip(CONDITIONS, (c25, c100, c500)))
     highs = sorted({h for r in rows for h in (r.get("mp_windows") or {})})
-    s25, s100, s500 = CONDITIONS  # (σ, k_n): the conditions each claim compares, a − b, as above
-    for name, (a, b, want, small) in {"b": (s100, s25, +1, False), "c": (s500, s100, +1, True),
-                                      "e": (s500, s25, +1, False)}.items():
+    for name, (a, b, want_c, want_j, small, bounds) in COMPARISONS.items():
+        ra, rb = by_condition[a], by_condition[b]
+        v_c = signs(ra, rb, "phi_c", want_c, small)
+        out[name] = {"phi_c": _with_bounds(v_c, ra, rb, want_c) if bounds else v_c,
+                     "phi_j": signs(ra, rb, "phi_j", want_j, small)}
         if not highs:
-            break
+            continue
         win = {}
-        for h in highs:
+        for h in highs:  # φ_J^μ again with both conditions fitted over the common window [WINDOW_LOW, h]
             wr = _window_rows(rows, h)
             pairs, _ = _diffs(_by_condition(wr, *a), _by_condition(wr, *b), "phi_j")
-            v = _signs(pairs, want, small)
+            v = _signs(pairs, want_j, small)
             win[h] = dict(verdict=v["verdict"], differences=v["differences"], why=v["why"])
         out[name]["phi_j"]["windows"] = win
         # a window too narrow for any α to have a fit in both conditions says nothing either way
@@ -484,7 +496,8 @@ def load(results: Path) -> tuple[list[dict], dict]:
 
     fits = json.loads((Path(results) / "fits.json").read_text())
     rows = curve_rows(fits)
+    points = _points(Path(results) / "points.csv")  # read once for every curve
     for r in rows:
-        r.update(completeness(Path(results) / "points.csv", r))
-        r["mp_windows"] = window_fits(Path(results) / "points.csv", r)
+        r.update(completeness(points, r))
+        r["mp_windows"] = window_fits(points, r)
     return rows, claims(rows)
