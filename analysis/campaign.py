@@ -21,7 +21,7 @@ import numpy as np
 
 from .correlated import pool_runs
 from .exponents import fit_beta, fit_gamma
-from .phi_c import fit_phi_c
+from .phi_c import NoPeakInWindow, fit_phi_c
 from .points import read_pairs_csv, xi_from_pairs, xi_from_series
 
 __all__ = ["HALF_WIDTHS", "WINDOW_SCAN", "window_scan", "FAST", "to_float", "step_setting", "curve_key", "load", "pool", "fit_curve_phi_c",
@@ -155,26 +155,41 @@ def fit_curve_phi_c(pts, column, n):
             break
     else:
         return {"status": f"peak at phi = {phi[k]:.4f} not resolved: fewer than 3 points within ±{HALF_WIDTHS[-1]}"}
-    # a parabola is a local model of log χ: where a peak is sharper than the window (the vertex falls outside
-    # it, or the window's log χ has no maximum), the next narrower WINDOW_SCAN half-width that still brackets
-    # the maximum with >= 3 points is used instead, and the entry says so
-    tries = [half] + sorted((h for h in WINDOW_SCAN if h < half), reverse=True)
+    # a parabola is a local model of log χ: where the window's log χ has no maximum or its vertex falls outside
+    # the window (NoPeakInWindow; any other failure is not narrowed), the next narrower WINDOW_SCAN half-width
+    # that brackets the maximum with >= 4 points (one degree of freedom: not a 3-point interpolation) is
+    # fitted instead, and the entry says so; only from the dense grid's ±0.0075 (a coarse grid's narrower
+    # windows hold no other point)
+    tries = [half] + (sorted((h for h in WINDOW_SCAN if h < half), reverse=True) if half == HALF_WIDTHS[0] else [])
     failures, cp = {}, None
     for h in tries:
         near = np.abs(phi - phi[k]) <= h + 1e-9
-        if near.sum() < 3 or not phi[near].min() < phi[k] < phi[near].max():
-            failures[f"{h:g}"] = "fewer than 3 points bracketing the maximum"
+        need = 3 if h == half else 4
+        if near.sum() < need or not phi[near].min() < phi[k] < phi[near].max():
+            failures[f"{h:g}"] = f"fewer than {need} points bracketing the maximum"
             continue
         try:
             cp = fit_phi_c(phi, m_samples=samples, seed_samples=runs, n_particles=n,
                            window=(phi[near].min(), phi[near].max()), resample="seeds")
-        except ValueError as e:
+        except NoPeakInWindow as e:
             failures[f"{h:g}"] = str(e).split("; ")[0]  # the reason, without fit_phi_c's advice
             continue
+        except ValueError as e:
+            failures[f"{h:g}"] = str(e)
+            break
         half_used = h
         break
     if cp is None:
         return {"status": f"fit failed: {failures[f'{half:g}']}", "windows_tried": failures}
+    if not math.isfinite(cp.phi_c_err):  # the seed bootstrap does not bound φ_c on one side at 68 %
+        side, frac = (("above", cp.censored_above) if math.isinf(cp.ci68[1]) else ("below", cp.censored_below))
+        edge = float(phi.max() if side == "above" else phi.min())
+        return {"status": f"interval open {side}: {100 * frac:.0f} % of the seed-bootstrap replicates peak "
+                          f"{side} the flowing φ range (beyond {edge:.4f}), past a 16 % tail; φ_c = {cp.phi_c:.4f} "
+                          f"is not bounded on that side",
+                "phi_c_point": cp.phi_c, "ci68": [c if math.isfinite(c) else None for c in cp.ci68],
+                "censored": [cp.censored_below, cp.censored_above], "window": list(cp.window),
+                "half_width": half_used, "windows_tried": failures}
     in_window = [len(g) for g, keep in zip(runs, near) if keep]
     nearest = np.argsort(np.abs(phi - phi[k]), kind="stable")[:3]  # the maximum and its two nearest points
     if min(in_window) > 1:
@@ -191,8 +206,10 @@ def fit_curve_phi_c(pts, column, n):
             "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
             "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample,
             "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None,
+            "censored": [cp.censored_below, cp.censored_above],
             "half_width": half_used,
-            "window_narrowed": None if half_used == half else f"from ±{half:g}: {failures[f'{half:g}']}"}
+            "window_narrowed": None if half_used == half else f"from ±{half:g}: {failures[f'{half:g}']}",
+            "windows_tried": failures}
 
 
 def window_scan(phi, chi, half_widths=WINDOW_SCAN) -> dict:

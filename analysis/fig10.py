@@ -91,6 +91,9 @@ def curve_rows(fits: dict, n: int = 1000) -> list[dict]:
         ok_c, ok_j = pc.get("status") == "ok", mp.get("status") == "ok"
         row = dict(key=key, sizes=k["sizes"], alpha=preset_spec(k["sizes"]).alpha, sigma=k["sigma"], kn=k["kn"],
                    phi_c=pc["phi_c"] if ok_c else math.nan, phi_c_err=pc["phi_c_err"] if ok_c else math.nan,
+                   # φ_c's 68 % interval, for the tables (the tests use phi_c_err, half its width: the vertex is
+                   # a ratio, its bootstrap lopsided, and the point can sit near or outside an end of it)
+                   phi_c_ci68=tuple(pc["ci68"]) if ok_c and pc.get("ci68") else None,
                    phi_c_status=pc.get("status", "not fitted"), phi_c_error_level=pc.get("error_level", ""),
                    phi_c_narrowed=pc.get("window_narrowed"), phi_c_half_width=pc.get("half_width"),
                    phi_j=mp["phi_J"] if ok_j else math.nan,
@@ -113,7 +116,7 @@ def _points(points_csv) -> list[dict]:
     if isinstance(points_csv, (str, Path)):
         with open(points_csv, newline="") as f:
             return list(csv.DictReader(f))
-    return points_csv
+    return list(points_csv)  # an iterator would be used up by the first curve
 
 
 def completeness(points_csv, row: dict) -> dict:

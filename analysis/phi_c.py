@@ -18,7 +18,7 @@ from ._checks import (DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_errors, _chec
 from .correlated import block_length_arg, resample_indices
 from .order import susceptibility
 
-__all__ = ["CriticalPoint", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
+__all__ = ["CriticalPoint", "NoPeakInWindow", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
            "log_chi_parabola", "phi_at_level", "phi_c_inflection", "phi_c_window_scan", "transition_width",
            "chi_peak", "ChiPeak"]
 
@@ -35,6 +35,11 @@ class CriticalPoint(NamedTuple):
     with heavy tails, so this is used rather than the replicates' standard deviation
     (which over-covers: 83 % instead of 68 % in a synthetic test, against 71 %).
     ``phi_c_err_fit``: from the parabola's covariance alone (what the paper quoted).
+    ``censored_below`` / ``censored_above``: the fractions of the replicates (those whose window holds
+    >= 3 points) with no vertex inside the data's φ range, on the side where their peak lies (a vertex
+    beyond the range, or no maximum and the parabola higher at that end of its window). They stay in the
+    percentiles as lying beyond the range; where one reaches a percentile, that end of ``ci68`` is ±inf
+    and ``phi_c_err`` is inf: the data do not bound φ_c on that side at 68 %.
     """
 
     phi_c: float
@@ -48,6 +53,8 @@ class CriticalPoint(NamedTuple):
     resample: str
     n_boot_ok: int
     samples: np.ndarray
+    censored_below: float = 0.0
+    censored_above: float = 0.0
 
 
 def log_chi_parabola(cp: CriticalPoint, phi):
@@ -79,6 +86,10 @@ def _select_window(phi, y, window, n_points) -> np.ndarray:
 
 def _parabola_design(u: np.ndarray) -> np.ndarray:
     return np.stack([np.ones_like(u), u, u * u], axis=-1)
+
+
+class NoPeakInWindow(ValueError):
+    """The window's log-χ parabola has no maximum, or its vertex lies outside the window."""
 
 
 def _vertex(c: np.ndarray) -> np.ndarray:
@@ -181,18 +192,19 @@ def fit_phi_c(
         phi[idx] - center, y[idx], sig[idx] if sig is not None else None
     )
     if coeffs[2] >= 0:
-        raise ValueError(
+        raise NoPeakInWindow(
             f"log chi has no maximum in the window (curvature {coeffs[2]:.3g} >= 0); widen or move window"
         )
     lo_w, hi_w = float(phi[idx[0]]), float(phi[idx[-1]])
     if not lo_w <= phi_c + center <= hi_w:
-        raise ValueError(
+        raise NoPeakInWindow(
             f"parabola vertex {phi_c + center:.5f} lies outside the window [{lo_w:.5f}, {hi_w:.5f}]; "
             "choose a window around the peak of chi"
         )
     g = np.array([0.0, -1.0 / (2 * coeffs[2]), coeffs[1] / (2 * coeffs[2] ** 2)])
     err_fit = float(np.sqrt(g @ cov @ g)) if cov is not None else float("nan")
 
+    cens_lo = cens_hi = 0.0
     if n_boot == 0:
         good = np.empty(0)
         boot_err, ci = float("nan"), (float("nan"), float("nan"))
@@ -212,12 +224,19 @@ def fit_phi_c(
             _rng(seed),
             groups,
         )
-        good = reps[np.isfinite(reps) & (reps >= phi[0]) & (reps <= phi[-1])]
+        valid = reps[~np.isnan(reps)]  # NaN: a jittered window of < 3 points, or χ* = 0 (value-blind)
+        below, above = valid < phi[0], valid > phi[-1]  # ±inf: no maximum, peak beyond that end
+        good = valid[~below & ~above]
         if good.size < 2:
             raise ValueError(
                 "bootstrap failed: fewer than 2 replicates with a maximum inside the data"
             )
-        ci = (float(np.percentile(good, 16)), float(np.percentile(good, 84)))
+        cens_lo, cens_hi = float(below.mean()), float(above.mean())
+        # censored replicates stay in the percentiles, beyond the range on their side (dropping them would
+        # cut the interval on the side where the data stop: a vertex past the last flowing φ)
+        pad = 1.0 + float(phi[-1] - phi[0])
+        q = np.percentile(np.clip(valid, phi[0] - pad, phi[-1] + pad), [16, 84])
+        ci = (float(q[0]) if q[0] >= phi[0] else -math.inf, float(q[1]) if q[1] <= phi[-1] else math.inf)
         boot_err = 0.5 * (ci[1] - ci[0])
     return CriticalPoint(
         phi_c=float(phi_c + center),
@@ -231,6 +250,8 @@ def fit_phi_c(
         resample=resample,
         n_boot_ok=int(good.size),
         samples=good,
+        censored_below=cens_lo,
+        censored_above=cens_hi,
     )
 
 
@@ -258,7 +279,9 @@ def _batch_vertex(u: np.ndarray, Y: np.ndarray, sig) -> np.ndarray:
     P = np.linalg.pinv(X * np.sqrt(w)[:, None]) * np.sqrt(w)[None, :]  # (3, n)
     C = Y @ P.T
     v = _vertex(C)
-    return np.where(C[:, 2] < 0, v, np.nan)
+    # no maximum: the peak lies beyond the window's end where the (convex or flat) parabola is higher
+    side = np.where(C @ _parabola_design(u[-1:]).T[:, 0] > C @ _parabola_design(u[:1]).T[:, 0], np.inf, -np.inf)
+    return np.where(C[:, 2] < 0, v, side)
 
 
 def _seed_level_chi(runs, n_particles, block_length, n_boot, rng) -> np.ndarray:

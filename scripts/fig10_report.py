@@ -30,8 +30,13 @@ def _pm(x, e, d=4):
 def _phi_c_cell(r) -> str:
     if math.isfinite(r["phi_c"]):
         notes = (["single-seed error: a lower bound"] if "lower bound" in r["phi_c_error_level"] else []) + (
-            [f"parabola over ±{r['phi_c_half_width']:g} of the maximum: the peak is sharper than the ±0.0075 window"]
+            [f"parabola over ±{r['phi_c_half_width']:g} of the maximum, narrowed {r['phi_c_narrowed']}"]
             if r.get("phi_c_narrowed") else [])
+        ci = r.get("phi_c_ci68")
+        if ci is not None:  # a lopsided interval is shown (the claims use its half-width, phi_c_err)
+            lo, hi = r["phi_c"] - ci[0], ci[1] - r["phi_c"]
+            if min(lo, hi) <= 0 or max(lo, hi) > 1.5 * min(lo, hi):
+                notes = [f"68 %: {ci[0]:.4f}-{ci[1]:.4f}"] + notes
         return _pm(r["phi_c"], r["phi_c_err"]) + (f" ({'; '.join(notes)})" if notes else "")
     chi = r.get("edge_chi") or []
     at = f" (χ = {', '.join(f'{c:.0f}' for c in chi)}{' by seed' if len(chi) > 1 else ''})" if chi else ""

@@ -109,7 +109,8 @@ def write_table(results, curves, fits, tc=None, rc=None, th=None, lr=None):
             spread = p.get("window_spread")
             return (f"{p['phi_c']:.4f} ± {p['phi_c_err']:.4f} (window {p['window'][0]:.3f}-{p['window'][1]:.3f}"
                     + (f"; window sensitivity {spread:.4f}" if spread is not None else "")
-                    + (f"; narrowed to ±{p['half_width']:g} {p['window_narrowed']}" if p.get("window_narrowed") else "")
+                    + (f" over the windows that fit; narrowed to ±{p['half_width']:g} {p['window_narrowed']}"
+                       if p.get("window_narrowed") else "")
                     + ")")
         b = f["beta"]
         bt = f"{b['beta']:.3f} ± {b['beta_err']:.3f} ({b['window'][0]:.3f}-{b['window'][1]:.3f})" if b.get("status") == "ok" else b.get("status")

@@ -529,10 +529,11 @@ def test_the_window_scan_recovers_a_known_vertex_and_says_where_it_cannot():
 
 
 def test_a_peak_sharper_than_the_window_is_fitted_in_a_narrower_one_and_says_so():
-    """A χ peak that rises by a step (the σ = 25 / k_n = 2000 normal-0.4 shape: a shoulder two points below the
-    maximum, then a narrow peak) defeats the ±0.0075 parabola; the fit narrows to the next half-width that
-    brackets the maximum, recovers the vertex and records why. A gentle peak keeps the ±0.0075 window, and
-    where no narrower window brackets the maximum the fit fails with each window's reason."""
+    """A χ peak that rises by a step (a shoulder at 0.7975, three points below the maximum, then a narrow peak;
+    the σ = 25 / k_n = 2000 normal-0.4 shape) defeats the ±0.0075 parabola; the fit narrows to the next
+    half-width that brackets the maximum with >= 4 points, recovers the vertex and records why. A gentle peak
+    keeps the ±0.0075 window; a coarse grid is not narrowed, and where its window fails the fit fails with the
+    reason; a failure other than "no peak in the window" is not narrowed."""
     from analysis import campaign
 
     rng = np.random.default_rng(5)
@@ -545,17 +546,23 @@ def test_a_peak_sharper_than_the_window_is_fitted_in_a_narrower_one_and_says_so(
                 for p, c in zip(grid, lc)]
 
     fit = campaign.fit_curve_phi_c(points(log_chi), "f_rig", 1000)
-    assert fit["status"] == "ok" and fit["half_width"] == 0.0055 and fit["window"] == [0.8, 0.8075]
-    assert fit["window_narrowed"].startswith("from ±0.0075: ") and fit["window_scan"]["0.0075"] is None
-    assert abs(fit["phi_c"] - vertex) < 3 * fit["phi_c_err"] + 2e-4
+    assert fit["half_width"] == 0.0055 and fit["window"] == [0.8, 0.8075]
+    assert fit["windows_tried"]["0.0075"].startswith(("parabola vertex", "log chi has no maximum"))
+    # the peak sits one grid step below the last point: the seed bootstrap does not bound it above
+    assert fit["status"].startswith("interval open above") and fit["ci68"][1] is None
+    assert fit["censored"][1] > 0.16 and abs(fit["phi_c_point"] - vertex) < 5e-4 and fit["ci68"][0] < vertex
     gentle = campaign.fit_curve_phi_c(points(5.0 - (phi - vertex) ** 2 / (2 * 0.004 ** 2)), "f_rig", 1000)
     assert gentle["status"] == "ok" and gentle["half_width"] == 0.0075 and gentle["window_narrowed"] is None
     # a coarse grid: only ±0.0105 brackets the maximum, and its parabola's vertex falls outside
     coarse = np.array([0.77, 0.78, 0.79, 0.80, 0.8075, 0.81])
     failed = campaign.fit_curve_phi_c(points([-3, -2.0, 2.9, 3.5, -1, 2.9], coarse), "f_rig", 1000)
     assert failed["status"].startswith("fit failed: parabola vertex") and "phi_c" not in failed
-    assert list(failed["windows_tried"]) == ["0.0105", "0.0075", "0.0055", "0.003"]
-    assert all(v == "fewer than 3 points bracketing the maximum" for h, v in failed["windows_tried"].items() if h != "0.0105")
+    assert list(failed["windows_tried"]) == ["0.0105"]
+    # a failure that is not "no peak in the window" is not narrowed: χ = 0 at a point of the window
+    flat = points(log_chi)
+    flat[6] = (flat[6][0], {"f_rig": np.full(400, 0.5)})  # 0.8025: every snapshot alike, χ = 0
+    zero = campaign.fit_curve_phi_c(flat, "f_rig", 1000)
+    assert zero["status"].startswith("fit failed: chi must be > 0") and list(zero["windows_tried"]) == ["0.0075"]
 
 
 def test_results_md_blocks_are_replaced_from_table_md(tmp_path):

@@ -391,13 +391,44 @@ def test_seed_bootstrap_covers_the_scatter_of_independent_realisations():
             except ValueError:  # this realisation's parabola has no vertex inside the window
                 continue
             est[how].append(cp.phi_c)
-            err[how].append(cp.phi_c_err)
+            # the replicates' percentiles among those with a vertex inside the data (the interval conditional on
+            # a defined fit; the reported ci68 keeps the censored ones too: the next test)
+            q = np.percentile(cp.samples, [16, 84])
+            err[how].append(0.5 * (q[1] - q[0]))
     e, s = np.array(est["seeds"]), np.array(err["seeds"])
     assert e.size > 60
     spread = e.std(ddof=1)
     assert 0.8 < s.mean() / spread < 1.4
     assert 0.6 < np.mean(np.abs(e - e.mean()) < s) < 0.85
     assert np.mean(err["both"]) / spread < 0.8  # one level of resampling under-states it
+
+
+def test_a_peak_at_the_edge_of_the_data_keeps_its_censored_replicates_in_the_interval():
+    """A χ peak just below the last flowing φ (true φ_c = 0.806, data to 0.8075): many seed-bootstrap
+    replicates put the vertex beyond the data or have no maximum. Dropping them (the conditional percentiles of
+    ``samples``) cuts the interval on that side and covers the truth in well under half the realisations;
+    ``ci68`` keeps them beyond the range (censored_above > censored_below) and covers it, open above where
+    they reach the 84th percentile."""
+    phi = 0.7925 + 0.0025 * np.arange(7)
+    rng = np.random.default_rng(7)
+    truth, kept, dropped, above, below = 0.806, [], [], [], []
+    for r in range(60):
+        runs = _synthetic_runs(rng, phi, truth)
+        try:
+            cp = fit_phi_c(phi, seed_samples=runs, n_particles=1000, window=(phi[3], phi[-1]), resample="seeds",
+                           n_boot=200, seed=r)
+        except ValueError:
+            continue
+        kept.append(cp.ci68[0] <= truth <= cp.ci68[1])
+        q = np.percentile(cp.samples, [16, 84])
+        dropped.append(q[0] <= truth <= q[1])
+        above.append(cp.censored_above)
+        below.append(cp.censored_below)
+        assert cp.phi_c_err == 0.5 * (cp.ci68[1] - cp.ci68[0])
+        assert math.isinf(cp.ci68[1]) == (not math.isfinite(cp.phi_c_err)) or math.isinf(cp.ci68[0])
+    assert len(kept) > 30
+    assert np.mean(dropped) < 0.5 and np.mean(kept) >= 0.68
+    assert np.mean(above) > 2 * np.mean(below)
 
 
 def test_seed_bootstrap_input_checks():

@@ -452,3 +452,4 @@ def test_a_phi_j_ordering_that_a_common_window_loses_is_marked_window_sensitive(
     cl = fig10.claims(rows)
     assert cl["b"]["phi_j"]["windows"]["0.8000"]["verdict"] == "not testable yet"
     assert cl["b"]["phi_j"]["window_robust"] and fig10.window_mark(cl["b"]["phi_j"]) == ""
+
