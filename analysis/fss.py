@@ -389,7 +389,9 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
         done = [(r, s) for r, s in pts if s is not None and math.isfinite(rr.to_float(r.get("chi_err")))]
         if done:
             ph, ch, ce = ([rr.to_float(r[c]) for r, _ in done] for c in ("phi", "chi", "chi_err"))
-            pk = _peak(ph, ch, ce) if fit.get("status") == "ok" and len(done) >= 3 else {}
+            # the peak's shape needs a located maximum, not φ_c's error: an interval open on one side will do
+            located = fit.get("status") == "ok" or str(fit.get("status", "")).startswith("interval open")
+            pk = _peak(ph, ch, ce) if located and len(done) >= 3 else {}
             if "fwhm" in pk:
                 entry.update(chi_fwhm=pk["fwhm"], chi_fwhm_err=pk["fwhm_err"], chi_fwhm_window=pk["window"],
                              chi_peak=pk["height"], chi_peak_err=pk["height_err"])

@@ -18,7 +18,7 @@ from ._checks import (DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_errors, _chec
 from .correlated import block_length_arg, resample_indices
 from .order import susceptibility
 
-__all__ = ["CriticalPoint", "NoPeakInWindow", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
+__all__ = ["CriticalPoint", "NoPeakInWindow", "seed_scattered_runs", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
            "log_chi_parabola", "phi_at_level", "phi_c_inflection", "phi_c_window_scan", "transition_width",
            "chi_peak", "ChiPeak"]
 
@@ -630,4 +630,24 @@ def crossing_points(phi, curves: Mapping[float, np.ndarray]) -> list[Crossing]:
     out = []
     for L1, L2 in zip(sizes[:-1], sizes[1:]):
         out.append(Crossing(L1, L2, _first_crossing(phi[order], ys[L2] - ys[L1], 0.0)))
+    return out
+
+
+def seed_scattered_runs(rng, phi, phi_c, k=3, length=150, n=1000, ratio=2.0, rho=0.5):
+    """Synthetic data for calibrating φ_c's errors: k independent runs per φ of AR(1) snapshot fractions around run means that scatter between runs
+    (between-run variance = ratio × within-run variance: the regime near φ_c); χ ∝ a peak at phi_c."""
+    shape = np.exp(-(((phi - phi_c) / 0.006) ** 2))
+    out = []
+    for j in range(phi.size):
+        v = 2.0 * (0.2 + shape[j]) / n / (1 + ratio)
+        runs = []
+        for _ in range(k):
+            mu = 0.5 + math.sqrt(ratio * v) * rng.standard_normal()
+            e = np.empty(length)
+            e[0] = rng.standard_normal()
+            z = rng.standard_normal(length)
+            for t in range(1, length):
+                e[t] = rho * e[t - 1] + math.sqrt(1 - rho**2) * z[t]
+            runs.append(mu + math.sqrt(v) * e)
+        out.append(runs)
     return out

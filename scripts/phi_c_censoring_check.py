@@ -1,12 +1,11 @@
 """φ_c's seed-bootstrap interval with censored replicates dropped against kept (docs/conventions.md,
 "Censored replicates stay in φ_c's interval"): coverage of the true φ_c over synthetic seed-scattered curves
-(``tests/test_critical.py``'s generator) with the peak inside the data and one or two grid steps below its end.
+(``analysis.phi_c.seed_scattered_runs``, the generator ``tests/test_critical.py`` uses) with the peak inside the data and one or two grid steps below its end.
 
     python scripts/phi_c_censoring_check.py [--realisations 150]
 """
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -15,22 +14,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from analysis.phi_c import fit_phi_c  # noqa: E402
+from analysis.phi_c import fit_phi_c, seed_scattered_runs  # noqa: E402
 from jaxsusp.config import script_parser  # noqa: E402
-
-
-def _generator():
-    spec = importlib.util.spec_from_file_location("_tc", ROOT / "tests" / "test_critical.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod._synthetic_runs
 
 
 def main(argv=None):
     ap = script_parser(__doc__, [])
     ap.add_argument("--realisations", type=int, default=150)
     args = ap.parse_args(argv)
-    runs_of = _generator()
+    runs_of = seed_scattered_runs
     phi = 0.7925 + 0.0025 * np.arange(7)  # to 0.8075
     print("| true φ_c | window | fits | coverage, censored dropped | coverage, censored kept | open intervals | censored below / above |")
     print("|---|---|---|---|---|---|---|")
@@ -54,4 +46,6 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from jaxsusp.config import script_main
+
+    raise SystemExit(script_main(main))

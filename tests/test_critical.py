@@ -11,6 +11,7 @@ from scipy.signal import lfilter
 
 from analysis import critical as cr
 from analysis.critical import fit_phi_c
+from analysis.phi_c import seed_scattered_runs
 
 
 def _ar1(rng, rho, n, reps, burn=2000):
@@ -355,24 +356,7 @@ def test_power_law_validation():
         cr.fit_beta(phi, f - 0.3, 0.781)
 
 
-def _synthetic_runs(rng, phi, phi_c, k=3, length=150, n=1000, ratio=2.0, rho=0.5):
-    """k independent runs per φ of AR(1) snapshot fractions around run means that scatter between runs
-    (between-run variance = ratio × within-run variance: the regime near φ_c); χ ∝ a peak at phi_c."""
-    shape = np.exp(-(((phi - phi_c) / 0.006) ** 2))
-    out = []
-    for j in range(phi.size):
-        v = 2.0 * (0.2 + shape[j]) / n / (1 + ratio)
-        runs = []
-        for _ in range(k):
-            mu = 0.5 + math.sqrt(ratio * v) * rng.standard_normal()
-            e = np.empty(length)
-            e[0] = rng.standard_normal()
-            z = rng.standard_normal(length)
-            for t in range(1, length):
-                e[t] = rho * e[t - 1] + math.sqrt(1 - rho**2) * z[t]
-            runs.append(mu + math.sqrt(v) * e)
-        out.append(runs)
-    return out
+_synthetic_runs = seed_scattered_runs  # analysis.phi_c: the generator the calibration script shares
 
 
 def test_seed_bootstrap_covers_the_scatter_of_independent_realisations():

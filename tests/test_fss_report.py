@@ -121,7 +121,9 @@ def test_fss_report_recovers_known_scaling_and_prefers_the_true_class(tmp_path):
     assert "χ_P = N Var(P)" in table
     # the LF-DEM-label rows say where their errors come from: one seed per point here, so a lower bound
     lf = table.split("LF-DEM-style labels")[1].split("Cluster exponents")[0]
-    assert lf.count("single-seed points: a lower bound") == 3 and "±0.003: " in lf
+    # (a size whose seed-bootstrap interval is open on one side prints that status instead of an error)
+    assert "interval open" in lf and "±0.003: " in lf
+    assert lf.count("single-seed points: a lower bound") >= 2
     # √Var(P)/⟨P⟩ at χ_P's maximum: here ∝ L^(GP/2 − 1) · L^(β/ν) (P ∝ L^(−β/ν), Var(P) ∝ L^(GP − 2))
     r = ce["largest_rel_fluct"]
     assert abs(r["D"] - (GP / 2 - 1 + BN)) < max(3 * r["err"], 0.15), r
