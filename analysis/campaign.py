@@ -187,7 +187,7 @@ def fit_curve_phi_c(pts, column, n):
         return {"status": f"interval open {side}: {100 * frac:.0f} % of the seed-bootstrap replicates peak "
                           f"{side} the flowing φ range (beyond {edge:.4f}), past a 16 % tail; φ_c = {cp.phi_c:.4f} "
                           f"is not bounded on that side",
-                "phi_c_point": cp.phi_c, "ci68": [c if math.isfinite(c) else None for c in cp.ci68],
+                "open": side, "phi_c_point": cp.phi_c, "ci68": [c if math.isfinite(c) else None for c in cp.ci68],
                 "censored": [cp.censored_below, cp.censored_above], "window": list(cp.window),
                 "half_width": half_used, "windows_tried": failures}
     in_window = [len(g) for g, keep in zip(runs, near) if keep]
@@ -201,12 +201,21 @@ def fit_curve_phi_c(pts, column, n):
         level = "snapshots at single-seed points: a lower bound"
     scan = window_scan(phi, chi)
     finite = [v for v in scan.values() if v is not None]
+    # the estimand's check: χ as the mean of the runs' own N Var(m) (no between-seed spread, as one run per φ
+    # gives) in the same window — a pooled χ holds that spread only where several seeds ran, so a design with
+    # seeds on one side of the peak could move the vertex (docs/conventions.md)
+    chi_runs = np.array([np.mean([n * np.var(m) for m in g]) for g in runs])
+    try:
+        per_run = float(fit_phi_c(phi, chi_runs, window=tuple(cp.window), n_boot=0).phi_c)
+    except ValueError:
+        per_run = None
     return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
             "seeds_in_window": in_window, "seeds_nearest": int(min(len(runs[i]) for i in nearest)), "error_level": level,
             "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
             "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample,
             "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None,
             "censored": [cp.censored_below, cp.censored_above],
+            "phi_c_per_run_chi": per_run,
             "half_width": half_used,
             "window_narrowed": None if half_used == half else f"from ±{half:g}: {failures[f'{half:g}']}",
             "windows_tried": failures}

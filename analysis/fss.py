@@ -390,7 +390,7 @@ def cluster_exponents(results: Path, sizes: dict) -> dict:
         if done:
             ph, ch, ce = ([rr.to_float(r[c]) for r, _ in done] for c in ("phi", "chi", "chi_err"))
             # the peak's shape needs a located maximum, not φ_c's error: an interval open on one side will do
-            located = fit.get("status") == "ok" or str(fit.get("status", "")).startswith("interval open")
+            located = fit.get("status") == "ok" or fit.get("open") in ("above", "below")
             pk = _peak(ph, ch, ce) if located and len(done) >= 3 else {}
             if "fwhm" in pk:
                 entry.update(chi_fwhm=pk["fwhm"], chi_fwhm_err=pk["fwhm_err"], chi_fwhm_window=pk["window"],

@@ -110,6 +110,7 @@ def fit_phi_c(
     n_boot: int = DEFAULT_N_BOOT,
     block_length: int | str = "auto",
     seed=DEFAULT_SEED,
+    recenter: bool = True,
 ) -> CriticalPoint:
     """φ_c where a parabola fitted to log χ(φ) near its peak has zero slope (paper Sec. IV A).
 
@@ -131,8 +132,17 @@ def fit_phi_c(
       with one run only contributes its snapshot level (the error is then a lower bound there).
       ``m_samples`` defaults to the runs concatenated.
 
-    Replicates whose parabola has no maximum or whose vertex leaves the φ range of the data
-    are dropped (counted in ``n_boot_ok``).
+    ``recenter`` (default): at every φ the replicates' log χ* are shifted so that their mean is the data's
+    log χ before the vertices are fitted. Resampling shrinks a variance — a block bootstrap loses part of the
+    slow fluctuation, and drawing k runs with replacement keeps (k − 1)/k of their between-run scatter — so
+    log χ* sits below log χ by an amount that differs between φ (most at the multi-seed points near the
+    peak): the vertices then move away from the point fit and the interval is lopsided about it for a reason
+    that is the bootstrap's, not the data's. The shift removes that level offset and keeps the spread
+    (``recenter=False``: the raw replicates; docs/conventions.md, "φ_c's replicates are recentred").
+
+    Replicates whose parabola has no maximum or whose vertex leaves the φ range of the data count as lying
+    beyond the range on their side (``censored_below`` / ``censored_above``); ``samples`` and ``n_boot_ok``
+    hold the others.
     """
     phi = _as_1d("phi", phi, min_len=3)
     samples = None
@@ -223,6 +233,7 @@ def fit_phi_c(
             n_boot,
             _rng(seed),
             groups,
+            recenter,
         )
         valid = reps[~np.isnan(reps)]  # NaN: a jittered window of < 3 points, or χ* = 0 (value-blind)
         below, above = valid < phi[0], valid > phi[-1]  # ±inf: no maximum, peak beyond that end
@@ -307,7 +318,8 @@ def _seed_level_chi(runs, n_particles, block_length, n_boot, rng) -> np.ndarray:
 
 
 def _phi_c_replicates(
-    phi, y, sig, idx, center, coeffs, samples, n_particles, resample, block_length, n_boot, rng, groups=None
+    phi, y, sig, idx, center, coeffs, samples, n_particles, resample, block_length, n_boot, rng, groups=None,
+    recenter=False,
 ) -> np.ndarray:
     if resample in ("snapshots", "both", "seeds"):
         ext = 0 if resample == "snapshots" else 1
@@ -319,13 +331,18 @@ def _phi_c_replicates(
                 if resample == "seeds":
                     runs = groups[c]
                     ys = np.log(_seed_level_chi(runs, n_particles, block_length, n_boot, rng))
-                    if len(runs) > 1:  # the bootstrap of k runs has (k − 1)/k of their variance: undo that
-                        ys = y[c] + math.sqrt(len(runs) / (len(runs) - 1)) * (ys - y[c])
-                    Y[:, j] = ys
-                    continue
-                s = samples[c]
-                ii = resample_indices(s.shape[0], n_boot, block_length_arg(s, block_length), rng)
-                Y[:, j] = np.log(susceptibility(s[ii], n_particles, axis=1))
+                else:
+                    s = samples[c]
+                    ii = resample_indices(s.shape[0], n_boot, block_length_arg(s, block_length), rng)
+                    ys = np.log(susceptibility(s[ii], n_particles, axis=1))
+            ys[~np.isfinite(ys)] = np.nan
+            # the deviations' centre: the data's log χ, or (recenter) the replicates' own mean, which lies below
+            # it by the resampling's variance loss (fit_phi_c's docstring)
+            ref = float(np.nanmean(ys)) if recenter and np.any(np.isfinite(ys)) else y[c]
+            scale = 1.0
+            if resample == "seeds" and len(groups[c]) > 1:  # the bootstrap of k runs has (k − 1)/k of their variance: undo that
+                scale = math.sqrt(len(groups[c]) / (len(groups[c]) - 1))
+            Y[:, j] = y[c] + scale * (ys - ref)
         Y[~np.isfinite(Y)] = np.nan
         u = phi[cols] - center
         if resample == "snapshots":
@@ -633,15 +650,18 @@ def crossing_points(phi, curves: Mapping[float, np.ndarray]) -> list[Crossing]:
     return out
 
 
-def seed_scattered_runs(rng, phi, phi_c, k=3, length=150, n=1000, ratio=2.0, rho=0.5):
+def seed_scattered_runs(rng, phi, phi_c, k=3, length=150, n=1000, ratio=2.0, rho=0.5, background=0.2, width=0.006):
     """Synthetic data for calibrating φ_c's errors: k independent runs per φ of AR(1) snapshot fractions around run means that scatter between runs
-    (between-run variance = ratio × within-run variance: the regime near φ_c); χ ∝ a peak at phi_c."""
-    shape = np.exp(-(((phi - phi_c) / 0.006) ** 2))
+    (between-run variance = ratio × within-run variance: the regime near φ_c); χ ∝ a peak at phi_c. ``k``: runs
+    per φ, one number or one per φ (a campaign's design: several seeds nearest the peak, one further out).
+    ``background``: χ far from the peak over its height (0.2: a weak peak; the campaign's curves rise 10-450-fold)."""
+    shape = np.exp(-(((phi - phi_c) / width) ** 2))
+    ks = np.broadcast_to(np.asarray(k, dtype=int), np.shape(phi))
     out = []
     for j in range(phi.size):
-        v = 2.0 * (0.2 + shape[j]) / n / (1 + ratio)
+        v = 2.0 * (background + shape[j]) / n / (1 + ratio)
         runs = []
-        for _ in range(k):
+        for _ in range(int(ks[j])):
             mu = 0.5 + math.sqrt(ratio * v) * rng.standard_normal()
             e = np.empty(length)
             e[0] = rng.standard_normal()

@@ -526,6 +526,26 @@ def test_the_window_scan_recovers_a_known_vertex_and_says_where_it_cannot():
     assert level.startswith("seeds at the three points nearest the maximum") and "lower bound" not in level
     # n_seeds (fits.json) counts the same three points as the error level, not the three nearest the vertex
     assert fit["seeds_nearest"] == 1 and fit2["seeds_nearest"] == 2 and campaign.n_seeds(seeded, fit2) == 2
+    # the estimand's check: with one run per φ the runs' own χ is the pooled χ, the same vertex
+    assert fit["phi_c_per_run_chi"] == pytest.approx(fit["phi_c"], abs=1e-12)
+    # a second seed whose mean f_rig is offset at the two points above the maximum only: the pooled χ gains that
+    # between-seed spread there and its vertex moves up; the mean of the runs' own χ does not see it
+    above = [i for i in np.argsort(phi) if phi[i] > phi[k]][:2]
+    lopsided = []
+    for i, (row, ser) in enumerate(pts):
+        if i in above:
+            # the same fluctuation, a mean 3 of its sd away: each run's χ unchanged, the pooled one × 3.25
+            other = {"f_rig": ser["f_rig"] + 3.0 * np.std(ser["f_rig"])}
+            row = dict(row, _series_list=[ser, other])
+            ser = {"f_rig": np.concatenate([ser["f_rig"], other["f_rig"]])}
+        lopsided.append((row, ser))
+    fit3 = campaign.fit_curve_phi_c(lopsided, "f_rig", 1000)
+    from analysis.phi_c import fit_phi_c
+
+    own = np.array([np.var(s["f_rig"]) * 1000 for _, s in pts])  # each run's χ: the original series'
+    oracle = fit_phi_c(phi, own, window=tuple(fit3["window"]), n_boot=0).phi_c
+    assert fit3["phi_c_per_run_chi"] == pytest.approx(oracle, abs=1e-12) and abs(oracle - vertex) < 0.002
+    assert fit3["phi_c"] - fit["phi_c"] > 5e-4 and fit3["phi_c"] - fit3["phi_c_per_run_chi"] > 5e-4
 
 
 def test_a_peak_sharper_than_the_window_is_fitted_in_a_narrower_one_and_says_so():
@@ -549,7 +569,7 @@ def test_a_peak_sharper_than_the_window_is_fitted_in_a_narrower_one_and_says_so(
     assert fit["half_width"] == 0.0055 and fit["window"] == [0.8, 0.8075]
     assert fit["windows_tried"]["0.0075"].startswith(("parabola vertex", "log chi has no maximum"))
     # the peak sits one grid step below the last point: the seed bootstrap does not bound it above
-    assert fit["status"].startswith("interval open above") and fit["ci68"][1] is None
+    assert fit["status"].startswith("interval open above") and fit["ci68"][1] is None and fit["open"] == "above"
     assert fit["censored"][1] > 0.16 and abs(fit["phi_c_point"] - vertex) < 5e-4 and fit["ci68"][0] < vertex
     gentle = campaign.fit_curve_phi_c(points(5.0 - (phi - vertex) ** 2 / (2 * 0.004 ** 2)), "f_rig", 1000)
     assert gentle["status"] == "ok" and gentle["half_width"] == 0.0075 and gentle["window_narrowed"] is None
