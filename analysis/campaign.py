@@ -126,7 +126,7 @@ def pool(entries):
     return row, ser
 
 
-def fit_curve_phi_c(pts, column, n):
+def fit_curve_phi_c(pts, column, n, recenter="median"):
     ok = [(r, s) for r, s in pts if s is not None]
     phi = np.array([to_float(r["phi"]) for r, _ in ok])
     samples = [s[column] for _, s in ok]
@@ -170,7 +170,7 @@ def fit_curve_phi_c(pts, column, n):
             continue
         try:
             cp = fit_phi_c(phi, m_samples=samples, seed_samples=runs, n_particles=n,
-                           window=(phi[near].min(), phi[near].max()), resample="seeds")
+                           window=(phi[near].min(), phi[near].max()), resample="seeds", recenter=recenter)
         except NoPeakInWindow as e:
             failures[f"{h:g}"] = str(e).split("; ")[0]  # the reason, without fit_phi_c's advice
             continue
@@ -181,6 +181,14 @@ def fit_curve_phi_c(pts, column, n):
         break
     if cp is None:
         return {"status": f"fit failed: {failures[f'{half:g}']}", "windows_tried": failures}
+    # the estimand's check: χ as the mean of the runs' own N Var(m) (no between-seed spread, as one run per φ
+    # gives) in the same window — a pooled χ holds that spread only where several seeds ran, so a design with
+    # seeds on one side of the peak can move the vertex (docs/conventions.md); a failed fit says why
+    chi_runs = np.array([np.mean([n * np.var(m) for m in g]) for g in runs])
+    try:
+        per_run = float(fit_phi_c(phi, chi_runs, window=tuple(cp.window), n_boot=0).phi_c)
+    except ValueError as e:
+        per_run = f"no fit: {str(e).split('; ')[0]}"
     if not math.isfinite(cp.phi_c_err):  # the seed bootstrap does not bound φ_c on one side at 68 %
         side, frac = (("above", cp.censored_above) if math.isinf(cp.ci68[1]) else ("below", cp.censored_below))
         edge = float(phi.max() if side == "above" else phi.min())
@@ -189,7 +197,7 @@ def fit_curve_phi_c(pts, column, n):
                           f"is not bounded on that side",
                 "open": side, "phi_c_point": cp.phi_c, "ci68": [c if math.isfinite(c) else None for c in cp.ci68],
                 "censored": [cp.censored_below, cp.censored_above], "window": list(cp.window),
-                "half_width": half_used, "windows_tried": failures}
+                "phi_c_per_run_chi": per_run, "half_width": half_used, "windows_tried": failures}
     in_window = [len(g) for g, keep in zip(runs, near) if keep]
     nearest = np.argsort(np.abs(phi - phi[k]), kind="stable")[:3]  # the maximum and its two nearest points
     if min(in_window) > 1:
@@ -201,14 +209,6 @@ def fit_curve_phi_c(pts, column, n):
         level = "snapshots at single-seed points: a lower bound"
     scan = window_scan(phi, chi)
     finite = [v for v in scan.values() if v is not None]
-    # the estimand's check: χ as the mean of the runs' own N Var(m) (no between-seed spread, as one run per φ
-    # gives) in the same window — a pooled χ holds that spread only where several seeds ran, so a design with
-    # seeds on one side of the peak could move the vertex (docs/conventions.md)
-    chi_runs = np.array([np.mean([n * np.var(m) for m in g]) for g in runs])
-    try:
-        per_run = float(fit_phi_c(phi, chi_runs, window=tuple(cp.window), n_boot=0).phi_c)
-    except ValueError:
-        per_run = None
     return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
             "seeds_in_window": in_window, "seeds_nearest": int(min(len(runs[i]) for i in nearest)), "error_level": level,
             "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
@@ -216,6 +216,8 @@ def fit_curve_phi_c(pts, column, n):
             "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None,
             "censored": [cp.censored_below, cp.censored_above],
             "phi_c_per_run_chi": per_run,
+            "per_run_shift_sigma": ((per_run - cp.phi_c) / cp.phi_c_err
+                                    if isinstance(per_run, float) and cp.phi_c_err > 0 else None),
             "half_width": half_used,
             "window_narrowed": None if half_used == half else f"from ±{half:g}: {failures[f'{half:g}']}",
             "windows_tried": failures}

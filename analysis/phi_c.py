@@ -110,7 +110,7 @@ def fit_phi_c(
     n_boot: int = DEFAULT_N_BOOT,
     block_length: int | str = "auto",
     seed=DEFAULT_SEED,
-    recenter: bool = True,
+    recenter: str = "median",
 ) -> CriticalPoint:
     """φ_c where a parabola fitted to log χ(φ) near its peak has zero slope (paper Sec. IV A).
 
@@ -132,13 +132,16 @@ def fit_phi_c(
       with one run only contributes its snapshot level (the error is then a lower bound there).
       ``m_samples`` defaults to the runs concatenated.
 
-    ``recenter`` (default): at every φ the replicates' log χ* are shifted so that their mean is the data's
-    log χ before the vertices are fitted. Resampling shrinks a variance — a block bootstrap loses part of the
-    slow fluctuation, and drawing k runs with replacement keeps (k − 1)/k of their between-run scatter — so
-    log χ* sits below log χ by an amount that differs between φ (most at the multi-seed points near the
-    peak): the vertices then move away from the point fit and the interval is lopsided about it for a reason
-    that is the bootstrap's, not the data's. The shift removes that level offset and keeps the spread
-    (``recenter=False``: the raw replicates; docs/conventions.md, "φ_c's replicates are recentred").
+    ``recenter`` — the centre of each φ's log χ* replicates before the vertices are fitted: ``"median"``
+    (default) shifts them so that their median is the data's log χ, ``"mean"`` their mean, ``"none"`` keeps
+    them as drawn. Resampling shifts log χ* below log χ by an amount that differs between φ — drawing k runs
+    with replacement keeps (k − 1)/k of their between-run scatter, and a block bootstrap of a run whose χ
+    rests on a few large excursions often misses them (on the campaign's curves the offset reaches −1.4 to
+    −1.8 in log χ at one- and two-seed points) — so the raw vertices move away from the point fit and the
+    interval is lopsided about it. Recentring is a convention, a centred pivot: it ignores the estimator's own
+    bias (which the raw offset partly estimates) in exchange for an interval about the point; the median is
+    the percentile interval's natural centre (docs/conventions.md, "φ_c's replicates are recentred";
+    ``scripts/phi_c_recenter_check.py``, ``scripts/phi_c_convention_check.py``).
 
     Replicates whose parabola has no maximum or whose vertex leaves the φ range of the data count as lying
     beyond the range on their side (``censored_below`` / ``censored_above``); ``samples`` and ``n_boot_ok``
@@ -193,6 +196,8 @@ def fit_phi_c(
     if resample == "seeds" and groups is None:
         raise ValueError("resample='seeds' needs seed_samples (per phi, the runs' snapshot fractions)")
     n_boot = _check_n_boot(n_boot)
+    if recenter not in ("median", "mean", "none"):
+        raise ValueError(f"recenter must be 'median', 'mean' or 'none', got {recenter!r}")
 
     with np.errstate(divide="ignore"):
         y = np.log(chi)
@@ -319,7 +324,7 @@ def _seed_level_chi(runs, n_particles, block_length, n_boot, rng) -> np.ndarray:
 
 def _phi_c_replicates(
     phi, y, sig, idx, center, coeffs, samples, n_particles, resample, block_length, n_boot, rng, groups=None,
-    recenter=False,
+    recenter="none",
 ) -> np.ndarray:
     if resample in ("snapshots", "both", "seeds"):
         ext = 0 if resample == "snapshots" else 1
@@ -336,9 +341,11 @@ def _phi_c_replicates(
                     ii = resample_indices(s.shape[0], n_boot, block_length_arg(s, block_length), rng)
                     ys = np.log(susceptibility(s[ii], n_particles, axis=1))
             ys[~np.isfinite(ys)] = np.nan
-            # the deviations' centre: the data's log χ, or (recenter) the replicates' own mean, which lies below
-            # it by the resampling's variance loss (fit_phi_c's docstring)
-            ref = float(np.nanmean(ys)) if recenter and np.any(np.isfinite(ys)) else y[c]
+            # the deviations' centre: the data's log χ ("none"), or the replicates' own median / mean, which lie
+            # below it by the resampling's loss (fit_phi_c's docstring)
+            ref = y[c]
+            if recenter != "none" and np.any(np.isfinite(ys)):
+                ref = float(np.nanmedian(ys) if recenter == "median" else np.nanmean(ys))
             scale = 1.0
             if resample == "seeds" and len(groups[c]) > 1:  # the bootstrap of k runs has (k − 1)/k of their variance: undo that
                 scale = math.sqrt(len(groups[c]) / (len(groups[c]) - 1))

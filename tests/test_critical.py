@@ -412,30 +412,32 @@ def test_a_peak_at_the_edge_of_the_data_keeps_its_censored_replicates_in_the_int
         assert math.isinf(cp.ci68[1]) == (not math.isfinite(cp.phi_c_err)) or math.isinf(cp.ci68[0])
     assert len(kept) > 30
     assert np.mean(dropped) < 0.5 and np.mean(kept) >= 0.68
-    assert np.mean(above) > 1.5 * np.mean(below)  # 0.25 against 0.13 (0.28 / 0.10 before the replicates were recentred)
+    assert np.mean(above) > 1.5 * np.mean(below)  # 0.28 / 0.10 raw; recentred they move closer (2026-12-25)
 
 
-def test_recentred_seed_bootstrap_covers_at_the_nominal_rate_where_the_raw_one_over_covers():
+def test_recentred_seed_bootstrap_is_still_conservative_and_closer_to_the_nominal_rate():
     """The campaign's design (three seeds at the three points nearest the peak, one further out) on synthetic
-    seed-scattered curves of known φ_c: the raw replicates' log χ* sit below the data's log χ by the resampling's
-    variance loss, most at the multi-seed points, and their interval over-covers; recentred at every φ
-    (``recenter``, the default) it covers at about the nominal 68 % (scripts/phi_c_recenter_check.py: 0.86 against
-    0.66 over 150 realisations)."""
+    seed-scattered curves of known φ_c in the campaign's regime (between-seed variance 0.2 of the within-run one,
+    so the pooled χ is the same estimand at every φ): the raw replicates' interval over-covers; recentred at
+    every φ (``recenter="median"``, the default) it covers less but still at least the nominal 68 %
+    (scripts/phi_c_recenter_check.py: 0.95 against 0.86 over 100 realisations). A bad ``recenter`` is refused."""
     phi = 0.7925 + 0.0025 * np.arange(7)
     ks = np.array([1, 1, 3, 3, 3, 1, 1])
-    hits = {False: [], True: []}
+    hits = {"none": [], "median": []}
     for recenter in hits:
         rng = np.random.default_rng(11)
         for r in range(60):
-            runs = _synthetic_runs(rng, phi, 0.8008, k=ks, background=0.02)
+            runs = _synthetic_runs(rng, phi, 0.8008, k=ks, ratio=0.2, background=0.02)
             try:
                 cp = fit_phi_c(phi, seed_samples=runs, n_particles=1000, window=(phi[1], phi[-2]), resample="seeds",
                                n_boot=200, seed=r, recenter=recenter)
             except ValueError:
                 continue
             hits[recenter].append(cp.ci68[0] <= 0.8008 <= cp.ci68[1])
-    raw, rec = np.mean(hits[False]), np.mean(hits[True])
-    assert len(hits[True]) > 50 and 0.5 < rec < 0.82 and raw - rec > 0.08, (raw, rec)
+    raw, rec = np.mean(hits["none"]), np.mean(hits["median"])
+    assert len(hits["median"]) > 50 and 0.7 < rec < raw, (raw, rec)
+    with pytest.raises(ValueError, match="recenter must be 'median', 'mean' or 'none'"):
+        fit_phi_c(phi, seed_samples=runs, n_particles=1000, window=(phi[1], phi[-2]), resample="seeds", recenter=True)
 
 
 def test_seed_bootstrap_input_checks():
