@@ -18,7 +18,7 @@ from ._checks import (DEFAULT_N_BOOT, DEFAULT_SEED, _as_1d, _check_errors, _chec
 from .correlated import block_length_arg, resample_indices
 from .order import susceptibility
 
-__all__ = ["CriticalPoint", "NoPeakInWindow", "seed_scattered_runs", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
+__all__ = ["CriticalPoint", "NoPeakInWindow", "seed_bootstrap_offsets", "seed_scattered_runs", "Crossing", "Estimate", "binder_cumulant", "crossing_points", "fit_phi_c",
            "log_chi_parabola", "phi_at_level", "phi_c_inflection", "phi_c_window_scan", "transition_width",
            "chi_peak", "ChiPeak"]
 
@@ -320,6 +320,22 @@ def _seed_level_chi(runs, n_particles, block_length, n_boot, rng) -> np.ndarray:
             size[sel] += r.shape[0]
     mean = s1 / size
     return n_particles * np.maximum(s2 / size - mean * mean, 0.0)
+
+
+def seed_bootstrap_offsets(runs, n_particles: int, n_boot: int = DEFAULT_N_BOOT, block_length="auto",
+                           seed=DEFAULT_SEED) -> np.ndarray:
+    """log χ* − log χ at one φ for the two-level seed bootstrap of ``fit_phi_c(resample="seeds")`` (the k runs
+    drawn with replacement, each block-resampled; before the √(k/(k−1)) scaling and any recentring): the shift
+    that ``recenter`` removes (docs/conventions.md). ``runs``: the runs' snapshot fractions; χ = N Var(m) of
+    their concatenation. Replicates with χ* = 0 are left out."""
+    runs = [_as_1d(f"runs[{j}]", r, min_len=2) for j, r in enumerate(runs)]
+    if not runs:
+        raise ValueError("runs must hold at least one run")
+    n_boot = _check_n_boot(n_boot)
+    with np.errstate(divide="ignore"):
+        d = np.log(_seed_level_chi(runs, n_particles, block_length, n_boot, _rng(seed)))
+    d = d[np.isfinite(d)] - math.log(susceptibility(np.concatenate(runs), n_particles))
+    return d
 
 
 def _phi_c_replicates(

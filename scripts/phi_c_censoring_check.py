@@ -1,6 +1,7 @@
 """φ_c's seed-bootstrap interval with censored replicates dropped against kept (docs/conventions.md,
 "Censored replicates stay in φ_c's interval"): coverage of the true φ_c over synthetic seed-scattered curves
-(``analysis.phi_c.seed_scattered_runs``, the generator ``tests/test_critical.py`` uses) with the peak inside the data and one or two grid steps below its end.
+(``analysis.phi_c.seed_scattered_runs``, the generator ``tests/test_critical.py`` uses) with the peak inside the data and one or two grid steps below its end. The replicates are raw (``recenter="none"``),
+as when RESULTS.md's table was measured, before the recentring (``scripts/phi_c_recenter_check.py``).
 
     python scripts/phi_c_censoring_check.py [--realisations 150]
 """
@@ -32,7 +33,7 @@ def main(argv=None):
         for r in range(args.realisations):
             try:
                 cp = fit_phi_c(phi, seed_samples=runs_of(rng, phi, truth), n_particles=1000, window=win,
-                               resample="seeds", n_boot=300, seed=r)
+                               resample="seeds", n_boot=300, seed=r, recenter="none")
             except ValueError:
                 continue
             q = np.percentile(cp.samples, [16, 84])

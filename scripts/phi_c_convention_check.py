@@ -20,8 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from analysis import campaign, fig10  # noqa: E402
-from analysis.order import susceptibility  # noqa: E402
-from analysis.phi_c import _seed_level_chi  # noqa: E402
+from analysis.phi_c import seed_bootstrap_offsets  # noqa: E402
 from jaxsusp.config import script_parser  # noqa: E402
 
 CENTRES = ("none", "mean", "median")
@@ -35,9 +34,7 @@ def _offsets(pts, n):
         if s is None:
             continue
         runs = [q["f_rig"] for q in r["_series_list"]] if "_series_list" in r else [s["f_rig"]]
-        with np.errstate(divide="ignore"):
-            d = np.log(_seed_level_chi(runs, n, "auto", 1000, rng)) - math.log(susceptibility(np.concatenate(runs), n))
-        d = d[np.isfinite(d)]
+        d = seed_bootstrap_offsets(runs, n, n_boot=1000, seed=rng)
         out.append((campaign.to_float(r["phi"]), len(runs), float(d.mean()), float(np.median(d))))
     return out
 
@@ -92,7 +89,7 @@ def main(argv=None):
               f"{a500['verdict']} ({a500.get('z_left', math.nan):.2f} / {a500.get('z_right', math.nan):.2f} σ) | "
               f"{cc['verdict']} ({zc} σ at α = {at}) |")
         if c == "median":
-            c100, c500 = (fig10._by_condition(rows, s, k) for s, k in fig10.CONDITIONS[1:])
+            c100, c500 = ({r["sizes"]: r for r in rows if (r["sigma"], r["kn"]) == cond} for cond in fig10.CONDITIONS[1:])
             face = [(a, d / e) for a, d, e in _facing(c500, c100) if a >= fig10.SMALL_ALPHA]
             pts = sorted((r for r in c100.values() if math.isfinite(r["phi_c"])), key=lambda r: r["alpha"])
             k = int(np.argmin([r["phi_c"] for r in pts]))

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from analysis.order import susceptibility  # noqa: E402
-from analysis.phi_c import _seed_level_chi, fit_phi_c, seed_scattered_runs  # noqa: E402
+from analysis.phi_c import fit_phi_c, seed_bootstrap_offsets, seed_scattered_runs  # noqa: E402
 from jaxsusp.config import script_parser  # noqa: E402
 
 
@@ -34,8 +34,7 @@ def main(argv=None):
     # the √(k/(k−1)) scaling), over 20 realisations of the campaign's design with the peak at 0.8008
     for ratio in (0.2, 2.0):
         rng = np.random.default_rng(3)
-        off = np.array([[(lambda d: (d.mean(), np.median(d)))(np.log(_seed_level_chi(g, 1000, "auto", 400, rng))
-                                                             - np.log(susceptibility(np.concatenate(g), 1000)))
+        off = np.array([[(lambda d: (d.mean(), np.median(d)))(seed_bootstrap_offsets(g, 1000, n_boot=400, seed=rng))
                          for g in seed_scattered_runs(rng, phi, 0.8008, k=campaign, ratio=ratio, background=0.02)]
                         for _ in range(20)]).mean(axis=0)
         print(f"ratio {ratio}, seeds per φ {' '.join(map(str, campaign))}: log χ* − log χ mean "

@@ -440,6 +440,21 @@ def test_recentred_seed_bootstrap_is_still_conservative_and_closer_to_the_nomina
         fit_phi_c(phi, seed_samples=runs, n_particles=1000, window=(phi[1], phi[-2]), resample="seeds", recenter=True)
 
 
+def test_seed_bootstrap_offsets_keep_k_minus_one_over_k_of_a_between_run_variance():
+    """Runs whose spread is all between them (means 0, 1, 2, …; a tiny within-run noise): drawing k runs with
+    replacement keeps (k − 1)/k of their variance on average, so the mean of χ*/χ = exp(offset) is (k − 1)/k — the
+    shift that ``recenter`` removes. A run of one value has χ = 0: refused as no run."""
+    from analysis.phi_c import seed_bootstrap_offsets
+
+    rng = np.random.default_rng(4)
+    for k in (2, 3, 4):
+        runs = [j + 1e-3 * rng.standard_normal(200) for j in range(k)]
+        d = seed_bootstrap_offsets(runs, 1000, n_boot=4000, seed=1)
+        assert np.mean(np.exp(d)) == pytest.approx((k - 1) / k, abs=0.02)
+    with pytest.raises(ValueError, match="at least one run"):
+        seed_bootstrap_offsets([], 1000)
+
+
 def test_seed_bootstrap_input_checks():
     phi = np.array([0.79, 0.80, 0.81])
     rng = np.random.default_rng(0)
