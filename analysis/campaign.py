@@ -189,6 +189,8 @@ def fit_curve_phi_c(pts, column, n, recenter="median"):
         per_run = float(fit_phi_c(phi, chi_runs, window=tuple(cp.window), n_boot=0).phi_c)
     except ValueError as e:
         per_run = f"no fit: {str(e).split('; ')[0]}"
+    common = {"censored": [cp.censored_below, cp.censored_above], "window": list(cp.window),
+              "phi_c_per_run_chi": per_run, "half_width": half_used, "windows_tried": failures}  # both entries'
     if not math.isfinite(cp.phi_c_err):  # the seed bootstrap does not bound φ_c on one side at 68 %
         side, frac = (("above", cp.censored_above) if math.isinf(cp.ci68[1]) else ("below", cp.censored_below))
         edge = float(phi.max() if side == "above" else phi.min())
@@ -196,8 +198,7 @@ def fit_curve_phi_c(pts, column, n, recenter="median"):
                           f"{side} the flowing φ range (beyond {edge:.4f}), past a 16 % tail; φ_c = {cp.phi_c:.4f} "
                           f"is not bounded on that side",
                 "open": side, "phi_c_point": cp.phi_c, "ci68": [c if math.isfinite(c) else None for c in cp.ci68],
-                "censored": [cp.censored_below, cp.censored_above], "window": list(cp.window),
-                "phi_c_per_run_chi": per_run, "half_width": half_used, "windows_tried": failures}
+                **common}
     in_window = [len(g) for g, keep in zip(runs, near) if keep]
     nearest = np.argsort(np.abs(phi - phi[k]), kind="stable")[:3]  # the maximum and its two nearest points
     if min(in_window) > 1:
@@ -211,16 +212,13 @@ def fit_curve_phi_c(pts, column, n, recenter="median"):
     finite = [v for v in scan.values() if v is not None]
     return {"status": "ok", "phi_c": cp.phi_c, "phi_c_err": cp.phi_c_err, "phi_c_err_fit": cp.phi_c_err_fit,
             "seeds_in_window": in_window, "seeds_nearest": int(min(len(runs[i]) for i in nearest)), "error_level": level,
-            "ci68": list(cp.ci68), "window": list(cp.window), "n_points": cp.n_points,
+            "ci68": list(cp.ci68), "n_points": cp.n_points,
             "coeffs": cp.coeffs.tolist(), "center": cp.center, "resample": cp.resample,
             "window_scan": scan, "window_spread": (max(finite) - min(finite)) if len(finite) > 1 else None,
-            "censored": [cp.censored_below, cp.censored_above],
-            "phi_c_per_run_chi": per_run,
             "per_run_shift_sigma": ((per_run - cp.phi_c) / cp.phi_c_err
                                     if isinstance(per_run, float) and cp.phi_c_err > 0 else None),
-            "half_width": half_used,
             "window_narrowed": None if half_used == half else f"from ±{half:g}: {failures[f'{half:g}']}",
-            "windows_tried": failures}
+            **common}
 
 
 def window_scan(phi, chi, half_widths=WINDOW_SCAN) -> dict:
